@@ -1,0 +1,102 @@
+"""The block contract: ports, parameters, and the pure (t, x, u) math every block provides.
+
+Rules every block follows (the simulator relies on each):
+
+1. `inputs` and `outputs` are tuples of `Port`, fixed when the block is constructed.
+2. Parameters are fixed at construction and checked there (raise `ParameterError`); a block
+   keeps no run state, so one compiled diagram serves many runs.
+3. `shapes(inputs)` maps each input's shape to each output's shape, or raises `ShapeError`
+   naming the input; it runs when the diagram is built. A block without feedthrough is asked
+   first with `inputs == {}` (its output shapes follow from its parameters), then with all.
+4. An output port declared `feedthrough=False` depends on the state only, never on `u`; a
+   block's outputs are either all direct feedthrough or none (loops close through the latter).
+5. `output(t, x, u)` returns `{output name: array}`; `u` is `{input name: array}` and `x` the
+   block's state, shape `(*batch, state_size)`. `derivative(t, x, u)` returns dx/dt, same shape.
+6. Arrays carry leading batch axes: a signal is `(*batch, *shape)`. Block math broadcasts over
+   them (`...`, `@`, `einsum`). `t` is a float or an array that broadcasts against the batch axes;
+   a block with no inputs and no state returns outputs of shape `(*t.shape, *shape)`.
+7. A block never writes into its inputs, its state, or its parameters; it may return views.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+REQUIRED = object()
+
+
+@dataclass(frozen=True)
+class Port:
+    """A named input or output; `feedthrough` (outputs only): depends on the inputs at the same instant."""
+
+    name: str
+    feedthrough: bool = True
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class Param:
+    """A constructor parameter as the diagram file gives it.
+
+    kind: "number" (a number, list, matrix or expression, passed as a float ndarray),
+    "text" (a string), "choice" (one of `choices`), "robot" (a name in `robots:`, passed as
+    the model), "any" (a number or a string, e.g. a list of points).
+    """
+
+    name: str
+    doc: str
+    default: Any = REQUIRED
+    kind: str = "number"
+    choices: tuple[str, ...] = ()
+
+    @property
+    def required(self) -> bool:
+        return self.default is REQUIRED
+
+
+class Block:
+    """Base of every block; subclasses set `params` and build their ports in `__init__`."""
+
+    type_name: ClassVar[str] = ""
+    params: ClassVar[tuple[Param, ...]] = ()
+    equation: ClassVar[str] = ""
+
+    inputs: tuple[Port, ...] = ()
+    outputs: tuple[Port, ...] = ()
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls.type_name = cls.__name__
+
+    @property
+    def state_size(self) -> int:
+        return int(np.size(self.initial_state()))
+
+    @property
+    def feedthrough(self) -> bool:
+        """True when the outputs depend on the inputs at the same instant (rule 4)."""
+        return any(port.feedthrough for port in self.outputs)
+
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(0)
+
+    def shapes(self, inputs: dict[str, tuple[int, ...]]) -> dict[str, tuple[int, ...]]:
+        raise NotImplementedError
+
+    def output(self, t, x, u) -> dict[str, np.ndarray]:
+        raise NotImplementedError
+
+    def derivative(self, t, x, u) -> np.ndarray:
+        return np.zeros_like(x)
+
+    def label(self) -> str:
+        """What the block computes, in a few characters, for pictures (e.g. 'J⁻¹(q)')."""
+        return self.type_name
+
+
+def numbered_ports(prefix: str, count: int, **kwargs) -> tuple[Port, ...]:
+    """`in1 ... inN` (or `out1 ...`): the ports of blocks with a variable number of them."""
+    return tuple(Port(f"{prefix}{i}", **kwargs) for i in range(1, count + 1))

@@ -1,0 +1,13 @@
+"""The block catalogue: every block type a diagram file may name."""
+
+from .dynamics import Integrator, RobotKinematics
+from .math import Demux, Gain, Mux, Saturation, Sum
+from .robot import ForwardKinematics, Jacobian, JacobianInverse
+from .sinks import Scope
+from .sources import Clock, Constant, Step, TrajectoryPlanner
+
+CATALOGUE = {cls.type_name: cls for cls in (
+    TrajectoryPlanner, ForwardKinematics, Sum, Gain, Integrator, JacobianInverse,
+    RobotKinematics, Constant, Step, Clock, Jacobian, Saturation, Mux, Demux, Scope)}
+
+__all__ = ["CATALOGUE", *CATALOGUE]

@@ -1,0 +1,75 @@
+"""The errors blocksim reports to users: what is wrong, where, and what to do."""
+
+from __future__ import annotations
+
+
+class BlocksimError(Exception):
+    """Base of every error blocksim reports, as `FILE:LINE: what is wrong; hint`."""
+
+    def __init__(self, message: str, *, file: str | None = None, line: int | None = None,
+                 block: str | None = None, port: str | None = None, hint: str | None = None):
+        super().__init__(message)
+        self.message = message
+        self.file = file
+        self.line = line
+        self.block = block
+        self.port = port
+        self.hint = hint
+
+    def where(self) -> str:
+        """`FILE:LINE: ` (or the part of it that is known)."""
+        if self.file and self.line:
+            return f"{self.file}:{self.line}: "
+        if self.file:
+            return f"{self.file}: "
+        return ""
+
+    def __str__(self) -> str:
+        text = f"{self.where()}{self.message}"
+        return f"{text}; {self.hint}" if self.hint else text
+
+
+class DiagramError(BlocksimError, ValueError):
+    """The diagram or the command line is wrong; nothing was simulated (exit 2)."""
+
+
+class DiagramErrors(DiagramError):
+    """Several DiagramErrors of one file, reported together."""
+
+    def __init__(self, errors: list[DiagramError]):
+        self.errors = list(errors)
+        first = self.errors[0]
+        super().__init__(first.message, file=first.file, line=first.line,
+                         block=first.block, port=first.port, hint=first.hint)
+
+    def __str__(self) -> str:
+        return "\n".join(str(error) for error in self.errors)
+
+
+class AlgebraicLoopError(DiagramError):
+    """A cycle of wires through direct-feedthrough ports only."""
+
+
+class SimulationError(BlocksimError, RuntimeError):
+    """The simulation failed while running (exit 1); `partial` holds the result up to that instant."""
+
+    def __init__(self, message: str, *, block: str | None = None, port: str | None = None,
+                 time: float | None = None, hint: str | None = None):
+        super().__init__(message, block=block, port=port, hint=hint)
+        self.time = time
+        self.partial = None
+
+
+class ParameterError(DiagramError):
+    """A block's or a robot's parameter `param` is wrong; the loader adds file, line and block."""
+
+    def __init__(self, param: str | None, message: str, *, hint: str | None = None):
+        super().__init__(message, hint=hint)
+        self.param = param
+
+
+class ShapeError(DiagramError):
+    """An input `port` of a block has a shape the block cannot take."""
+
+    def __init__(self, port: str, message: str, *, hint: str | None = None):
+        super().__init__(message, port=port, hint=hint)

@@ -1,0 +1,259 @@
+"""Diagram files: safe YAML -> plain data with the line of every key, block and wire.
+
+Nothing here evaluates a value; `build` does that. The YAML is read with a SafeLoader
+(no tags that construct Python objects), duplicate keys are an error, and a file whose
+aliases would expand to more than MAX_NODES values is refused before it is constructed.
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+import yaml
+
+from .errors import DiagramError, DiagramErrors
+
+MAX_NODES = 200_000
+SECTIONS = ("version", "title", "description", "parameters", "robots", "simulation", "blocks",
+            "wires")
+NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+WIRE = re.compile(r"\s*([^\s.\->]+)(?:\.([^\s.\->]+))?\s*->\s*([^\s.\->]+)(?:\.([^\s.\->]+))?\s*\Z")
+
+
+class Marked(dict):
+    """A YAML mapping that remembers its line and the line of each key."""
+
+    line: int | None = None
+
+    def __init__(self, *args, line=None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.line = line
+        self.lines: dict[Any, int] = {}
+
+    def line_of(self, key) -> int | None:
+        return self.lines.get(key, self.line)
+
+
+class MarkedList(list):
+    """A YAML sequence that remembers the line of each item."""
+
+    def __init__(self, *args, line=None):
+        super().__init__(*args)
+        self.line = line
+        self.lines: list[int] = []
+
+
+def suggest(name: str, choices) -> str | None:
+    """`did you mean 'X'?` for the closest of `choices`, or None."""
+    close = difflib.get_close_matches(str(name), [str(c) for c in choices], n=1, cutoff=0.6)
+    return f"did you mean '{close[0]}'?" if close else None
+
+
+@dataclass
+class BlockSpec:
+    name: str
+    type: str
+    params: Marked
+    line: int | None
+
+
+@dataclass
+class WireSpec:
+    text: str
+    line: int | None
+    source: str
+    source_port: str | None
+    target: str
+    target_port: str | None
+
+
+@dataclass
+class DiagramSpec:
+    """A diagram file as data: each section as written, with line marks."""
+
+    file: str
+    text: str | None = None
+    title: str = ""
+    description: str = ""
+    parameters: Marked = field(default_factory=Marked)
+    robots: Marked = field(default_factory=Marked)
+    simulation: Marked = field(default_factory=Marked)
+    blocks: dict[str, BlockSpec] = field(default_factory=dict)
+    wires: list[WireSpec] = field(default_factory=list)
+    top: Marked = field(default_factory=Marked)
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that builds Marked mappings and MarkedLists and refuses duplicate keys."""
+
+
+def _construct_mapping(loader, node):
+    loader.flatten_mapping(node)
+    data = Marked(line=node.start_mark.line + 1)
+    for key_node, value_node in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        line = key_node.start_mark.line + 1
+        if not isinstance(key, (str, int, float, bool)) or key is None:
+            raise DiagramError("a key must be a name, not a list or mapping", line=line)
+        if key in data:
+            raise DiagramError(f"duplicate key '{key}' (first on line {data.lines[key]})",
+                               line=line, hint="each key may appear once in a mapping")
+        data[key] = loader.construct_object(value_node, deep=True)
+        data.lines[key] = line
+    return data
+
+
+def _construct_sequence(loader, node):
+    data = MarkedList(line=node.start_mark.line + 1)
+    for item in node.value:
+        data.append(loader.construct_object(item, deep=True))
+        data.lines.append(item.start_mark.line + 1)
+    return data
+
+
+_Loader.add_constructor("tag:yaml.org,2002:map", _construct_mapping)
+_Loader.add_constructor("tag:yaml.org,2002:seq", _construct_sequence)
+
+
+def _expanded_size(node, sizes: dict[int, int]) -> int:
+    """How many values `node` stands for once every alias is expanded (memoised per node)."""
+    key = id(node)
+    if key not in sizes:
+        sizes[key] = 1
+        children = node.value if isinstance(node.value, list) else []
+        total = 1
+        for child in children:
+            for part in (child if isinstance(child, tuple) else (child,)):
+                total += _expanded_size(part, sizes)
+                if total > MAX_NODES:
+                    break
+        sizes[key] = total
+    return sizes[key]
+
+
+def parse_yaml(text: str, file: str) -> Any:
+    """The YAML document in `text`, with line marks; DiagramError on any problem."""
+    loader = _Loader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            raise DiagramError("the file is empty", file=file,
+                               hint="a diagram needs at least 'blocks:' and 'wires:'")
+        if _expanded_size(node, {}) > MAX_NODES:
+            raise DiagramError(f"the file expands to more than {MAX_NODES} values",
+                               file=file, line=1, hint="YAML aliases nested inside each other "
+                               "multiply; write the values out")
+        return loader.construct_document(node)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        line = mark.line + 1 if mark else None
+        problem = exc.problem or "invalid YAML"
+        if isinstance(exc, yaml.constructor.ConstructorError) and "tag" in problem:
+            problem = f"unsafe or unknown YAML tag: {problem.split('tag')[-1].strip()}"
+            raise DiagramError(problem, file=file, line=line,
+                               hint="diagram files hold plain values only; remove the '!' tag")
+        raise DiagramError(f"YAML syntax error: {problem}", file=file, line=line,
+                           hint=exc.context if exc.context else None) from None
+    except DiagramError as exc:
+        exc.file = exc.file or file
+        raise
+    except (RecursionError, MemoryError):
+        raise DiagramError("the file is nested too deeply to read", file=file) from None
+    finally:
+        loader.dispose()
+
+
+def _section(top: Marked, key: str, kind: type, errors: list, file: str):
+    value = top.get(key)
+    if value is None:
+        return Marked(line=top.line_of(key)) if kind is Marked else MarkedList()
+    if not isinstance(value, kind):
+        wanted = "a mapping (name: value lines)" if kind is Marked else "a list (- item lines)"
+        errors.append(DiagramError(f"'{key}' must be {wanted}", file=file, line=top.line_of(key)))
+        return Marked() if kind is Marked else MarkedList()
+    return value
+
+
+def from_data(top: Any, file: str = "<diagram>", text: str | None = None) -> DiagramSpec:
+    """Check the layout of a diagram mapping and split it into sections; collects every error."""
+    if not isinstance(top, dict):
+        raise DiagramError("a diagram file must be a mapping with 'blocks:' and 'wires:'",
+                           file=file, line=1)
+    if not isinstance(top, Marked):
+        top = Marked(top)
+    errors: list[DiagramError] = []
+    for key in top:
+        if key not in SECTIONS:
+            errors.append(DiagramError(f"unknown section '{key}'", file=file,
+                                       line=top.line_of(key),
+                                       hint=suggest(key, SECTIONS) or f"sections: {', '.join(SECTIONS)}"))
+    spec = DiagramSpec(file=file, text=text, top=top)
+    for key in ("title", "description"):
+        value = top.get(key, "")
+        if not isinstance(value, (str, int, float)):
+            errors.append(DiagramError(f"'{key}' must be text", file=file, line=top.line_of(key)))
+        else:
+            setattr(spec, key, str(value))
+    spec.parameters = _section(top, "parameters", Marked, errors, file)
+    spec.robots = _section(top, "robots", Marked, errors, file)
+    spec.simulation = _section(top, "simulation", Marked, errors, file)
+    for key in spec.parameters:
+        if not isinstance(key, str) or not NAME.match(key):
+            errors.append(DiagramError(f"parameter name {key!r} is not a name", file=file,
+                                       line=spec.parameters.line_of(key),
+                                       hint="names are letters, digits and _, not starting with a digit"))
+    blocks = _section(top, "blocks", Marked, errors, file)
+    if "blocks" not in top:
+        errors.append(DiagramError("the diagram has no 'blocks:' section", file=file, line=1))
+    for name, body in blocks.items():
+        line = blocks.line_of(name)
+        if not isinstance(name, str) or not NAME.match(name):
+            errors.append(DiagramError(f"block name {name!r} is not a name", file=file, line=line,
+                                       hint="names are letters, digits and _, not starting with a digit"))
+            continue
+        if not isinstance(body, dict) or "type" not in body:
+            errors.append(DiagramError(f"block '{name}' needs a mapping with a 'type'", file=file,
+                                       line=line, block=name,
+                                       hint=f"e.g. {name}: {{type: Gain, gain: 2}}"))
+            continue
+        params = body if isinstance(body, Marked) else Marked(body, line=line)
+        kind = params["type"]
+        if not isinstance(kind, str):
+            errors.append(DiagramError(f"block '{name}': type must be a block type name",
+                                       file=file, line=params.line_of("type"), block=name))
+            continue
+        rest = Marked({k: v for k, v in params.items() if k != "type"}, line=line)
+        rest.lines = {k: params.line_of(k) for k in rest}
+        spec.blocks[name] = BlockSpec(name, kind, rest, line)
+    wires = _section(top, "wires", MarkedList, errors, file)
+    for index, text in enumerate(wires):
+        line = wires.lines[index] if index < len(wires.lines) else None
+        match = WIRE.match(text) if isinstance(text, str) else None
+        if not match:
+            errors.append(DiagramError(f"wire {text!r} is not of the form 'source.port -> "
+                                       "destination.port'", file=file, line=line,
+                                       hint="e.g. - planner.pos -> error.in1"))
+            continue
+        spec.wires.append(WireSpec(text.strip(), line, *match.groups()))
+    if errors:
+        raise DiagramErrors(errors)
+    return spec
+
+
+def read(path) -> DiagramSpec:
+    """The diagram file at `path`, parsed and laid out; DiagramError when it can't be."""
+    file = str(path)
+    try:
+        with open(path, encoding="utf-8") as handle:
+            text = handle.read()
+    except FileNotFoundError:
+        raise DiagramError("no such file", file=file,
+                           hint="check the path; shipped diagrams are under diagrams/") from None
+    except IsADirectoryError:
+        raise DiagramError("is a folder, not a diagram file", file=file) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DiagramError(f"cannot read the file: {exc}", file=file) from None
+    return from_data(parse_yaml(text, file), file, text)
