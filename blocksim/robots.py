@@ -1,0 +1,503 @@
+"""Robot kinematic models: forward kinematics and Jacobians on (..., n) joint arrays.
+
+A model maps joint positions q, shape (*batch, n), to the end-effector pose T(q), shape
+(*batch, 4, 4), and to the task vector mu of a task, with its Jacobian J, shape (*batch, m, n).
+Batch axes come first; every function broadcasts over them.
+
+- `Planar`: n revolute joints in the x-y plane. "position": mu = [x, y]; "pose": [x, y, phi],
+  phi = q_1 + ... + q_n; J = d mu / dq exactly.
+- `DH`: a serial chain from a Denavit-Hartenberg table, standard or modified convention.
+  "position": mu = [x, y, z], J = dp/dq. "pose": mu = [x, y, z, rx, ry, rz], where
+  (rx, ry, rz) = theta r is the rotation vector (angle times axis) of the end-effector rotation,
+  and J is the geometric Jacobian [v; omega] = J qdot in the base frame. Its angular rows give
+  omega, not d(theta r)/dt, so close an orientation loop on `rotation_error(R_d, R)` or
+  `quaternion_error(Q_d, Q)`, not on a difference of rotation vectors.
+- Presets (`PRESETS`: puma560, stanford, scara, ur5, panda): published DH tables, the same as
+  roboticstoolbox-python's `models.DH` classes of that robot.
+
+Each model has `task` (the default task, from the `task:` key) and `configurations`, its named
+joint configurations (`qz`, `qr`, ...), also readable as attributes: `robot.qr`.
+"""
+
+from __future__ import annotations
+
+import difflib
+
+import numpy as np
+
+from .errors import BlocksimError, ParameterError
+
+__all__ = ["Robot", "Planar", "DH", "PRESETS", "preset", "make_robot", "transform", "rotation_vector",
+           "rotation_error", "quaternion_from_rotation", "quaternion_error"]
+
+TASKS = ("position", "pose")
+DEG = np.pi / 180
+INCH = 0.0254
+
+
+class Robot:
+    """A kinematic model: fkine(q) -> (..., 4, 4); task_value, jacobian for a task."""
+
+    name: str
+    n: int
+    joint_types: str
+    qlim: np.ndarray | None = None
+    tasks: tuple[str, ...] = TASKS
+    task: str = "position"
+    configurations: dict[str, np.ndarray] = {}
+    _sizes: dict[str, int]
+
+    def task_size(self, task: str | None = None) -> int:
+        """m, the length of mu for `task` (default: `self.task`)."""
+        return self._sizes[self._check_task(task)]
+
+    def _check_task(self, task: str | None) -> str:
+        task = self.task if task is None else task
+        if task not in self._sizes:
+            raise ParameterError("task", f"unknown task '{task}' for robot '{self.name}'",
+                                 hint=_choice_hint(task, self.tasks))
+        return task
+
+    def fkine(self, q) -> np.ndarray:
+        """T(q), the end-effector pose in the base frame, shape (..., 4, 4)."""
+        raise NotImplementedError
+
+    def geometric_jacobian(self, q) -> np.ndarray:
+        """J(q), shape (..., 6, n): [v; omega] = J qdot, in the base frame."""
+        raise NotImplementedError
+
+    def task_value(self, q, task: str | None = None) -> np.ndarray:
+        """mu(q), shape (..., m)."""
+        raise NotImplementedError
+
+    def jacobian(self, q, task: str | None = None) -> np.ndarray:
+        """J(q) of `task`, shape (..., m, n)."""
+        raise NotImplementedError
+
+    def __getattr__(self, key):
+        configurations = self.__dict__.get("configurations", {})
+        if key in configurations:
+            return configurations[key]
+        raise AttributeError(f"{type(self).__name__} has no attribute or configuration '{key}'")
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r}, joints={self.joint_types!r})"
+
+
+_COS_SIN = np.array([[0.0], [np.pi / 2]])          # cos(c - _COS_SIN) = [cos c; sin c]
+_MINUS_SIN_COS = np.array([[-np.pi / 2], [0.0]])   # cos(c - _MINUS_SIN_COS) = [-sin c; cos c]
+
+
+class Planar(Robot):
+    """n revolute joints in one plane: [x, y] = sum_i l_i [cos c_i, sin c_i], c = cumsum(q).
+
+    Closed form, a few numpy calls per evaluation: it runs in the simulator's inner loop.
+    """
+
+    _sizes = {"position": 2, "pose": 3}
+
+    def __init__(self, links, qlim=None, name: str = "planar", task: str = "position"):
+        self.links = np.asarray(links, dtype=float)
+        self.n = self.links.size
+        self.name = name
+        self.joint_types = "R" * self.n
+        self.qlim = None if qlim is None else np.asarray(qlim, dtype=float)
+        self.task = task
+        self.configurations = {"qz": np.zeros(self.n)}
+        self._cumsum = np.triu(np.ones((self.n, self.n)))            # c = q @ _cumsum
+        self._tails = np.tril(np.ones((self.n, self.n))) * self.links[:, None]  # l_j for j >= i
+
+    def task_value(self, q, task: str | None = None) -> np.ndarray:
+        """[x, y] = [cos c; sin c] l, c = cumsum(q); "pose" appends phi = c_n."""
+        c = q @ self._cumsum
+        position = np.cos(c[..., None, :] - _COS_SIN) @ self.links
+        if (task or self.task) == "position":
+            return position
+        self._check_task(task)
+        return np.concatenate((position, c[..., -1:]), axis=-1)
+
+    def jacobian(self, q, task: str | None = None) -> np.ndarray:
+        """dx/dq_i = -sum_{j>=i} l_j sin c_j, dy/dq_i = sum_{j>=i} l_j cos c_j; dphi/dq_i = 1."""
+        jac = np.cos((q @ self._cumsum)[..., None, :] - _MINUS_SIN_COS) @ self._tails
+        if (task or self.task) == "position":
+            return jac
+        self._check_task(task)
+        return np.concatenate((jac, np.ones_like(jac[..., :1, :])), axis=-2)
+
+    def fkine(self, q) -> np.ndarray:
+        """T = [[Rz(phi), (x, y, 0)], [0, 1]]."""
+        x, y, phi = np.moveaxis(self.task_value(q, "pose"), -1, 0)
+        T = np.zeros(phi.shape + (4, 4))
+        T[..., 0, 0] = T[..., 1, 1] = np.cos(phi)
+        T[..., 1, 0] = np.sin(phi)
+        T[..., 0, 1] = -T[..., 1, 0]
+        T[..., 0, 3], T[..., 1, 3] = x, y
+        T[..., 2, 2] = T[..., 3, 3] = 1.0
+        return T
+
+    def geometric_jacobian(self, q) -> np.ndarray:
+        """Rows vx, vy of `jacobian`; vz = wx = wy = 0; wz = 1."""
+        planar = self.jacobian(q, "position")
+        full = np.zeros(planar.shape[:-2] + (6, self.n))
+        full[..., :2, :] = planar
+        full[..., 5, :] = 1.0
+        return full
+
+
+class DH(Robot):
+    """A serial chain, T(q) = base A_1(q_1) ... A_n(q_n) tool, from a DH table.
+
+    standard: A_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)
+    modified (Craig): A_i = Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i)
+    Row i is [d_i, a, alpha] (for modified: the a and alpha before joint i). Joint i moves
+    theta_i = theta0_i + q_i + offset_i (R) or d_i = d0_i + q_i + offset_i (P).
+    """
+
+    _sizes = {"position": 3, "pose": 6}
+
+    def __init__(self, rows, joints: str | None = None, *, offsets=None, theta=None,
+                 convention: str = "standard", base=None, tool=None, qlim=None,
+                 name: str = "dh", task: str = "position", configurations=None):
+        rows = np.asarray(rows, dtype=float).reshape(-1, 3)
+        self.n = len(rows)
+        self.name = name
+        self.joint_types = (joints or "R" * self.n).upper()
+        self.d, self.a, self.alpha = rows.T.copy()
+        self.theta = np.zeros(self.n) if theta is None else np.asarray(theta, dtype=float)
+        self.offsets = np.zeros(self.n) if offsets is None else np.asarray(offsets, dtype=float)
+        self.prismatic = np.array([kind == "P" for kind in self.joint_types])
+        self.modified = convention == "modified"
+        self.convention = convention
+        self.base = np.eye(4) if base is None else np.asarray(base, dtype=float)
+        self.tool = np.eye(4) if tool is None else np.asarray(tool, dtype=float)
+        self.qlim = None if qlim is None else np.asarray(qlim, dtype=float)
+        self.task = task
+        self.configurations = {"qz": np.zeros(self.n), **(configurations or {})}
+        self._ca, self._sa = np.cos(self.alpha), np.sin(self.alpha)
+
+    def link_transforms(self, q) -> np.ndarray:
+        """A_i(q_i) for every joint, shape (..., n, 4, 4)."""
+        move = np.asarray(q, dtype=float) + self.offsets
+        theta = self.theta + np.where(self.prismatic, 0.0, move)
+        d = self.d + np.where(self.prismatic, move, 0.0)
+        ct, st, ca, sa, a = np.cos(theta), np.sin(theta), self._ca, self._sa, self.a
+        A = np.zeros(theta.shape + (4, 4))
+        A[..., 0, 0], A[..., 3, 3] = ct, 1.0
+        if self.modified:
+            A[..., 0, 1], A[..., 0, 3] = -st, a
+            A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = st * ca, ct * ca, -sa, -sa * d
+            A[..., 2, 0], A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = st * sa, ct * sa, ca, ca * d
+        else:
+            A[..., 0, 1], A[..., 0, 2], A[..., 0, 3] = -st * ca, st * sa, a * ct
+            A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = st, ct * ca, -ct * sa, a * st
+            A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = sa, ca, d
+        return A
+
+    def frames(self, q) -> np.ndarray:
+        """T_0 = base, T_i = T_{i-1} A_i: shape (..., n + 1, 4, 4) (without the tool)."""
+        A = self.link_transforms(q)
+        T = [np.broadcast_to(self.base, A.shape[:-3] + (4, 4))]
+        for i in range(self.n):
+            T.append(T[-1] @ A[..., i, :, :])
+        return np.stack(T, axis=-3)
+
+    def fkine(self, q) -> np.ndarray:
+        """T(q) = T_n tool, shape (..., 4, 4)."""
+        return self.frames(q)[..., -1, :, :] @ self.tool
+
+    def _jacobian_from(self, frames) -> np.ndarray:
+        """J columns: [z_i x (p_e - p_i); z_i] (R) or [z_i; 0] (P), z_i, p_i of joint i's axis."""
+        axes = frames[..., 1:, :, :] if self.modified else frames[..., :-1, :, :]
+        z, p = axes[..., :3, 2], axes[..., :3, 3]
+        p_end = (frames[..., -1, :, :] @ self.tool)[..., None, :3, 3]
+        linear = np.where(self.prismatic[:, None], z, np.cross(z, p_end - p))
+        angular = np.where(self.prismatic[:, None], 0.0, z)
+        return np.swapaxes(np.concatenate((linear, angular), axis=-1), -1, -2)
+
+    def geometric_jacobian(self, q) -> np.ndarray:
+        """J(q), shape (..., 6, n): [v; omega] = J qdot, in the base frame."""
+        return self._jacobian_from(self.frames(q))
+
+    def task_value(self, q, task: str | None = None) -> np.ndarray:
+        """[x, y, z], or for "pose" [x, y, z, theta r] (rotation vector of R)."""
+        T = self.fkine(q)
+        if self._check_task(task) == "position":
+            return T[..., :3, 3]
+        return np.concatenate((T[..., :3, 3], rotation_vector(T[..., :3, :3])), axis=-1)
+
+    def jacobian(self, q, task: str | None = None) -> np.ndarray:
+        """Geometric Jacobian rows [v] ("position") or [v; omega] ("pose"), shape (..., m, n)."""
+        return self.geometric_jacobian(q)[..., :self.task_size(task), :]
+
+
+def transform(xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """T = transl(xyz) Rz(yaw) Ry(pitch) Rx(roll), rpy = [roll, pitch, yaw] in radians."""
+    (cr, cp, cy), (sr, sp, sy) = np.cos(rpy), np.sin(rpy)
+    T = np.eye(4)
+    T[:3, :3] = [[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                 [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                 [-sp, cp * sr, cp * cr]]
+    T[:3, 3] = xyz
+    return T
+
+
+def quaternion_from_rotation(R) -> np.ndarray:
+    """Unit quaternion (w, x, y, z), w >= 0, of R (..., 3, 3) (Shepperd's method).
+
+    Row k of K is 4 q_k (w, x, y, z); the row with the largest diagonal entry is used.
+    """
+    R = np.moveaxis(np.asarray(R, dtype=float), (-2, -1), (0, 1))
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+    K = np.moveaxis(np.array([
+        [1 + r00 + r11 + r22, r21 - r12, r02 - r20, r10 - r01],
+        [r21 - r12, 1 + r00 - r11 - r22, r01 + r10, r02 + r20],
+        [r02 - r20, r01 + r10, 1 - r00 + r11 - r22, r12 + r21],
+        [r10 - r01, r02 + r20, r12 + r21, 1 - r00 - r11 + r22],
+    ]), (0, 1), (-2, -1))
+    best = np.argmax(np.diagonal(K, axis1=-2, axis2=-1), axis=-1)
+    Q = np.take_along_axis(K, best[..., None, None], axis=-2)[..., 0, :]
+    Q = Q / np.linalg.norm(Q, axis=-1, keepdims=True)
+    return np.where(Q[..., :1] < 0, -Q, Q)
+
+
+def rotation_vector(R) -> np.ndarray:
+    """theta r, the angle-axis vector of R (..., 3, 3), theta in [0, pi]."""
+    Q = quaternion_from_rotation(R)
+    w, v = Q[..., 0], Q[..., 1:]
+    s = np.linalg.norm(v, axis=-1)
+    small = s < 1e-9
+    scale = np.where(small, 2.0 / w, 2.0 * np.arctan2(s, w) / np.where(small, 1.0, s))
+    return v * scale[..., None]
+
+
+def rotation_error(R_desired, R) -> np.ndarray:
+    """e_O = theta r, where R(theta, r) = R_d R^T (Siciliano 3.7.3), in the base frame, (..., 3).
+
+    The exact angle-axis vector on all of SO(3); Siciliano's e_O = r sin(theta) (eq. 3.84) has
+    the same direction and agrees to first order.
+    """
+    return rotation_vector(np.asarray(R_desired) @ np.swapaxes(np.asarray(R), -1, -2))
+
+
+def quaternion_error(Q_desired, Q) -> np.ndarray:
+    """e_O = eta eps_d - eta_d eps - S(eps_d) eps (Siciliano eq. 3.91), Q = (eta, eps), (..., 3)."""
+    Q_desired, Q = np.asarray(Q_desired, dtype=float), np.asarray(Q, dtype=float)
+    eta_d, eps_d, eta, eps = Q_desired[..., :1], Q_desired[..., 1:], Q[..., :1], Q[..., 1:]
+    return eta * eps_d - eta_d * eps - np.cross(eps_d, eps)
+
+
+PRESETS = {
+    "puma560": dict(
+        doc="Unimation Puma 560, standard DH: Corke, Robotics, Vision and Control (RVC), and "
+            "roboticstoolbox-python models.DH.Puma560 (Paul's alpha signs, d3 = 150.05 mm).",
+        rows=[[26.45 * INCH, 0, np.pi / 2], [0, 0.4318, 0], [0.15005, 0.0203, -np.pi / 2],
+              [0.4318, 0, np.pi / 2], [0, 0, -np.pi / 2], [0, 0, 0]],
+        joints="RRRRRR",
+        qlim=np.array([[-160, 160], [-45, 225], [-225, 45], [-110, 170], [-100, 100], [-266, 266]]) * DEG,
+        configurations={"qr": [0, np.pi / 2, -np.pi / 2, 0, 0, 0],     # ready: arm straight up
+                        "qs": [0, 0, -np.pi / 2, 0, 0, 0],              # stretched out along x
+                        "qn": [0, np.pi / 4, -np.pi, 0, np.pi / 4, 0]}),  # nominal, non-singular
+    "stanford": dict(
+        doc="Stanford arm (Scheinman), standard DH, prismatic joint 3 at theta = -90 deg: "
+            "Stanford AIM-177 fig. 2.3, as in roboticstoolbox-python models.DH.Stanford.",
+        rows=[[0.412, 0, -np.pi / 2], [0.154, 0, np.pi / 2], [0, 0.0203, 0],
+              [0, 0, -np.pi / 2], [0, 0, np.pi / 2], [0, 0, 0]],
+        joints="RRPRRR", theta=[0, 0, -np.pi / 2, 0, 0, 0],
+        qlim=np.array([[-170 * DEG, 170 * DEG], [-170 * DEG, 170 * DEG], [12 * INCH, 50 * INCH],
+                       [-170 * DEG, 170 * DEG], [-90 * DEG, 90 * DEG], [-170 * DEG, 170 * DEG]]),
+        configurations={"qr": [0, 0, 0, 0, 0, 0]}),
+    "scara": dict(
+        doc="Adept (Omron) Cobra 600 SCARA, standard DH, prismatic joint 3: "
+            "roboticstoolbox-python models.DH.Cobra600.",
+        rows=[[0.387, 0.325, 0], [0, 0.275, np.pi], [0, 0, 0], [0, 0, 0]],
+        joints="RRPR",
+        qlim=np.array([[-50 * DEG, 50 * DEG], [-88 * DEG, 88 * DEG], [0, 0.210], [-np.pi, np.pi]]),
+        configurations={"qr": [0, 0, 0, 0]}),
+    "ur5": dict(
+        doc="Universal Robots UR5, standard DH: Universal Robots, 'Parameters for calculations "
+            "of kinematics and dynamics', as in roboticstoolbox-python models.DH.UR5; qlim "
+            "+-360 deg from the UR5 data sheet.",
+        rows=[[0.089459, 0, np.pi / 2], [0, -0.42500, 0], [0, -0.39225, 0],
+              [0.10915, 0, np.pi / 2], [0.09465, 0, -np.pi / 2], [0.0823, 0, 0]],
+        joints="RRRRRR", qlim=np.tile([-2 * np.pi, 2 * np.pi], (6, 1)),
+        configurations={"qr": [np.pi, 0, 0, 0, np.pi / 2, 0]}),
+    "panda": dict(
+        doc="Franka Emika Panda, modified DH: Franka control parameters documentation, as in "
+            "roboticstoolbox-python models.DH.Panda: flange d7 = 0.107 m, tool = Tz(0.103) Rz(-pi/4).",
+        rows=[[0.333, 0, 0], [0, 0, -np.pi / 2], [0.316, 0, np.pi / 2], [0, 0.0825, np.pi / 2],
+              [0.384, -0.0825, -np.pi / 2], [0, 0, np.pi / 2], [0.107, 0.088, np.pi / 2]],
+        joints="RRRRRRR", convention="modified",
+        tool=transform(xyz=[0, 0, 0.103], rpy=[0, 0, -np.pi / 4]),
+        qlim=np.array([[-2.8973, 2.8973], [-1.7628, 1.7628], [-2.8973, 2.8973], [-3.0718, -0.0698],
+                       [-2.8973, 2.8973], [-0.0175, 3.7525], [-2.8973, 2.8973]]),
+        configurations={"qr": [0, -0.3, 0, -2.2, 0, 2.0, np.pi / 4]}),
+}
+
+
+def preset(name: str, **overrides) -> DH:
+    """The preset robot `name` of PRESETS, with `overrides` (base, tool, qlim, task)."""
+    table = {key: value for key, value in PRESETS[name].items() if key != "doc"}
+    configurations = {key: np.asarray(q, dtype=float) for key, q in table.pop("configurations").items()}
+    return DH(name=name, configurations=configurations, **{**table, **overrides})
+
+
+def _choice_hint(value, choices, otherwise: str = "") -> str:
+    """'did you mean ...?' for a near miss (difflib ratio >= 0.7), else `otherwise` or the choices."""
+    close = difflib.get_close_matches(str(value), list(choices), n=1, cutoff=0.7)
+    return f"did you mean '{close[0]}'?" if close else otherwise or f"use one of: {', '.join(choices)}"
+
+
+def _numbers(spec: dict, key: str, evaluate, shape=None, what: str = "", param: str = "") -> np.ndarray:
+    """evaluate(spec[key]) as a finite float array of `shape` (None: any length); errors name `param`."""
+    param, name = param or key, f"{param}.{key}" if param else key
+    try:
+        value = np.asarray(evaluate(spec[key]), dtype=float)
+    except (TypeError, ValueError) as error:
+        if isinstance(error, ParameterError) and error.param is None:
+            error.param = param                  # the evaluator's error, now naming the key
+        if isinstance(error, BlocksimError):
+            raise
+        raise ParameterError(param, f"{name} must be numbers, got {spec[key]!r}") from None
+    if shape is not None and (value.ndim != len(shape) or
+                              any(s is not None and s != v for s, v in zip(shape, value.shape))):
+        raise ParameterError(param, f"{name} must be {what}, got shape {value.shape}")
+    if not np.all(np.isfinite(value)):
+        raise ParameterError(param, f"{name} must be finite, got {value.tolist()}")
+    return value
+
+
+def _check_keys(spec: dict, model: str, allowed: tuple[str, ...]) -> None:
+    """Every key of spec is 'model' or one of `allowed`."""
+    for key in spec:
+        if key != "model" and key not in allowed:
+            hint = _choice_hint(key, allowed, f"robot model '{model}' takes: {', '.join(allowed)}")
+            raise ParameterError(key, f"unknown parameter '{key}' for robot model '{model}'", hint=hint)
+
+
+def _options(spec: dict, evaluate, n: int) -> dict:
+    """The keys every model may take: qlim, task; and base, tool (not for planar)."""
+    options = {}
+    if spec.get("qlim") is not None:
+        qlim = _numbers(spec, "qlim", evaluate, (n, 2), f"{n} rows of [lower, upper]")
+        for i, (lower, upper) in enumerate(qlim):
+            if lower > upper:
+                raise ParameterError("qlim", f"qlim[{i}] has lower {lower:g} > upper {upper:g}")
+        options["qlim"] = qlim
+    if "task" in spec:
+        if spec["task"] not in TASKS:
+            raise ParameterError("task", f"unknown task '{spec['task']}'",
+                                 hint=_choice_hint(spec["task"], TASKS))
+        options["task"] = spec["task"]
+    for key in ("base", "tool"):
+        if spec.get(key) is not None:
+            options[key] = _transform(spec, key, evaluate)
+    return options
+
+
+def _transform(spec: dict, key: str, evaluate) -> np.ndarray:
+    """A 4x4 homogeneous transform, given as a matrix or as {xyz: [x, y, z], rpy: [r, p, y]}."""
+    value = spec[key]
+    if isinstance(value, dict):
+        for part in value:
+            if part not in ("xyz", "rpy"):
+                raise ParameterError(key, f"{key} has unknown key '{part}'", hint="use xyz and rpy (radians)")
+        xyz, rpy = (_numbers(value, part, evaluate, (3,), "3 values", key) if part in value
+                    else np.zeros(3) for part in ("xyz", "rpy"))
+        return transform(xyz, rpy)
+    T = _numbers(spec, key, evaluate, (4, 4), "a 4x4 matrix or {xyz: [x, y, z], rpy: [roll, pitch, yaw]}")
+    if not np.allclose(T[3], [0, 0, 0, 1]):
+        raise ParameterError(key, f"{key} must have last row [0, 0, 0, 1], got {T[3].tolist()}")
+    if not np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-6) or np.linalg.det(T[:3, :3]) < 0:
+        raise ParameterError(key, f"{key} rotation (its top-left 3x3) is not a rotation matrix",
+                             hint="its columns must be orthonormal with determinant +1")
+    return T
+
+
+def _make_planar(spec: dict, evaluate) -> Planar:
+    _check_keys(spec, "planar", ("links", "qlim", "task"))
+    if spec.get("links") is None:
+        raise ParameterError("links", "robot model 'planar' needs 'links'",
+                             hint="give the link lengths, e.g. links: [1.0, 0.8]")
+    links = _numbers(spec, "links", evaluate, (None,), "a list of link lengths")
+    if links.size == 0:
+        raise ParameterError("links", "links must have at least one length")
+    for i, length in enumerate(links):
+        if length <= 0:
+            raise ParameterError("links", f"links[{i}] is {length:g}; link lengths must be positive")
+    return Planar(links, **_options(spec, evaluate, links.size))
+
+
+def _rows(spec: dict, evaluate) -> np.ndarray:
+    """The (n, 3) DH table of rows [d, a, alpha]."""
+    if spec.get("rows") is None:
+        raise ParameterError("rows", "robot model 'dh' needs 'rows'",
+                             hint="one row [d, a, alpha] per joint, e.g. rows: [[0.3, 0, pi/2], [0, 0.5, 0]]")
+    raw = spec["rows"]
+    rows = [evaluate(row) for row in raw] if isinstance(raw, list) else list(np.asarray(evaluate(raw), float))
+    if not rows:
+        raise ParameterError("rows", "rows must have at least one row [d, a, alpha]")
+    for i, row in enumerate(rows):
+        row = np.asarray(row, dtype=float)
+        if row.shape != (3,):
+            raise ParameterError("rows", f"rows[{i}] must be [d, a, alpha], got {row.size} values",
+                                 hint="the joint variable is theta (R) or d (P); "
+                                      "give fixed angles in 'theta'")
+        if not np.all(np.isfinite(row)):
+            raise ParameterError("rows", f"rows[{i}] must be finite, got {row.tolist()}")
+    return np.array(rows, dtype=float)
+
+
+def _joints(spec: dict, n: int) -> str:
+    """The joint types, one letter R or P per row (default all R)."""
+    joints = spec.get("joints", "R" * n)
+    if not isinstance(joints, str):
+        raise ParameterError("joints", f"joints must be a string of R and P, e.g. 'RRP', got {joints!r}")
+    for i, letter in enumerate(joints):
+        if letter.upper() not in "RP":
+            raise ParameterError("joints",
+                                 f"joints[{i}] is '{letter}'; a joint is R (revolute) or P (prismatic)")
+    if len(joints) != n:
+        raise ParameterError("joints", f"joints has {len(joints)} letters but rows has {n} rows",
+                             hint="one letter R or P per row")
+    return joints.upper()
+
+
+def _make_dh(spec: dict, evaluate) -> DH:
+    _check_keys(spec, "dh", ("rows", "joints", "offsets", "theta", "convention",
+                             "base", "tool", "qlim", "task"))
+    rows = _rows(spec, evaluate)
+    n = len(rows)
+    joints = _joints(spec, n)
+    convention = spec.get("convention", "standard")
+    if convention not in ("standard", "modified"):
+        raise ParameterError("convention", f"unknown DH convention '{convention}'",
+                             hint=_choice_hint(convention, ("standard", "modified")))
+    vectors = {key: _numbers(spec, key, evaluate, (n,), f"one value per joint ({n})")
+               for key in ("offsets", "theta") if spec.get(key) is not None}
+    return DH(rows, joints, convention=convention, **vectors, **_options(spec, evaluate, n))
+
+
+def _preset_maker(name: str):
+    def make(spec: dict, evaluate) -> DH:
+        _check_keys(spec, name, ("base", "tool", "qlim", "task"))
+        return preset(name, **_options(spec, evaluate, len(PRESETS[name]["rows"])))
+    make.__doc__ = PRESETS[name]["doc"]
+    return make
+
+
+_BUILDERS = {"planar": _make_planar, "dh": _make_dh, **{name: _preset_maker(name) for name in PRESETS}}
+
+
+def make_robot(spec: dict, evaluate) -> Robot:
+    """The model of one `robots:` entry, e.g. {"model": "planar", "links": [1.0, 0.8]}.
+
+    `evaluate(value)` turns a numeric YAML value into a float or float array; every numeric
+    field goes through it. Raises ParameterError naming the offending key.
+    """
+    models = sorted(_BUILDERS)
+    if not isinstance(spec, dict) or "model" not in spec:
+        raise ParameterError("model", "robot entry needs a 'model'", hint=f"use one of: {', '.join(models)}")
+    model = spec["model"]
+    if not isinstance(model, str) or model not in _BUILDERS:
+        raise ParameterError("model", f"unknown robot model '{model}'", hint=_choice_hint(model, models))
+    return _BUILDERS[model](spec, evaluate)
