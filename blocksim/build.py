@@ -231,8 +231,6 @@ def resolve_wires(spec: DiagramSpec, blocks, errors: _Collector) -> list[Wire]:
     """Each wire to its two ports; every input fed exactly once."""
     wires, fed, unknown = [], {}, set()
     for wire in spec.wires:
-        if wire.target in blocks and (wire.source in spec.blocks and wire.source not in blocks):
-            unknown.add(f"{wire.target}.{wire.target_port}")  # its source failed: no cascade
         ends = []
         for name, port, side in ((wire.source, wire.source_port, "output"),
                                  (wire.target, wire.target_port, "input")):
@@ -246,6 +244,8 @@ def resolve_wires(spec: DiagramSpec, blocks, errors: _Collector) -> list[Wire]:
             else:
                 ends.append(_port(errors, wire, name, port, blocks, side))
         if None in ends:
+            if ends[1] is not None:
+                unknown.add(f"{wire.target}.{ends[1]}")  # reported at its wire: no cascade
             continue
         resolved = Wire(wire.source, ends[0], wire.target, ends[1], wire.line)
         if resolved.target_signal in fed:
@@ -259,8 +259,7 @@ def resolve_wires(spec: DiagramSpec, blocks, errors: _Collector) -> list[Wire]:
     for name, block in blocks.items():
         for port in block.inputs:
             signal = f"{name}.{port.name}"
-            if signal not in fed and signal not in unknown and not (
-                    len(block.inputs) == 1 and f"{name}.None" in unknown):
+            if signal not in fed and signal not in unknown:
                 errors.add(f"input '{signal}' is not connected", line=spec.blocks[name].line,
                            block=name, port=port.name,
                            hint=f"add a wire '- SOURCE.PORT -> {signal}'")

@@ -62,6 +62,12 @@ class _Group(click.Group):
         except KeyboardInterrupt:
             click.echo("error: interrupted", err=True)
             ctx.exit(130)
+        except (click.exceptions.Exit, click.ClickException, SystemExit):
+            raise
+        except Exception as error:  # a bug of blocksim's: still one line, never a traceback
+            click.echo(f"error: internal error: {type(error).__name__}: {error}; please report "
+                       "it with the diagram file", err=True)
+            ctx.exit(1)
 
 
 @click.group(cls=_Group)
@@ -98,13 +104,15 @@ def run(diagram, out, sets, t_final, dt, solver, log_every, no_plots):
             bar.close()
     if result is None:
         raise failure
+    if failure is not None:
+        _report(failure)
     result.save(out)
     if not no_plots and len(result.t):
         result.plot(out=out / "plots")
     if failure is not None:
-        click.echo(f"wrote the traces up to t = {result.t[-1] if len(result.t) else 0:g} s "
-                   f"into {out}/", err=True)
-        raise failure
+        kept = f"up to t = {result.t[-1]:g} s" if len(result.t) else "(none were computed)"
+        click.echo(f"the traces {kept} are in {out}/", err=True)
+        sys.exit(130 if type(failure).__name__ == "Interrupted" else 1)
     click.echo(f"{Path(diagram).name}: {len(result.t)} samples of {len(result.names)} signals "
                f"({result.settings.solver}, dt = {result.settings.dt:g} s) in "
                f"{result.wall_time:.3f} s -> {out}/")

@@ -117,7 +117,8 @@ class Diagram:
             for port, k in step.outputs:
                 values[k] = out[port]
                 if checked and not np.isfinite(out[port]).all():
-                    raise SimulationError(f"signal '{step.name}.{port}' is not finite",
+                    raise SimulationError(f"block '{step.name}' ({step.block.type_name}): "
+                                          f"signal '{step.name}.{port}' is not finite",
                                           block=step.name, port=port, time=float(np.max(t)),
                                           hint=_nonfinite_hint(step, u))
 
@@ -134,7 +135,8 @@ class Diagram:
         if checked:
             for step, part in zip(self._stateful, parts):
                 if not np.isfinite(part).all():
-                    raise SimulationError(f"the derivative of '{step.name}' is not finite",
+                    raise SimulationError(f"block '{step.name}' ({step.block.type_name}): "
+                                          "its derivative is not finite",
                                           block=step.name, time=float(np.max(t)),
                                           hint=_nonfinite_hint(step, step.u))
         if len(parts) == 1:
@@ -149,6 +151,19 @@ class Diagram:
             return exc
         return SimulationError(f"{where} failed: {type(exc).__name__}: {exc}", block=step.name,
                                time=float(np.max(t)))
+
+    def _blame_state(self, error: SimulationError) -> SimulationError:
+        """Name the block whose state a solver step made non-finite (no block output was)."""
+        state = getattr(error, "state", None)
+        if state is None or error.block is not None:
+            return error
+        bad = int(np.argmax(~np.isfinite(np.reshape(state, (-1, state.shape[-1]))).any(axis=0)))
+        step = next(s for s in self._stateful if s.state.start <= bad < s.state.stop)
+        error.message = f"block '{step.name}' ({step.block.type_name}): its state became non-finite"
+        error.block = step.name
+        error.hint = ("every block output of the step before was finite: the solution grows "
+                      "without bound, or dt is too long for the loop")
+        return error
 
     def run(self, t_final=None, dt=None, solver=None, set=None, rtol=None, atol=None,
             log_every=None, progress=None) -> Result:
@@ -199,7 +214,7 @@ class Diagram:
                                      settings.atol, f_checked)
                 traces.finish()
         except SimulationError as exc:
-            error = exc
+            error = self._blame_state(exc)
         except KeyboardInterrupt:
             error = Interrupted("interrupted", time=traces.last_time())
         wall = time.perf_counter() - started

@@ -59,6 +59,10 @@ class SimulationError(BlocksimError, RuntimeError):
         self.time = time
         self.partial = None
 
+    def __str__(self) -> str:
+        text = self.message if self.time is None else f"{self.message} at t = {self.time:.6g} s"
+        return f"{text}; {self.hint}" if self.hint else text
+
 
 class ParameterError(DiagramError):
     """A block's or a robot's parameter `param` is wrong; the loader adds file, line and block."""

@@ -34,10 +34,12 @@ def check_loops(graph: nx.DiGraph, file: str) -> None:
         cycle = nx.find_cycle(graph)
     except nx.NetworkXNoCycle:
         return
+    wires = {i: graph.edges[e]["wire"] for i, e in enumerate(cycle) if "wire" in graph.edges[e]}
+    start = min(wires, key=lambda i: (wires[i].line or 0, i))
+    cycle = cycle[start:] + cycle[:start]
     hops = [f"{u[0]}.{u[1]}" for u, _ in cycle] + [f"{cycle[0][0][0]}.{cycle[0][0][1]}"]
-    blocks = list(dict.fromkeys(u[0] for u, _ in cycle))
-    wires = [graph.edges[u, v]["wire"] for u, v in cycle if "wire" in graph.edges[u, v]]
-    line = min((w.line for w in wires if w.line), default=None)
+    blocks = list(dict.fromkeys(u[0] for u, _ in cycle if u[2] == "out"))
+    line = wires[start].line
     raise AlgebraicLoopError(
         f"algebraic loop through {', '.join(repr(b) for b in blocks)}: {' -> '.join(hops)}",
         file=file, line=line, block=blocks[0],

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import hashlib
 import json
 import platform
@@ -157,7 +158,7 @@ class Result:
         names, columns = ["t"], [self.t[:, None]]
         for name, trace in self.traces.items():
             names += column_names(name, self.shapes[name])
-            columns.append(trace.reshape(len(self.t), -1))
+            columns.append(trace.reshape(len(self.t), int(np.prod(self.shapes[name]))))
         return names, np.hstack(columns) if columns else np.empty((0, 1))
 
     def save(self, out) -> Path:
@@ -166,8 +167,9 @@ class Result:
         out.mkdir(parents=True, exist_ok=True)
         names, table = self.table()
         with atomic_path(out / "traces.csv") as path:
-            np.savetxt(path, table, fmt="%.17g", delimiter=",", header=",".join(names),
-                       comments="")
+            with open(path, "w", newline="") as handle:
+                csv.writer(handle).writerow(names)
+                np.savetxt(handle, table, fmt="%.17g", delimiter=",")
         with atomic_path(out / "traces.npz") as path:
             with open(path, "wb") as handle:
                 np.savez(handle, t=self.t, **self.traces)

@@ -113,7 +113,9 @@ def fixed_step(method: str, f, x0, grid, observe, f_checked=None):
         if not _finite(x_next):
             if f_checked is not None:
                 step(f_checked, t, x, h, f_checked(t, x))
-            raise SimulationError("the state became non-finite", time=float(grid[k + 1]))
+            error = SimulationError("the state became non-finite", time=float(grid[k + 1]))
+            error.state = x_next
+            raise error
         x = x_next
     observe(len(grid) - 1, grid[-1], x)
 

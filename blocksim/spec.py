@@ -152,9 +152,10 @@ def parse_yaml(text: str, file: str) -> Any:
         line = mark.line + 1 if mark else None
         problem = exc.problem or "invalid YAML"
         if isinstance(exc, yaml.constructor.ConstructorError) and "tag" in problem:
-            problem = f"unsafe or unknown YAML tag: {problem.split('tag')[-1].strip()}"
-            raise DiagramError(problem, file=file, line=line,
-                               hint="diagram files hold plain values only; remove the '!' tag")
+            tag = problem.split("'")[1] if problem.count("'") >= 2 else problem
+            tag = tag.replace("tag:yaml.org,2002:", "!!")
+            raise DiagramError(f"unsafe YAML tag '{tag}'", file=file, line=line,
+                               hint="diagram files hold plain values only: remove the tag")
         raise DiagramError(f"YAML syntax error: {problem}", file=file, line=line,
                            hint=exc.context if exc.context else None) from None
     except DiagramError as exc:
@@ -177,13 +178,25 @@ def _section(top: Marked, key: str, kind: type, errors: list, file: str):
     return value
 
 
+def marked(data: Any) -> Any:
+    """Plain nested data (a mapping given to `load`) as Marked mappings and MarkedLists."""
+    if isinstance(data, (Marked, MarkedList)):
+        return data
+    if isinstance(data, dict):
+        return Marked({key: marked(value) for key, value in data.items()})
+    if isinstance(data, (list, tuple)):
+        items = MarkedList(marked(value) for value in data)
+        items.lines = [None] * len(items)
+        return items
+    return data
+
+
 def from_data(top: Any, file: str = "<diagram>", text: str | None = None) -> DiagramSpec:
     """Check the layout of a diagram mapping and split it into sections; collects every error."""
     if not isinstance(top, dict):
         raise DiagramError("a diagram file must be a mapping with 'blocks:' and 'wires:'",
                            file=file, line=1)
-    if not isinstance(top, Marked):
-        top = Marked(top)
+    top = marked(top)
     errors: list[DiagramError] = []
     for key in top:
         if key not in SECTIONS:
