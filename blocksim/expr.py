@@ -28,10 +28,13 @@ from __future__ import annotations
 import ast
 import difflib
 import inspect
+import io
+import keyword
 import math
 from collections.abc import Mapping
 from functools import reduce
 from numbers import Real
+import tokenize
 from types import MappingProxyType
 
 import numpy as np
@@ -48,6 +51,7 @@ CONSTANTS = MappingProxyType({"pi": math.pi, "e": math.e})
 _ALLOWED = ("an expression may use numbers, earlier parameters, pi, e, + - * / // % ** @, "
             "lists [a, b], indices q0[1] and the functions in blocksim.expr.FUNCTIONS")
 _NOT_FINITE = "overflow, division by zero and math domain errors such as sqrt(-1) or log(0) are not allowed"
+_KEYWORD = "_kw_"      # prefix of a parameter named like a Python keyword, while parsed
 _TOO_LARGE = "a number is too large (limit about 1.8e308)"
 _TOO_DEEP = (f"nested too deeply (limit {MAX_DEPTH} levels)", "split it into several parameters")
 
@@ -246,6 +250,7 @@ class _Evaluator:
 
     def name(self, name: str):
         """A parameter or a constant, or a rejection with a hint."""
+        name = name.removeprefix(_KEYWORD)
         _dunder(name)
         if name in self.names or name in CONSTANTS:
             return np.asarray(self.names[name] if name in self.names else CONSTANTS[name], dtype=float)
@@ -321,11 +326,25 @@ class _Evaluator:
         return value[index]
 
 
-def _parse(text: str) -> ast.AST:
+def _spell_keywords(source: str, names: Mapping) -> str:
+    """A parameter may be named like a Python keyword (`lambda`): respell it so ast parses it."""
+    if not any(keyword.iskeyword(name) for name in names):
+        return source
+    try:
+        tokens = list(tokenize.generate_tokens(io.StringIO(source).readline))
+    except (tokenize.TokenError, SyntaxError):
+        return source
+    return tokenize.untokenize(
+        (token.type, _KEYWORD + token.string if token.type == tokenize.NAME
+         and keyword.iskeyword(token.string) and token.string in names else token.string)
+        for token in tokens)
+
+
+def _parse(text: str, names: Mapping) -> ast.AST:
     """The syntax tree of `text`, whitespace runs read as one space."""
     if len(text) > MAX_LENGTH:
         raise _Reject(f"too long ({len(text)} characters, limit {MAX_LENGTH})")
-    source = " ".join(text.split())
+    source = _spell_keywords(" ".join(text.split()), names)
     if not source:
         raise _Reject("empty", "write a number or an expression")
     try:
@@ -350,7 +369,7 @@ def evaluate(text: str, names: Mapping[str, float | np.ndarray]) -> float | np.n
         raise DiagramError(f"expected an expression string, got {type(text).__name__}")
     try:
         with np.errstate(all="ignore"):
-            return _result(_Evaluator(names).value(_parse(text)))
+            return _result(_Evaluator(names).value(_parse(text, names)))
     except _Reject as reason:
         message, hint = reason.message, reason.hint
     except Exception as error:  # untrusted input: whatever else fails is still the diagram's error

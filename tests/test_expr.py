@@ -379,3 +379,8 @@ def test_random_yaml_values_give_a_finite_value_or_a_diagram_error(value):
         assert_finite(evaluate_value(value, NAMES))
     except DiagramError:
         pass
+
+
+def test_a_parameter_may_be_named_like_a_python_keyword():
+    assert evaluate("2*lambda + 1", {"lambda": 3.0}) == 7.0
+    assert evaluate("[lambda, 1]", {"lambda": 3.0}).tolist() == [3.0, 1.0]

@@ -6,7 +6,7 @@ title: Joint-space kinematic control (feed-forward + feedback)
 description: qdot = qdot_d + lambda (q_d - q)
 
 parameters:
-  lam: 4.0                     # lambda
+  lambda: 4.0
   omega: 2*pi/5
 
 robots:
@@ -17,7 +17,7 @@ simulation: {t_final: 5.0, dt: 0.001, solver: rk4}
 blocks:
   planner: {type: TrajectoryPlanner, profile: sine, offset: [0.5, 1.0], amplitude: [0.4, 0.3], omega: omega}
   error:   {type: Sum, signs: "+-"}            # q_tilde = q_d - q
-  gain:    {type: Gain, gain: lam}
+  gain:    {type: Gain, gain: lambda}
   command: {type: Sum, signs: "++"}            # qdot = qdot_d + lambda q_tilde
   robot:   {type: RobotKinematics, robot: arm, q0: [0.0, 0.0]}
   scope:   {type: Scope, n: 2}
