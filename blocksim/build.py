@@ -145,6 +145,11 @@ def _convert(param, raw, parameters, robots):
                                  hint=suggest(raw, robots) or
                                  f"robots: {', '.join(robots) or '(none: add a robots: section)'}")
         return robots[raw]
+    if param.kind == "flag":
+        flag = {"true": True, "false": False}.get(raw.lower(), raw) if isinstance(raw, str) else raw
+        if not isinstance(flag, bool):
+            raise ParameterError(param.name, f"'{param.name}' must be true or false, not {raw!r}")
+        return flag
     if not isinstance(raw, str):
         raise ParameterError(param.name, f"'{param.name}' must be text, not {raw!r}")
     if param.kind == "choice" and raw not in param.choices:
@@ -283,6 +288,7 @@ def build(spec: DiagramSpec, overrides: Mapping[str, Any] | None = None) -> Buil
     errors.raise_if_any()
     used = dict(parameters)
     for name, values in block_overrides.items():
+        kinds = {param.name: param.kind for param in blocks[name].params}
         for key, value in values.items():
-            used[f"{name}.{key}"] = value
+            used[f"{name}.{key}"] = number(value, parameters) if kinds[key] == "number" else value
     return Built(spec, parameters, robots, blocks, wires, used)

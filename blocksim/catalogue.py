@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import re
 
 from .block import REQUIRED
 from .blocks import CATALOGUE
@@ -11,19 +12,32 @@ from .spec import suggest
 
 
 def _ports(cls) -> tuple[str, str]:
-    """Input and output port names of a type, read from its docstring's `Ports:` line."""
+    """Inputs and outputs of a type as its docstring's `Ports: inputs -> outputs` line says."""
     for line in inspect.getdoc(cls).splitlines():
         if line.strip().startswith("Ports:"):
             inputs, _, outputs = line.split(":", 1)[1].partition("->")
-            return inputs.strip(), outputs.strip()
+            return inputs.strip(), outputs.strip().rstrip(".")
     return "", ""
+
+
+PORT = re.compile(r"\(none\)|[A-Za-z_]\w*( \.\.\. [A-Za-z_]\w*)?")
+
+
+def _names(ports: str) -> str:
+    """The port names alone: `pos, vel, acc, each a vector of n` -> `pos, vel, acc`."""
+    names = []
+    for item in ports.split(" (")[0].split(","):
+        if not PORT.fullmatch(item.strip().rstrip(".")):
+            break
+        names.append(item.strip().rstrip("."))
+    return ", ".join(names)
 
 
 def overview() -> str:
     rows = [("type", "inputs", "outputs", "equation")]
     for name, cls in CATALOGUE.items():
         inputs, outputs = _ports(cls)
-        rows.append((name, inputs, outputs, cls.equation))
+        rows.append((name, _names(inputs), _names(outputs), cls.equation))
     widths = [max(len(row[i]) for row in rows) for i in range(3)]
     lines = [f"{r[0]:<{widths[0]}}  {r[1]:<{widths[1]}}  {r[2]:<{widths[2]}}  {r[3]}" for r in rows]
     return "\n".join(lines) + "\n\n`blocksim blocks TYPE` shows one type's parameters."
