@@ -291,4 +291,10 @@ def build(spec: DiagramSpec, overrides: Mapping[str, Any] | None = None) -> Buil
         kinds = {param.name: param.kind for param in blocks[name].params}
         for key, value in values.items():
             used[f"{name}.{key}"] = number(value, parameters) if kinds[key] == "number" else value
+    for name, values in robot_overrides.items():
+        for key, value in values.items():
+            try:
+                used[f"{name}.{key}"] = number(value, parameters)
+            except DiagramError:
+                used[f"{name}.{key}"] = value  # a text field, such as the model's name
     return Built(spec, parameters, robots, blocks, wires, used)
