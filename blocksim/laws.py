@@ -1,0 +1,122 @@
+"""Which signals compare desired with actual, and the error law a diagram's wiring implies.
+
+A comparison is a Sum "+-" (in1 desired, in2 actual) or a Scope (in1 desired, in2 actual).
+The law of the lecture's kinematic control is known from the wiring alone, when
+
+    error   = Sum "+-" of planner.pos (in1) and x (in2),
+    command = Sum "++" of the same planner's vel and Gain K (error), in either order, and
+    either  command -> RobotKinematics.qdot, x = that robot's q            (joint space)
+    or      command -> JacobianInverse.v (method inverse or pinv), its q the robot's q, its
+            qdot the robot's qdot, x = ForwardKinematics of that q, one robot and one task
+                                                                           (task space).
+
+Then x_dot = x_d_dot + K (x_d - x) (task space since J J^-1 = J J+ = I), so the error obeys
+e_dot = -K e:  e(t) = expm(-K t) e(0), for a scalar, diagonal (vector) or matrix K. With
+planner.vel driving the robot (or J^-1) directly, the open loop, the law is that of K = 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Law:
+    """e(t) = expm(-K t) e(0) for the error signal `error` (e.g. 'error.out'), K = `gain`."""
+
+    error: str
+    gain: np.ndarray
+    gain_block: str | None     # None: feed-forward alone, K = 0
+    space: str
+
+    def expected(self, t, e0) -> np.ndarray:
+        """The error the law predicts at times t (samples, *shape of e0)."""
+        t = np.asarray(t, dtype=float)
+        e0 = np.asarray(e0, dtype=float)
+        if self.gain.ndim < 2:
+            return np.exp(-np.multiply.outer(t, self.gain)).reshape(len(t), -1) * e0
+        from scipy.linalg import expm
+        return np.stack([expm(-self.gain * instant) @ e0 for instant in t])
+
+
+def comparisons(diagram) -> list[tuple[str, str, str]]:
+    """(block, desired signal, actual signal) for each Sum "+-" and each Scope of two or more."""
+    feeds = {(w.target, w.target_port): w.source_signal for w in diagram.wires}
+    found = []
+    for name, block in diagram.blocks.items():
+        if (block.type_name == "Sum" and block.signs == "+-") or (
+                block.type_name == "Scope" and len(block.inputs) >= 2):
+            found.append((name, feeds[(name, "in1")], feeds[(name, "in2")]))
+    return found
+
+
+def recognise(diagram) -> list[Law]:
+    """The laws of every error Sum wired as the lecture's feed-forward + feedback scheme
+    (or as feed-forward alone, the open loop of inverse differential kinematics: K = 0)."""
+    blocks, wires = diagram.blocks, diagram.wires
+    feeds = {(w.target, w.target_port): w for w in wires}
+
+    def consumers(name, port="out"):
+        return [w for w in wires if w.source == name and w.source_port == port]
+
+    def kind(name):
+        return blocks[name].type_name
+
+    laws = []
+    for name, block in blocks.items():
+        if kind(name) != "Sum" or block.signs != "+-":
+            continue
+        desired, actual = feeds[(name, "in1")], feeds[(name, "in2")]
+        if kind(desired.source) != "TrajectoryPlanner" or desired.source_port != "pos":
+            continue
+        space = _closes(blocks, feeds, consumers(desired.source, "vel"), actual)
+        if space:   # feed-forward alone: e_dot = 0
+            laws.append(Law(f"{name}.out", np.zeros(()), None, space))
+        for to_gain in consumers(name):
+            gain = to_gain.target
+            if kind(gain) != "Gain":
+                continue
+            for to_command in consumers(gain):
+                command = to_command.target
+                if kind(command) != "Sum" or blocks[command].signs != "++":
+                    continue
+                other = feeds[(command, "in1" if to_command.target_port == "in2" else "in2")]
+                if (other.source, other.source_port) != (desired.source, "vel"):
+                    continue
+                space = _closes(blocks, feeds, consumers(command), actual)
+                if space:
+                    laws.append(Law(f"{name}.out", blocks[gain].gain, gain, space))
+    return laws
+
+
+def _closes(blocks, feeds, commands, actual) -> str | None:
+    """'joint' or 'task' when the command drives the robot whose q (or FK of q) is `actual`."""
+    for wire in commands:
+        target = blocks[wire.target]
+        if target.type_name == "RobotKinematics" and (actual.source, actual.source_port) == (
+                wire.target, "q"):
+            return "joint"
+        if (target.type_name != "JacobianInverse" or wire.target_port != "v"
+                or target.method not in ("inverse", "pinv")):
+            continue
+        robot = next((w.target for w in _from(feeds, wire.target, "qdot")
+                      if blocks[w.target].type_name == "RobotKinematics"), None)
+        fk = blocks[actual.source]
+        if (robot is None or fk.type_name != "ForwardKinematics"
+                or _source(feeds, wire.target, "q") != (robot, "q")
+                or _source(feeds, actual.source, "q") != (robot, "q")):
+            continue
+        if fk.robot is target.robot is blocks[robot].robot and fk.task == target.task:
+            return "task"
+    return None
+
+
+def _from(feeds, name, port):
+    return [w for w in feeds.values() if w.source == name and w.source_port == port]
+
+
+def _source(feeds, name, port):
+    wire = feeds.get((name, port))
+    return (wire.source, wire.source_port) if wire else None

@@ -1,0 +1,557 @@
+"""Where the blocks and wires of a diagram go in its picture (geometry only, in inches).
+
+Forward blocks stand in columns, left to right in the order the signal flows (the longest
+path from a source, after a depth-first search has marked the wires that close loops), and
+in rows, row 0 being the forward path. A feedback block (memoryless, one input, whose output
+only goes back or to a sink, like FK) is drawn flipped, right to left, in a lane under the
+forward path. Wires run orthogonally: between neighbouring columns through the gap between
+them, otherwise through lanes above (signals fed forward) or below (signals fed back). Lanes
+are packed like intervals, shorter ones nearer the path, never letting a wire cross a block.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+PORT_STEP = 0.22    # between two ports on one side of a box
+TRACK = 0.15        # between two vertical wires in a gap
+MARGIN = 0.16       # from a box to the first vertical wire beside it
+LANE_GAP = 0.5      # between lanes, and from the boxes to the first lane
+ROW_GAP = 0.8       # between rows of boxes
+MIN_GAP = 0.6       # the narrowest gap between columns
+LABEL_PAD = 0.34    # room around a wire's label on its segment
+
+
+@dataclass
+class Node:
+    """A block in the picture: its box size, ports, and (once solved) its place."""
+
+    name: str
+    w: float
+    h: float
+    inputs: list[str]
+    outputs: list[str]
+    feedthrough: bool = True
+    circle: bool = False
+    column: int | None = None
+    row: int | None = None
+    feedback: bool = False
+    x: float = 0.0
+    y: float = 0.0
+    sides: dict = field(default_factory=dict)   # side -> [(port, io)] in order
+    ports: dict = field(default_factory=dict)   # (port, io) -> (x, y, side)
+
+    @property
+    def sink(self) -> bool:
+        return not self.outputs
+
+    def rect(self):
+        return (self.x - self.w / 2, self.y - self.h / 2, self.x + self.w / 2, self.y + self.h / 2)
+
+
+@dataclass
+class Link:
+    """A wire: its ends, its label's size, its route kind and (once solved) its points."""
+
+    index: int
+    source: str
+    source_port: str
+    target: str
+    target_port: str
+    label_w: float = 0.3
+    label_h: float = 0.2
+    kind: str = ""
+    entry: str = "left"
+    level: int = 0
+    points: list = field(default_factory=list)
+
+    @property
+    def signal(self):
+        return (self.source, self.source_port)
+
+
+@dataclass
+class Item:
+    """What one lane level holds over [lo, hi]: wires of one signal, or a feedback chain."""
+
+    links: list
+    side: str
+    lo: float = 0.0
+    hi: float = 0.0
+    verticals: list = field(default_factory=list)
+    box: tuple | None = None
+    height: float = 0.0
+    chain: list | None = None
+    min_level: int = 0
+    level: int = 0
+    owner: "Item | None" = None
+    y: float = 0.0
+
+
+class _Blocked(Exception):
+    """No lane level fits an item; `blocks` are the flipped chains in its way."""
+
+    def __init__(self, blocks: set[str]):
+        super().__init__(sorted(blocks))
+        self.blocks = blocks
+
+
+class Layout:
+    """Solve once: `nodes` get x, y and ports; `links` get points; `labels` their centres."""
+
+    def __init__(self, nodes: dict[str, Node], links: list[Link]):
+        self.nodes, self.links = nodes, links
+        self.out = {name: [l for l in links if l.source == name] for name in nodes}
+        self.into = {name: [l for l in links if l.target == name] for name in nodes}
+        self.back = self._back_edges()
+        given = {name: (n.column, n.row, n.w, n.h) for name, n in nodes.items()}
+        self.upright: set[str] = set()     # blocks not drawn flipped, though they could be
+        while True:
+            for name, node in nodes.items():
+                node.column, node.row, node.w, node.h = given[name]
+                node.feedback = False
+            self.chains = self._chains()
+            self.forward = [n for n in nodes.values() if not n.feedback]
+            self._columns()
+            self._rows()
+            self._kinds()
+            self._sides()
+            self._place()
+            try:
+                self.items = self._lanes()
+                break
+            except _Blocked as blocked:   # a flipped chain stands in a wire's way: draw it upright
+                self.upright |= blocked.blocks
+        self._ports()
+        self._route()
+
+    def _back_edges(self) -> set[int]:
+        """Wires that close a loop, found depth first from the sources in file order."""
+        state, back = {}, set()
+
+        def visit(name):
+            state[name] = 1
+            for link in self.out[name]:
+                seen = state.get(link.target, 0)
+                if seen == 1:
+                    back.add(link.index)
+                elif seen == 0:
+                    visit(link.target)
+            state[name] = 2
+
+        for name in [n for n in self.nodes if not self.into[n]] + list(self.nodes):
+            if not state.get(name):
+                visit(name)
+        return back
+
+    def _chains(self) -> list[list[Node]]:
+        """Feedback blocks in chains, each from the one fed by the forward path onwards."""
+        flagged: set[str] = set()
+        changed = True
+        while changed:
+            changed = False
+            for node in self.nodes.values():
+                links = self.into[node.name]
+                if (node.name in flagged or node.name in self.upright or not node.feedthrough or node.sink or len(links) != 1
+                        or links[0].index in self.back):
+                    continue
+                outs = self.out[node.name]
+                back = [l for l in outs if l.index in self.back or l.target in flagged]
+                if back and all(l in back or self.nodes[l.target].sink for l in outs):
+                    flagged.add(node.name)
+                    changed = True
+        chains = []
+        for name in flagged:
+            if self.into[name][0].source in flagged:
+                continue
+            chain = [self.nodes[name]]
+            while True:
+                nxt = [l.target for l in self.out[chain[-1].name] if l.target in flagged]
+                if len(nxt) != 1:
+                    break
+                chain.append(self.nodes[nxt[0]])
+            chains.append(chain)
+        for chain in chains:
+            for node in chain:
+                node.feedback = True
+        return chains
+
+    def _columns(self) -> None:
+        forward = {n.name for n in self.forward}
+        preds = {n: [l.source for l in self.into[n] if l.source in forward and l.index not in self.back]
+                 for n in forward}
+        done: dict[str, int] = {}
+        pending = [n.name for n in self.forward]
+        while pending:
+            ready = next(n for n in pending if all(p in done for p in preds[n]))
+            pending.remove(ready)
+            node = self.nodes[ready]
+            done[ready] = node.column if node.column is not None else max(
+                (done[p] + 1 for p in preds[ready]), default=0)
+        last = max((done[n] for n in done if not self.nodes[n].sink), default=-1)
+        for name in done:
+            node = self.nodes[name]
+            if node.column is None:
+                node.column = last + 1 if node.sink and self.into[name] else done[name]
+
+    def _rows(self) -> None:
+        forward = {n.name for n in self.forward}
+        taken = {(n.column, n.row) for n in self.forward if n.row is not None}
+        for node in sorted(self.forward, key=lambda n: n.column):
+            if node.row is not None:
+                continue
+            rows = [self.nodes[l.source].row for l in self.into[node.name]
+                    if l.source in forward and l.index not in self.back
+                    and self.nodes[l.source].row is not None]
+            mean = sum(rows) / len(rows) if rows else 0.0
+            want = int(math.copysign(math.floor(abs(mean) + 0.5 - 1e-9), mean))
+            row = min((r for r in range(want - 50, want + 51) if (node.column, r) not in taken),
+                      key=lambda r: (abs(r - want), r < want))
+            node.row = row
+            taken.add((node.column, row))
+
+    def _alone(self, node: Node, below: bool) -> bool:
+        """No forward block under (below=True) or over `node` in its column."""
+        return not any(o.column == node.column and (o.row > node.row if below else o.row < node.row)
+                       for o in self.forward)
+
+    def _kinds(self) -> None:
+        cells = {(n.column, n.row) for n in self.forward}
+        for link in self.links:
+            s, t = self.nodes[link.source], self.nodes[link.target]
+            if s.feedback and t.feedback:
+                link.kind, link.entry = "chain_link", "right"
+            elif t.feedback:
+                link.kind, link.entry = "chain_in", "right"
+            elif s.feedback:
+                link.kind = "chain_out" if link.index in self.back else "chain_far"
+                link.entry = "bottom" if self._alone(t, below=True) else "left"
+            elif t.column == s.column + 1 or (t.column > s.column and t.row == s.row and not any(
+                    (c, s.row) in cells for c in range(s.column + 1, t.column))):
+                link.kind, link.entry = "direct", "left"
+                below = s.row > t.row
+                if t.circle and t.column == s.column + 1 and s.row != t.row and self._alone(t, below):
+                    link.entry = "bottom" if below else "top"   # into a Sum as the lecture does
+            elif t.column > s.column:
+                if self._alone(t, below=False):
+                    link.kind, link.entry = "upper", "top"
+                elif self._alone(t, below=True):
+                    link.kind, link.entry = "lower", "bottom"
+                else:
+                    link.kind, link.entry = "upper", "left"
+            else:
+                link.kind = "lower"
+                link.entry = "bottom" if self._alone(t, below=True) else "left"
+
+    def _sides(self) -> None:
+        """Which side of its box each connected port is on, in order (top or left first)."""
+        for node in self.nodes.values():
+            node.sides = {}
+            for i, port in enumerate(node.inputs):
+                links = [l for l in self.into[node.name] if l.target_port == port]
+                if links:
+                    key = self._in_key(links[0], node)
+                    node.sides.setdefault(links[0].entry, []).append((key, i, (port, "in")))
+            for i, port in enumerate(node.outputs):
+                links = [l for l in self.out[node.name] if l.source_port == port]
+                if links:
+                    key = self._key(node, port, "out")
+                    side = "left" if node.feedback else "right"
+                    node.sides.setdefault(side, []).append((key, i, (port, "out")))
+            for side, entries in node.sides.items():
+                node.sides[side] = [e[2] for e in sorted(entries)]
+                count = len(entries)
+                if side in ("left", "right") and not node.circle:
+                    node.h = max(node.h, (count + 1) * PORT_STEP)
+                elif not node.circle:
+                    node.w = max(node.w, (count + 1) * PORT_STEP)
+
+    def _key(self, node: Node, port: str, io: str) -> int:
+        """Where a port's wires head: -2 up, -1 a row up, 0 straight on, 1, 2 down."""
+        if io == "in":
+            return min(self._in_key(l, node) for l in self.into[node.name] if l.target_port == port)
+        keys = [self._out_key(l, node) for l in self.out[node.name] if l.source_port == port]
+        return 0 if 0 in keys else min(keys)
+
+    def _in_key(self, link: Link, node: Node) -> int:
+        if link.kind == "direct":
+            return (self.nodes[link.source].row > node.row) - (self.nodes[link.source].row < node.row)
+        return -2 if link.kind == "upper" else 2
+
+    def _out_key(self, link: Link, node: Node) -> int:
+        if link.kind == "direct":
+            return (self.nodes[link.target].row > node.row) - (self.nodes[link.target].row < node.row)
+        return -2 if link.kind == "upper" else 2
+
+    def _offsets(self, node: Node, side: str) -> dict:
+        """Each port's offset along a side: the one going straight at the middle."""
+        entries = node.sides.get(side, [])
+        if side in ("top", "bottom"):
+            return {e: (i - (len(entries) - 1) / 2) for i, e in enumerate(entries)}
+        keys = [self._key(node, port, io) for port, io in entries]
+        centre = keys.index(0) if 0 in keys else (len(entries) - 1) / 2
+        return {e: centre - i for i, e in enumerate(entries)}
+
+    def _port_xy(self, node: Node, side: str, step: float):
+        if node.circle:
+            r = node.w / 2
+            base, turn = {"left": (180, -50), "right": (0, 50), "top": (90, -50),
+                          "bottom": (270, 50)}[side]
+            angle = math.radians(base + turn * step)
+            return (round(node.x + r * math.cos(angle), 9), round(node.y + r * math.sin(angle), 9))
+        if side in ("left", "right"):
+            return node.x + (node.w / 2 if side == "right" else -node.w / 2), node.y + step * PORT_STEP
+        return node.x + step * PORT_STEP, node.y + (node.h / 2 if side == "top" else -node.h / 2)
+
+    def _set_ports(self, node: Node) -> None:
+        node.ports = {}
+        for side in node.sides:
+            for entry, step in self._offsets(node, side).items():
+                node.ports[entry] = (*self._port_xy(node, side, step), side)
+
+    def _place(self) -> None:
+        """Row heights and y, column widths and x, the tracks in each gap, then the chains."""
+        rows = sorted({n.row for n in self.forward})
+        height = {r: max(n.h for n in self.forward if n.row == r) for r in rows}
+        self.row_y, y = {}, 0.0
+        for i, r in enumerate(rows):
+            if i:
+                y -= height[rows[i - 1]] / 2 + ROW_GAP * (r - rows[i - 1]) + height[r] / 2
+            self.row_y[r] = y
+        zero = self.row_y.get(0, 0.0)
+        for node in self.forward:
+            node.y = self.row_y[node.row] - zero
+        columns = sorted({n.column for n in self.forward})
+        width = {c: max(n.w for n in self.forward if n.column == c) for c in columns}
+        for node in self.forward:
+            self._set_ports(node)          # offsets only: x is set below
+        self.exits, self.entries = {}, {}
+        for link in self.links:
+            s, t = self.nodes[link.source], self.nodes[link.target]
+            if not s.feedback and link.kind != "direct" or (link.kind == "direct" and self._jogs(link)):
+                self.exits.setdefault(s.column, []).append(link.signal)
+            if not t.feedback and link.entry == "left" and link.kind != "direct":
+                self.entries.setdefault(t.column - 1, []).append(link)
+        for gap in self.exits:
+            self.exits[gap] = sorted(dict.fromkeys(self.exits[gap]), key=self._exit_order)
+        self.col_x, x = {}, 0.0
+        for i, c in enumerate(columns):
+            if i:
+                prev = columns[i - 1]
+                labels = [l.label_w for l in self.links if l.kind == "direct"
+                          and self.nodes[l.source].column == prev and self.nodes[l.target].column == c]
+                need = (2 * MARGIN + TRACK * (len(self.exits.get(prev, [])) + len(self.entries.get(prev, [])))
+                        + max(labels, default=0) + LABEL_PAD)
+                x += width[prev] / 2 + max(MIN_GAP, need) * (c - prev if c - prev > 1 else 1) + width[c] / 2
+            self.col_x[c] = x
+        self.col_w = width
+        for node in self.forward:
+            node.x = self.col_x[node.column]
+            self._set_ports(node)
+        for chain in self.chains:
+            self._place_chain(chain)
+
+    def _exit_order(self, signal) -> tuple:
+        """Nearest the box: wires going up from its top ports, then the rest from the bottom."""
+        y = self.nodes[signal[0]].ports[(signal[1], "out")][1]
+        up = any(l.kind == "upper" for l in self.out[signal[0]] if l.signal == signal)
+        return (0, -y) if up else (1, y)
+
+    def _jogs(self, link: Link) -> bool:
+        s, t = self.nodes[link.source], self.nodes[link.target]
+        moves = abs(s.ports[(link.source_port, "out")][1] - t.ports[(link.target_port, "in")][1]) > 1e-9
+        return (moves and link.entry == "left") or any(
+            l.kind != "direct" for l in self.out[s.name] if l.signal == link.signal)
+
+    def exit_x(self, signal) -> float:
+        node = self.nodes[signal[0]]
+        k = self.exits[node.column].index(signal)
+        return self.col_x[node.column] + self.col_w[node.column] / 2 + MARGIN + k * TRACK
+
+    def entry_x(self, link: Link) -> float:
+        t = self.nodes[link.target]
+        if link.entry in ("top", "bottom"):
+            return t.ports[(link.target_port, "in")][0]
+        k = self.entries[t.column - 1].index(link)
+        return self.col_x[t.column] - self.col_w[t.column] / 2 - MARGIN - k * TRACK
+
+    def _place_chain(self, chain: list[Node]) -> None:
+        """The chain right to left between its targets and its source's vertical wire."""
+        head_in = self.into[chain[0].name][0]
+        gaps = [max(l.label_w for l in self.into[n.name]) + LABEL_PAD for n in chain[1:]]
+        total = sum(n.w for n in chain) + sum(gaps)
+        hi = self.exit_x(head_in.signal) - head_in.label_w - LABEL_PAD
+        outs = [l for n in chain for l in self.out[n.name] if l.kind == "chain_out"]
+        lo = max((self.entry_x(l) + l.label_w + LABEL_PAD for l in outs), default=hi - total)
+        hinted = next((n for n in chain if n.column is not None and n.column in self.col_x), None)
+        centre = self.col_x[hinted.column] if hinted else (lo + hi) / 2
+        right = centre + total / 2
+        for node, gap in zip(chain, gaps + [0.0]):
+            node.x = right - node.w / 2
+            right -= node.w + gap
+
+    def _lanes(self) -> list[Item]:
+        """Group wires into lane items, then give each item the nearest level that fits."""
+        items, groups = [], {}
+        for link in self.links:
+            if link.kind in ("upper", "lower", "chain_far"):
+                key = (link.signal, link.kind)
+                if key not in groups:
+                    groups[key] = Item([], "up" if link.kind == "upper" else "down")
+                    items.append(groups[key])
+                groups[key].links.append(link)
+        chain_items = {}
+        for chain in self.chains:
+            links = [self.into[chain[0].name][0]] + [l for n in chain for l in self.out[n.name]
+                                                     if l.kind in ("chain_out", "chain_link")]
+            item = Item(links, "down", chain=chain, height=max(n.h for n in chain))
+            item.box = (min(n.x - n.w / 2 for n in chain), max(n.x + n.w / 2 for n in chain))
+            for node in chain:
+                chain_items[node.name] = item
+            items.append(item)
+        for item in items:
+            xs = []
+            for link in item.links:
+                if link.kind == "chain_far":
+                    tail = self.nodes[link.source]
+                    xs.append(tail.x - tail.w / 2 - MARGIN)
+                elif link.kind != "chain_link" and not self.nodes[link.source].feedback:
+                    xs.append(self.exit_x(link.signal))
+                if link.kind not in ("chain_in", "chain_link"):
+                    xs.append(self.entry_x(link))
+            item.verticals = xs
+            item.lo, item.hi = min(xs + list(item.box or ())), max(xs + list(item.box or ()))
+        ordered = sorted((i for i in items if i.links[0].kind != "chain_far"), key=lambda i: i.hi - i.lo)
+        ordered += sorted((i for i in items if i.links[0].kind == "chain_far"), key=lambda i: i.hi - i.lo)
+        placed: list[Item] = []
+        for item in ordered:
+            if item.links[0].kind == "chain_far":
+                item.owner = chain_items[item.links[0].source]
+                item.min_level = item.owner.level + 1
+            item.level = next((k for k in range(item.min_level, item.min_level + len(items) + 1)
+                               if self._fits(item, k, placed)), None)
+            if item.level is None:
+                chains = [i for i in placed + [item] if i.chain and (i is item or i is item.owner or any(
+                    i.box[0] <= v <= i.box[1] for v in item.verticals))]
+                raise _Blocked({n.name for i in chains for n in i.chain})
+            placed.append(item)
+            for link in item.links:
+                link.level = item.level
+        top = max((n.y + n.h / 2 for n in self.forward), default=0.0)
+        bottom = min((n.y - n.h / 2 for n in self.forward), default=0.0)
+        for side, start, sign in (("up", top, 1), ("down", bottom, -1)):
+            levels = sorted({i.level for i in items if i.side == side})
+            height = {k: max(i.height for i in items if i.side == side and i.level == k) for k in levels}
+            y, previous = start, 0.0
+            at = {}
+            for k in range(max(levels, default=-1) + 1):
+                h = height.get(k, 0.0)
+                y += sign * (previous / 2 + LANE_GAP + h / 2)
+                at[k], previous = y, h
+            for item in items:
+                if item.side == side:
+                    item.y = at[item.level]
+        for item in items:
+            for node in item.chain or ():
+                node.y = item.y
+                self._set_ports(node)
+        return items
+
+    def _fits(self, item: Item, level: int, placed: list[Item]) -> bool:
+        pad = 0.25
+        for other in placed:
+            if other.side != item.side or other is item.owner:
+                continue
+            if other.level == level and item.lo < other.hi + pad and other.lo < item.hi + pad:
+                return False
+            if other.box and other.level < level and any(
+                    other.box[0] - pad <= v <= other.box[1] + pad for v in item.verticals):
+                return False
+            if item.box and other.level > level and any(
+                    item.box[0] - pad <= v <= item.box[1] + pad for v in other.verticals):
+                return False
+        return True
+
+    def _ports(self) -> None:
+        """Top and bottom ports in the order that keeps lane wires from crossing there."""
+        for node in self.forward:
+            for side in ("top", "bottom"):
+                entries = node.sides.get(side)
+                if not entries or len(entries) < 2:
+                    continue
+                link = {e: next(l for l in self.into[node.name] if l.target_port == e[0]) for e in entries}
+
+                def key(entry):
+                    l = link[entry]
+                    other = (self.exit_x(l.signal) if l.kind in ("upper", "lower")
+                             else self.nodes[l.source].x)
+                    from_left = other < node.x
+                    return (not from_left, l.level if from_left else -l.level)
+                node.sides[side] = sorted(entries, key=key)
+            self._set_ports(node)
+
+    def _route(self) -> None:
+        lane = {id(l): item.y for item in self.items for l in item.links}
+        for link in self.links:
+            s, t = self.nodes[link.source], self.nodes[link.target]
+            sx, sy, _ = s.ports[(link.source_port, "out")]
+            tx, ty, _ = t.ports[(link.target_port, "in")]
+            if link.kind == "chain_link":
+                points = [(sx, sy), (tx, ty)]
+            elif link.kind in ("chain_out", "chain_far"):
+                y = sy if link.kind == "chain_out" else lane[id(link)]
+                points = [(sx, sy), (sx - MARGIN, sy), (sx - MARGIN, y)] + self._enter(link, y)
+            else:
+                xt = self.exit_x(link.signal) if s.column in self.exits and link.signal in self.exits[s.column] else None
+                start = [(sx, sy)] + ([(xt, sy)] if xt is not None else [])
+                if link.kind == "direct" and link.entry != "left":
+                    points = start + [(tx, sy), (tx, ty)]
+                elif link.kind == "direct":
+                    points = start + ([(xt, ty)] if xt is not None else []) + [(tx, ty)]
+                elif link.kind == "chain_in":
+                    points = start + [(xt, ty), (tx, ty)]
+                else:
+                    y = lane[id(link)]
+                    points = start + [(xt, y)] + self._enter(link, y)
+            link.points = [p for i, p in enumerate(points) if i == 0 or p != points[i - 1]]
+
+    def _enter(self, link: Link, y: float) -> list:
+        t = self.nodes[link.target]
+        tx, ty, side = t.ports[(link.target_port, "in")]
+        if side in ("top", "bottom"):
+            return [(tx, y), (tx, ty)]
+        xe = self.entry_x(link)
+        return [(xe, y), (xe, ty), (tx, ty)]
+
+    def segments(self):
+        """Every wire segment as (link, (x0, y0, x1, y1))."""
+        for link in self.links:
+            for a, b in zip(link.points, link.points[1:]):
+                yield link, (min(a[0], b[0]), min(a[1], b[1]), max(a[0], b[0]), max(a[1], b[1]))
+
+    def junctions(self) -> list[tuple[float, float]]:
+        """Where wires of one signal part: the first point where two of them go apart."""
+        found = []
+        for i, a in enumerate(self.links):
+            for b in self.links[i + 1:]:
+                if a.signal != b.signal:
+                    continue
+                k = 0
+                while k < min(len(a.points), len(b.points)) and a.points[k] == b.points[k]:
+                    k += 1
+                if k == 0 or k >= min(len(a.points), len(b.points)):
+                    continue
+                point = a.points[k - 1]
+                for p, q in ((a, b), (b, a)):
+                    if _on(p.points[k], q.points[k - 1], q.points[k]):
+                        point = p.points[k]
+                if point != a.points[0] and point not in found:
+                    found.append(point)
+        return found
+
+
+def _on(p, a, b) -> bool:
+    """p lies on the axis-parallel segment a-b."""
+    return (min(a[0], b[0]) - 1e-9 <= p[0] <= max(a[0], b[0]) + 1e-9
+            and min(a[1], b[1]) - 1e-9 <= p[1] <= max(a[1], b[1]) + 1e-9)

@@ -1,0 +1,80 @@
+"""Where the labels of a laid-out diagram go: beside their wire, over no box or other label."""
+
+from __future__ import annotations
+
+from .layout import Layout, Link
+
+
+def _overlap(a, b, pad=0.0) -> bool:
+    return a[0] < b[2] + pad and b[0] < a[2] + pad and a[1] < b[3] + pad and b[1] < a[3] + pad
+
+
+def place_labels(layout: Layout, first: list, extra: list) -> dict:
+    """A centre for each of `first` (key, w, h, candidates), each wire's label, then each of
+    `extra`: the first candidate that overlaps no box or placed label, and as few wires as can be."""
+    hard = [n.rect() for n in layout.nodes.values()]
+    wires = [seg for _, seg in layout.segments()]
+    placed, result = [], {}
+
+    def best(candidates, w, h):
+        def score(item):
+            rank, (cx, cy, short) = item
+            box = (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)
+            bad = sum(_overlap(box, r, 0.03) for r in hard + placed)
+            touch = sum(_overlap(box, s, 0.02) for s in wires)
+            return 1000 * bad + 10 * touch + 5 * short + 0.01 * rank
+        cx, cy, _ = min(enumerate(candidates), key=score)[1]
+        placed.append((cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2))
+        return cx, cy
+
+    for key, w, h, candidates in first:
+        result[key] = best([(x, y, 0) for x, y in candidates], w, h)
+    for link in layout.links:
+        siblings = [l for l in layout.links if l.signal == link.signal and l is not link]
+        result[link.index] = best(_along(link, siblings), link.label_w, link.label_h)
+    for key, w, h, candidates in extra:
+        result[key] = best([(x, y, 0) for x, y in candidates], w, h)
+    return result
+
+
+def _pieces(a, b, others) -> list:
+    """The parts of the horizontal segment a-b that no horizontal segment of `others` covers."""
+    lo, hi = sorted((a[0], b[0]))
+    cuts = sorted((max(lo, min(c[0], d[0])), min(hi, max(c[0], d[0])))
+                  for other in others for c, d in zip(other.points, other.points[1:])
+                  if abs(c[1] - a[1]) < 1e-9 and abs(d[1] - a[1]) < 1e-9
+                  and min(c[0], d[0]) < hi and max(c[0], d[0]) > lo)
+    pieces, x = [], lo
+    for c0, c1 in cuts:
+        if c0 > x + 1e-9:
+            pieces.append((x, c0))
+        x = max(x, c1)
+    return pieces + ([(x, hi)] if hi > x + 1e-9 else [])
+
+
+def _along(link: Link, siblings: list) -> list:
+    """Places beside a wire for its label: above, then below its horizontal segments (its
+    own parts before those it shares with wires of the same signal, the last segment first,
+    long ones before short), then beside its vertical segments."""
+    w, h = link.label_w, link.label_h
+    spots, pairs = [], list(zip(link.points, link.points[1:]))
+    spans = []
+    for a, b in reversed(pairs):
+        if abs(a[1] - b[1]) < 1e-9:
+            spans += [(False, lo, hi, a[1]) for lo, hi in _pieces(a, b, siblings)]
+            spans.append((True, *sorted((a[0], b[0])), a[1]))
+    spans.sort(key=lambda span: (span[2] - span[1] < w + 0.12, span[0]))
+    for _, lo, hi, y in spans:
+        short = hi - lo < w + 0.12
+        for frac in (0.5, 0.3, 0.7, 0.15, 0.85):
+            cx = lo + frac * (hi - lo)
+            if not short:
+                cx = min(max(cx, lo + w / 2 + 0.06), hi - w / 2 - 0.06)
+            for dy in (1, -1):
+                spots.append((cx, y + dy * (h / 2 + 0.05), short))
+    for a, b in pairs:
+        if abs(a[0] - b[0]) < 1e-9:
+            cy = (a[1] + b[1]) / 2
+            for dx in (1, -1):
+                spots.append((a[0] + dx * (w / 2 + 0.06), cy, 1))
+    return spots
