@@ -10,13 +10,15 @@ Batch axes come first; every function broadcasts over them.
   "position": mu = [x, y, z], J = dp/dq. "pose": mu = [x, y, z, rx, ry, rz], where
   (rx, ry, rz) = theta r is the rotation vector (angle times axis) of the end-effector rotation,
   and J is the geometric Jacobian [v; omega] = J qdot in the base frame. Its angular rows give
-  omega, not d(theta r)/dt, so close an orientation loop on `rotation_error(R_d, R)` or
-  `quaternion_error(Q_d, Q)`, not on a difference of rotation vectors.
+  omega, not d(theta r)/dt, so close an orientation loop on an orientation error
+  (`blocksim.rotations`, the PoseError and OrientationError blocks), not on a difference of
+  rotation vectors.
 - Presets (`PRESETS`: puma560, stanford, scara, ur5, panda): published DH tables, the same as
   roboticstoolbox-python's `models.DH` classes of that robot.
 
 Each model has `task` (the default task, from the `task:` key) and `configurations`, its named
 joint configurations (`qz`, `qr`, ...), also readable as attributes: `robot.qr`.
+`jacobian_hessian(q)` adds dJ/dq, in closed form (for gradients such as manipulability's).
 """
 
 from __future__ import annotations
@@ -26,9 +28,9 @@ import difflib
 import numpy as np
 
 from .errors import BlocksimError, ParameterError
+from .rotations import cross, rotation_vector, transform
 
-__all__ = ["Robot", "Planar", "DH", "PRESETS", "preset", "make_robot", "transform", "rotation_vector",
-           "rotation_error", "quaternion_from_rotation", "quaternion_error"]
+__all__ = ["Robot", "Planar", "DH", "PRESETS", "preset", "make_robot"]
 
 TASKS = ("position", "pose")
 DEG = np.pi / 180
@@ -46,6 +48,7 @@ class Robot:
     task: str = "position"
     configurations: dict[str, np.ndarray] = {}
     _sizes: dict[str, int]
+    _rows: dict[str, object]
 
     def task_size(self, task: str | None = None) -> int:
         """m, the length of mu for `task` (default: `self.task`)."""
@@ -74,6 +77,30 @@ class Robot:
         """J(q) of `task`, shape (..., m, n)."""
         raise NotImplementedError
 
+    def fkine_jacobian(self, q, task: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """T(q) and J(q) of `task` together (a DH chain makes both from one pass over its links)."""
+        return self.fkine(q), self.jacobian(q, task)
+
+    def jacobian_hessian(self, q, task: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """J (..., m, n) and H = dJ/dq (..., n, m, n), H[..., i, :, j] = dJ_j/dq_i, in closed form.
+
+        From the geometric Jacobian's columns [v_j; omega_j]: joint i turns (or shifts)
+        everything after it, so with a = min(i, j), b = max(i, j), d omega_j/dq_i =
+        omega_i x omega_j for i < j (else 0) and d v_j/dq_i = omega_a x v_b (Haviland and Corke,
+        "Manipulator differential kinematics", part I, 2023); a prismatic joint has omega = 0,
+        which makes the same formula hold for it. One Jacobian evaluation and n² cross products.
+        """
+        geometric = self.geometric_jacobian(q)
+        rows = self._rows[self._check_task(task)]
+        J = np.swapaxes(geometric, -1, -2)                             # (..., n, 6) columns
+        v, w = J[..., :3], J[..., 3:]
+        index = np.arange(self.n)
+        low, high = np.minimum.outer(index, index), np.maximum.outer(index, index)
+        linear = cross(w[..., low, :], v[..., high, :])
+        angular = cross(w[..., :, None, :], w[..., None, :, :]) * (index[:, None] < index)[..., None]
+        H = np.swapaxes(np.concatenate((linear, angular), axis=-1), -1, -2)   # (..., i, 6, j)
+        return geometric[..., rows, :], H[..., rows, :]
+
     def __getattr__(self, key):
         configurations = self.__dict__.get("configurations", {})
         if key in configurations:
@@ -95,6 +122,7 @@ class Planar(Robot):
     """
 
     _sizes = {"position": 2, "pose": 3}
+    _rows = {"position": [0, 1], "pose": [0, 1, 5]}                  # of the geometric Jacobian
 
     def __init__(self, links, qlim=None, name: str = "planar", task: str = "position"):
         self.links = np.asarray(links, dtype=float)
@@ -110,7 +138,12 @@ class Planar(Robot):
     def task_value(self, q, task: str | None = None) -> np.ndarray:
         """[x, y] = [cos c; sin c] l, c = cumsum(q); "pose" appends phi = c_n."""
         c = q @ self._cumsum
-        position = np.cos(c[..., None, :] - _COS_SIN) @ self.links
+        if c.ndim == 1:
+            position = np.cos(c[..., None, :] - _COS_SIN) @ self.links
+        else:  # batch axes (a sweep, a trace's samples): cos and sin apart, each product written
+            position = np.empty(c.shape[:-1] + (2,))  # into its place (fewer, longer numpy loops)
+            np.matmul(np.cos(c), self.links, out=position[..., 0])
+            np.matmul(np.sin(c), self.links, out=position[..., 1])
         if (task or self.task) == "position":
             return position
         self._check_task(task)
@@ -118,7 +151,13 @@ class Planar(Robot):
 
     def jacobian(self, q, task: str | None = None) -> np.ndarray:
         """dx/dq_i = -sum_{j>=i} l_j sin c_j, dy/dq_i = sum_{j>=i} l_j cos c_j; dphi/dq_i = 1."""
-        jac = np.cos((q @ self._cumsum)[..., None, :] - _MINUS_SIN_COS) @ self._tails
+        c = q @ self._cumsum
+        if c.ndim == 1:
+            jac = np.cos(c[..., None, :] - _MINUS_SIN_COS) @ self._tails
+        else:  # batch axes: as in task_value
+            jac = np.empty(c.shape[:-1] + (2, self.n))
+            np.matmul(np.sin(c), -self._tails, out=jac[..., 0, :])
+            np.matmul(np.cos(c), self._tails, out=jac[..., 1, :])
         if (task or self.task) == "position":
             return jac
         self._check_task(task)
@@ -154,6 +193,7 @@ class DH(Robot):
     """
 
     _sizes = {"position": 3, "pose": 6}
+    _rows = {"position": slice(0, 3), "pose": slice(0, 6)}
 
     def __init__(self, rows, joints: str | None = None, *, offsets=None, theta=None,
                  convention: str = "standard", base=None, tool=None, qlim=None,
@@ -174,32 +214,41 @@ class DH(Robot):
         self.task = task
         self.configurations = {"qz": np.zeros(self.n), **(configurations or {})}
         self._ca, self._sa = np.cos(self.alpha), np.sin(self.alpha)
+        self._C = self._coefficients()
+
+    def _coefficients(self) -> np.ndarray:
+        """C (4, n, 16): vec A_i = cos(theta_i) C_0 + sin(theta_i) C_1 + d_i C_2 + C_3."""
+        C = np.zeros((4, self.n, 4, 4))
+        ca, sa, a, one = self._ca, self._sa, self.a, 1.0
+        if self.modified:
+            entries = {0: {(0, 0): one, (1, 1): ca, (2, 1): sa}, 1: {(0, 1): -one, (1, 0): ca, (2, 0): sa},
+                       2: {(1, 3): -sa, (2, 3): ca}, 3: {(0, 3): a, (1, 2): -sa, (2, 2): ca, (3, 3): one}}
+        else:
+            entries = {0: {(0, 0): one, (1, 1): ca, (1, 2): -sa, (0, 3): a},
+                       1: {(0, 1): -ca, (0, 2): sa, (1, 0): one, (1, 3): a},
+                       2: {(2, 3): one}, 3: {(2, 1): sa, (2, 2): ca, (3, 3): one}}
+        for k, cells in entries.items():
+            for (row, column), value in cells.items():
+                C[k, :, row, column] = value
+        return C.reshape(4, self.n, 16)
 
     def link_transforms(self, q) -> np.ndarray:
-        """A_i(q_i) for every joint, shape (..., n, 4, 4)."""
+        """A_i(q_i) for every joint, shape (..., n, 4, 4); affine in cos theta, sin theta and d."""
         move = np.asarray(q, dtype=float) + self.offsets
         theta = self.theta + np.where(self.prismatic, 0.0, move)
         d = self.d + np.where(self.prismatic, move, 0.0)
-        ct, st, ca, sa, a = np.cos(theta), np.sin(theta), self._ca, self._sa, self.a
-        A = np.zeros(theta.shape + (4, 4))
-        A[..., 0, 0], A[..., 3, 3] = ct, 1.0
-        if self.modified:
-            A[..., 0, 1], A[..., 0, 3] = -st, a
-            A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = st * ca, ct * ca, -sa, -sa * d
-            A[..., 2, 0], A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = st * sa, ct * sa, ca, ca * d
-        else:
-            A[..., 0, 1], A[..., 0, 2], A[..., 0, 3] = -st * ca, st * sa, a * ct
-            A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = st, ct * ca, -ct * sa, a * st
-            A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = sa, ca, d
-        return A
+        C = self._C
+        A = np.cos(theta)[..., None] * C[0] + np.sin(theta)[..., None] * C[1] + d[..., None] * C[2] + C[3]
+        return A.reshape(theta.shape + (4, 4))
 
     def frames(self, q) -> np.ndarray:
         """T_0 = base, T_i = T_{i-1} A_i: shape (..., n + 1, 4, 4) (without the tool)."""
         A = self.link_transforms(q)
-        T = [np.broadcast_to(self.base, A.shape[:-3] + (4, 4))]
+        T = np.empty(A.shape[:-3] + (self.n + 1, 4, 4))
+        T[..., 0, :, :] = self.base
         for i in range(self.n):
-            T.append(T[-1] @ A[..., i, :, :])
-        return np.stack(T, axis=-3)
+            np.matmul(T[..., i, :, :], A[..., i, :, :], out=T[..., i + 1, :, :])
+        return T
 
     def fkine(self, q) -> np.ndarray:
         """T(q) = T_n tool, shape (..., 4, 4)."""
@@ -210,13 +259,19 @@ class DH(Robot):
         axes = frames[..., 1:, :, :] if self.modified else frames[..., :-1, :, :]
         z, p = axes[..., :3, 2], axes[..., :3, 3]
         p_end = (frames[..., -1, :, :] @ self.tool)[..., None, :3, 3]
-        linear = np.where(self.prismatic[:, None], z, np.cross(z, p_end - p))
+        linear = np.where(self.prismatic[:, None], z, cross(z, p_end - p))
         angular = np.where(self.prismatic[:, None], 0.0, z)
         return np.swapaxes(np.concatenate((linear, angular), axis=-1), -1, -2)
 
     def geometric_jacobian(self, q) -> np.ndarray:
         """J(q), shape (..., 6, n): [v; omega] = J qdot, in the base frame."""
         return self._jacobian_from(self.frames(q))
+
+    def fkine_jacobian(self, q, task: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """T(q) and J(q) of `task` from one evaluation of the frames."""
+        frames = self.frames(q)
+        return (frames[..., -1, :, :] @ self.tool,
+                self._jacobian_from(frames)[..., :self.task_size(task), :])
 
     def task_value(self, q, task: str | None = None) -> np.ndarray:
         """[x, y, z], or for "pose" [x, y, z, theta r] (rotation vector of R)."""
@@ -228,62 +283,6 @@ class DH(Robot):
     def jacobian(self, q, task: str | None = None) -> np.ndarray:
         """Geometric Jacobian rows [v] ("position") or [v; omega] ("pose"), shape (..., m, n)."""
         return self.geometric_jacobian(q)[..., :self.task_size(task), :]
-
-
-def transform(xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0)) -> np.ndarray:
-    """T = transl(xyz) Rz(yaw) Ry(pitch) Rx(roll), rpy = [roll, pitch, yaw] in radians."""
-    (cr, cp, cy), (sr, sp, sy) = np.cos(rpy), np.sin(rpy)
-    T = np.eye(4)
-    T[:3, :3] = [[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                 [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                 [-sp, cp * sr, cp * cr]]
-    T[:3, 3] = xyz
-    return T
-
-
-def quaternion_from_rotation(R) -> np.ndarray:
-    """Unit quaternion (w, x, y, z), w >= 0, of R (..., 3, 3) (Shepperd's method).
-
-    Row k of K is 4 q_k (w, x, y, z); the row with the largest diagonal entry is used.
-    """
-    R = np.moveaxis(np.asarray(R, dtype=float), (-2, -1), (0, 1))
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
-    K = np.moveaxis(np.array([
-        [1 + r00 + r11 + r22, r21 - r12, r02 - r20, r10 - r01],
-        [r21 - r12, 1 + r00 - r11 - r22, r01 + r10, r02 + r20],
-        [r02 - r20, r01 + r10, 1 - r00 + r11 - r22, r12 + r21],
-        [r10 - r01, r02 + r20, r12 + r21, 1 - r00 - r11 + r22],
-    ]), (0, 1), (-2, -1))
-    best = np.argmax(np.diagonal(K, axis1=-2, axis2=-1), axis=-1)
-    Q = np.take_along_axis(K, best[..., None, None], axis=-2)[..., 0, :]
-    Q = Q / np.linalg.norm(Q, axis=-1, keepdims=True)
-    return np.where(Q[..., :1] < 0, -Q, Q)
-
-
-def rotation_vector(R) -> np.ndarray:
-    """theta r, the angle-axis vector of R (..., 3, 3), theta in [0, pi]."""
-    Q = quaternion_from_rotation(R)
-    w, v = Q[..., 0], Q[..., 1:]
-    s = np.linalg.norm(v, axis=-1)
-    small = s < 1e-9
-    scale = np.where(small, 2.0 / w, 2.0 * np.arctan2(s, w) / np.where(small, 1.0, s))
-    return v * scale[..., None]
-
-
-def rotation_error(R_desired, R) -> np.ndarray:
-    """e_O = theta r, where R(theta, r) = R_d R^T (Siciliano 3.7.3), in the base frame, (..., 3).
-
-    The exact angle-axis vector on all of SO(3); Siciliano's e_O = r sin(theta) (eq. 3.84) has
-    the same direction and agrees to first order.
-    """
-    return rotation_vector(np.asarray(R_desired) @ np.swapaxes(np.asarray(R), -1, -2))
-
-
-def quaternion_error(Q_desired, Q) -> np.ndarray:
-    """e_O = eta eps_d - eta_d eps - S(eps_d) eps (Siciliano eq. 3.91), Q = (eta, eps), (..., 3)."""
-    Q_desired, Q = np.asarray(Q_desired, dtype=float), np.asarray(Q, dtype=float)
-    eta_d, eps_d, eta, eps = Q_desired[..., :1], Q_desired[..., 1:], Q[..., :1], Q[..., 1:]
-    return eta * eps_d - eta_d * eps - np.cross(eps_d, eps)
 
 
 PRESETS = {
@@ -421,6 +420,8 @@ def _make_planar(spec: dict, evaluate) -> Planar:
     links = _numbers(spec, "links", evaluate, (None,), "a list of link lengths")
     if links.size == 0:
         raise ParameterError("links", "links must have at least one length")
+    if links.size > 1000:  # Planar keeps n x n matrices: 10**5 links would need 80 GB
+        raise ParameterError("links", f"{links.size} links are too many (at most 1000)")
     for i, length in enumerate(links):
         if length <= 0:
             raise ParameterError("links", f"links[{i}] is {length:g}; link lengths must be positive")

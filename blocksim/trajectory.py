@@ -6,15 +6,16 @@ float or an array of any shape; each result has shape ``(*np.shape(t), profile.s
 
 Vector values are per component and a scalar applies to every component. Rest-to-rest
 profiles hold `start` before t = 0 and `goal` from t = duration on; `via` holds its first
-point before the first time and its last point after the last.
+point before the first time and its last point after the last. The pose profiles (pose_line,
+pose_quintic) move a spatial pose [x, y, z, theta r]; their vel is [p_dot, omega].
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from .errors import ParameterError
+from .rotations import quaternion_from_vector, quaternion_multiply, vector_from_quaternion
 
 
 def _clip(x, low, high):
@@ -260,6 +261,7 @@ class Via(Profile):
                                           f"times[{i}] = {self.times[i]:g}")
         self.points = points
         self.size = points.shape[1]
+        from scipy.interpolate import CubicSpline  # here: importing scipy takes a third of a second
         c = CubicSpline(self.times, points, axis=0, bc_type="clamped").c  # (4, count - 1, size)
         derivatives = np.array([3.0, 2.0, 1.0, 6.0, 2.0])[:, None, None] * c[[0, 1, 2, 0, 1]]
         self._coefficients = np.concatenate([c, derivatives])  # of pos, vel, acc, highest first
@@ -275,9 +277,78 @@ class Via(Profile):
                 (a1 * dt + a0) * inside)
 
 
-_PROFILES = {"setpoint": Setpoint, "sine": Sine, "circle": Circle, "line": Line, "cubic": Cubic,
-             "quintic": Quintic, "trapezoid": Trapezoid, "via": Via}
-PROFILES = tuple(_PROFILES)
+class PoseLine(Profile):
+    """A spatial pose [x, y, z, theta r] moved along a straight line, its orientation by slerp.
+
+    With s = t / duration (then 1): p = p_0 + (p_g - p_0) s and R = exp(s theta S(k)) R_0, where
+    theta k is the rotation vector of R_g R_0ᵀ (theta <= pi: the shorter way round), so pos =
+    [p, rotation vector of R]; vel = s_dot [p_g - p_0, theta k] = [p_dot, omega], omega the
+    angular velocity in the base frame (what JacobianInverse's pose rows take, not the
+    derivative of the rotation vector); acc = s_ddot [p_g - p_0, theta k]. `vmax` = [v, omega]
+    (or one value for both) sets duration = max(|p_g - p_0| / v, theta / omega) / max h'(s).
+    """
+
+    required = ("start", "goal")
+    optional = ("duration", "vmax")
+    shape = staticmethod(Line.shape)
+    peak = 1.0                                                    # max of h'(s)
+
+    def __init__(self, start, goal, duration=None, vmax=None):
+        self.start, self.goal = _vectors(start=start, goal=goal)
+        if self.start.size != 6:
+            raise ParameterError("start", f"a pose profile moves a spatial pose [x, y, z, rx, ry, "
+                                          f"rz]: 'start' has {self.start.size} components, not 6",
+                                 hint="for a planar pose [x, y, phi] use profile line or quintic")
+        self.size = 6
+        self._Q0 = quaternion_from_vector(self.start[3:])
+        relative = quaternion_multiply(quaternion_from_vector(self.goal[3:]),
+                                       self._Q0 * [1.0, -1.0, -1.0, -1.0])
+        self._delta = np.concatenate((self.goal[:3] - self.start[:3],
+                                      vector_from_quaternion(relative)))
+        hint = "give duration, or vmax: [v, omega], the largest linear and angular speed"
+        if duration is not None and vmax is not None:
+            raise ParameterError("vmax", "a pose profile takes 'duration' or 'vmax', not both",
+                                 hint=hint)
+        if duration is None and vmax is None:
+            raise ParameterError("duration", "a pose profile needs 'duration' or 'vmax'", hint=hint)
+        if duration is None:
+            (speeds,) = _vectors(vmax=vmax)
+            speeds = np.broadcast_to(speeds, (2,)) if speeds.size == 1 else speeds
+            if speeds.size != 2 or np.any(speeds <= 0):
+                raise ParameterError("vmax", f"'vmax' must be [v, omega], both positive, got "
+                                             f"{speeds.tolist()}")
+            distances = np.linalg.norm(self._delta[:3]), np.linalg.norm(self._delta[3:])
+            duration = self.peak * max(distances[0] / speeds[0], distances[1] / speeds[1])
+            if duration == 0:
+                raise ParameterError("goal", "'goal' is the same pose as 'start'",
+                                     hint="use profile setpoint to hold a pose")
+        self.duration = _scalar("duration", duration, positive=True)
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        moving = (t >= 0) & (t < self.duration)
+        h, h1, h2 = self.shape(_clip(t / self.duration, 0.0, 1.0))
+        h = np.asarray(h)[..., None]
+        turn = quaternion_from_vector(h * self._delta[3:])
+        pos = np.concatenate((self.start[:3] + h * self._delta[:3],
+                              vector_from_quaternion(quaternion_multiply(turn, self._Q0))), axis=-1)
+        return (pos, self._delta * ((h1 * moving) / self.duration)[..., None],
+                self._delta * ((h2 * moving) / self.duration ** 2)[..., None])
+
+
+class PoseQuintic(PoseLine):
+    """As pose_line, with s = 10 u³ - 15 u⁴ + 6 u⁵, u = t / duration: at rest at both ends."""
+
+    shape = staticmethod(Quintic.shape)
+    peak = 15.0 / 8.0
+
+
+_VECTOR_PROFILES = {"setpoint": Setpoint, "sine": Sine, "circle": Circle, "line": Line,
+                    "cubic": Cubic, "quintic": Quintic, "trapezoid": Trapezoid, "via": Via}
+_POSE_PROFILES = {"pose_line": PoseLine, "pose_quintic": PoseQuintic}
+PROFILES = tuple(_VECTOR_PROFILES)              # vel and acc are the derivatives of pos
+POSE_PROFILES = tuple(_POSE_PROFILES)           # spatial poses: vel = [p_dot, omega]
+_PROFILES = {**_VECTOR_PROFILES, **_POSE_PROFILES}
 
 
 def make_profile(profile: str, **values) -> Profile:

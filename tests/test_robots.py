@@ -1,4 +1,5 @@
-"""Tests of blocksim.robots: Jacobians against finite differences, batch shapes, published poses, errors."""
+"""Tests of blocksim.robots and blocksim.rotations: Jacobians against finite differences, batch shapes,
+published poses, rotation errors, bad input."""
 
 from __future__ import annotations
 
@@ -8,8 +9,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from blocksim.errors import ParameterError
-from blocksim.robots import (DH, PRESETS, Planar, make_robot, quaternion_error, quaternion_from_rotation,
-                             rotation_error, rotation_vector, transform)
+from blocksim.robots import DH, PRESETS, Planar, make_robot
+from blocksim.rotations import (cross, quaternion_error, quaternion_from_rotation, quaternion_from_vector,
+                                quaternion_multiply, rotation_error, rotation_matrix, rotation_vector,
+                                sine_error, transform, vector_from_quaternion)
 
 PI = np.pi
 INCH = 0.0254
@@ -104,6 +107,20 @@ def test_jacobian_of_each_task(name):
         np.testing.assert_allclose(model.jacobian(q, "pose"), central_difference(pose, q), atol=1e-7)
     else:
         np.testing.assert_allclose(model.jacobian(q, "pose"), model.geometric_jacobian(q), atol=0)
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_hessian_is_finite_difference_of_the_jacobian(name):
+    model = robot(MODELS[name])
+    q = random_q(model)
+    for task in ("position", "pose"):
+        J, H = model.jacobian_hessian(q, task)
+        expected = np.moveaxis(central_difference(lambda q: model.jacobian(q, task), q), -1, -3)
+        np.testing.assert_allclose(J, model.jacobian(q, task), atol=0)
+        np.testing.assert_allclose(H, expected, atol=1e-7)
+        T, J_together = model.fkine_jacobian(q, task)
+        np.testing.assert_allclose(T, model.fkine(q), atol=1e-15)
+        np.testing.assert_allclose(J_together, J, atol=1e-15)
 
 
 @pytest.mark.parametrize("name", MODELS)
@@ -316,6 +333,30 @@ def test_quaternion_error_is_the_vector_part_of_qd_q_inverse(v_desired, v):
     relative = quaternion_from_rotation(R_desired @ R.T)
     sign = np.sign(Q_desired @ Q) or 1.0           # scalar part of Q_d * Q^-1
     np.testing.assert_allclose(quaternion_error(Q_desired, Q), sign * relative[1:], atol=1e-9)
+
+
+@settings(max_examples=200, deadline=None)
+@given(rotation_vectors, rotation_vectors)
+def test_vectors_quaternions_and_products(v, u):
+    np.testing.assert_allclose(rotation_matrix(v), rodrigues(v), atol=1e-12)  # rodrigues: I below 1e-12
+    P, Q = quaternion_from_vector(v), quaternion_from_vector(u)
+    np.testing.assert_allclose(np.linalg.norm(P), 1.0, atol=1e-15)
+    np.testing.assert_allclose(rodrigues(vector_from_quaternion(P)), rodrigues(v), atol=1e-12)
+    np.testing.assert_allclose(rotation_matrix(vector_from_quaternion(quaternion_multiply(P, Q))),
+                               rodrigues(v) @ rodrigues(u), atol=1e-12)
+    np.testing.assert_allclose(cross(v, u), np.cross(v, u), atol=1e-15)
+    theta = np.linalg.norm(rotation_error(rodrigues(v), rodrigues(u)))
+    direction = rotation_error(rodrigues(v), rodrigues(u)) / max(theta, 1e-300)
+    np.testing.assert_allclose(sine_error(rodrigues(v), rodrigues(u)), np.sin(theta) * direction, atol=1e-12)
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-300, 1e-12, 1e-8, 1e-4])
+def test_small_rotations_are_exact(angle):
+    v = angle * np.array([0.6, 0.0, 0.8])
+    np.testing.assert_allclose(rotation_matrix(v), np.eye(3) + np.array(
+        [[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]]), atol=angle ** 2)
+    np.testing.assert_allclose(vector_from_quaternion(quaternion_from_vector(v)), v, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(rotation_vector(rotation_matrix(v)), v, rtol=1e-9, atol=1e-300)
 
 
 def test_rotation_functions_broadcast():

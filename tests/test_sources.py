@@ -6,7 +6,7 @@ import pytest
 from blocksim.block import REQUIRED
 from blocksim.blocks.sources import Clock, Constant, Step, TrajectoryPlanner
 from blocksim.errors import ParameterError
-from blocksim.trajectory import PROFILES, make_profile
+from blocksim.trajectory import POSE_PROFILES, PROFILES, make_profile
 
 T = np.linspace(-1.0, 3.0, 20).reshape(4, 5)
 CIRCLE = dict(center=np.array([1.0, 0.5]), radius=np.array(0.3), period=np.array(5.0))
@@ -23,8 +23,8 @@ def test_sources_have_no_inputs_and_document_their_equation(block):
 def test_planner_params_are_the_profile_values():
     profile, *values = TrajectoryPlanner.params
     assert (profile.name, profile.kind, profile.choices, profile.required) == (
-        "profile", "choice", PROFILES, True)
-    takes = {name for kind in PROFILES for name in _takes(kind)}
+        "profile", "choice", PROFILES + POSE_PROFILES, True)
+    takes = {name for kind in PROFILES + POSE_PROFILES for name in _takes(kind)}
     assert {p.name for p in values} == takes
     assert all(p.kind == "number" and p.default is None for p in values)
 

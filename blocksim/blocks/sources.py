@@ -6,7 +6,7 @@ import numpy as np
 
 from ..block import Block, Param, Port
 from ..errors import ParameterError
-from ..trajectory import PROFILES, make_profile
+from ..trajectory import POSE_PROFILES, PROFILES, make_profile
 
 _PROFILE_VALUES = (
     ("value", "setpoint: the position held"),
@@ -17,10 +17,11 @@ _PROFILE_VALUES = (
     ("center", "circle: the centre; components after the first two stay constant"),
     ("radius", "circle: the radius"),
     ("period", "circle: the time of one turn, s"),
-    ("start", "line, cubic, quintic, trapezoid: the position until t = 0"),
-    ("goal", "line, cubic, quintic, trapezoid: the position from t = duration on"),
-    ("duration", "line, cubic, quintic, trapezoid: the time of the move, s"),
-    ("vmax", "trapezoid: the cruise speed of the component that moves farthest (or blend)"),
+    ("start", "line, cubic, quintic, trapezoid, pose_*: the position (pose) until t = 0"),
+    ("goal", "line, cubic, quintic, trapezoid, pose_*: the position (pose) from t = duration on"),
+    ("duration", "line, cubic, quintic, trapezoid, pose_*: the time of the move, s"),
+    ("vmax", "trapezoid: the cruise speed of the component that moves farthest (or blend); "
+             "pose_*: [v, omega], the largest linear and angular speed (or duration)"),
     ("blend", "trapezoid: the time of each parabolic blend, s (or vmax)"),
     ("points", "via: the points, one row each"),
     ("times", "via: the strictly increasing times of the points, s"),
@@ -31,10 +32,12 @@ class TrajectoryPlanner(Block):
     """pos = profile(t), vel = d pos/dt, acc = d² pos/dt², exact (see blocksim.trajectory).
 
     Ports: (none) -> pos, vel, acc, each a vector of n, the length of the profile's vector values.
+    The pose profiles (pose_line, pose_quintic) give pos = [x, y, z, theta r] and vel = [p_dot,
+    omega], omega the angular velocity, as a pose task's Jacobian rows [v; omega] take it.
     """
 
     params = (Param("profile", "the kind of path, see blocksim.trajectory", kind="choice",
-                    choices=PROFILES),
+                    choices=PROFILES + POSE_PROFILES),
               *(Param(name, doc, default=None) for name, doc in _PROFILE_VALUES))
     equation = "pos = profile(t); vel = d pos/dt; acc = d² pos/dt²"
     inputs = ()
