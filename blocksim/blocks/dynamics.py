@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from ..block import Block, Param, Port
@@ -19,31 +21,38 @@ class Integrator(Block):
 
     def __init__(self, x0=0.0):
         self.x0 = np.asarray(x0, dtype=float)
+        self.shape = self.x0.shape  # of the signal; x0 has batch axes in front when batched
         self.inputs = (Port("in"),)
         self.outputs = (Port("out", feedthrough=False),)
 
     def initial_state(self):
-        return self.x0.reshape(-1)
+        return self.x0.reshape(self.x0.shape[:self.x0.ndim - len(self.shape)] + (-1,))
 
     def shapes(self, inputs):
-        if "in" in inputs and inputs["in"] != self.x0.shape:
-            raise ShapeError("in", f"Integrator with x0 of shape {self.x0.shape} takes an input "
+        if "in" in inputs and inputs["in"] != self.shape:
+            raise ShapeError("in", f"Integrator with x0 of shape {self.shape} takes an input "
                                    f"of that shape, got {inputs['in']}",
                              hint="give x0 the shape of the signal, e.g. x0: [0, 0]")
-        return {"out": self.x0.shape}
+        return {"out": self.shape}
 
     def output(self, t, x, u):
-        if self.x0.ndim == 1:
+        if len(self.shape) == 1:
             return {"out": x}
-        return {"out": x.reshape(x.shape[:-1] + self.x0.shape)}
+        return {"out": x.reshape(x.shape[:-1] + self.shape)}
 
     def derivative(self, t, x, u):
-        if self.x0.ndim == 1:
+        if len(self.shape) == 1:
             return u["in"]
-        return u["in"].reshape(u["in"].shape[:u["in"].ndim - self.x0.ndim] + (-1,))
+        return u["in"].reshape(u["in"].shape[:u["in"].ndim - len(self.shape)] + (-1,))
+
+    def batched(self, variants, batch):
+        """The initial values stacked over the batch axes."""
+        block = copy.copy(self)
+        block.x0 = np.stack([v.x0 for v in variants]).reshape(batch + self.shape)
+        return block
 
     def label(self):
-        return "∫"
+        return "$\\int$"
 
 
 class RobotKinematics(Block):
@@ -80,5 +89,13 @@ class RobotKinematics(Block):
     def derivative(self, t, x, u):
         return u["qdot"]
 
+    def batched(self, variants, batch):
+        """The initial joint positions stacked over the batch axes (one robot for all)."""
+        if any(v.robot is not self.robot for v in variants):
+            return None
+        block = copy.copy(self)
+        block.q0 = np.stack([v.q0 for v in variants]).reshape(batch + self.q0.shape)
+        return block
+
     def label(self):
-        return "robot"
+        return "Robot"

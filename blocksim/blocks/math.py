@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from ..block import Block, Param, Port, numbered_ports
@@ -71,6 +73,7 @@ class Gain(Block):
 
     def shapes(self, inputs):
         shape = inputs["in"]
+        self._signal = shape  # the axes a batch of scalar gains is spread over (batched)
         if self.gain.ndim == 0:
             return {"out": shape}
         n = self.gain.shape[-1]
@@ -82,8 +85,19 @@ class Gain(Block):
 
     def output(self, t, x, u):
         if self.is_matrix:
+            if self.gain.ndim > 2:  # a batch of matrices (a sweep)
+                return {"out": (self.gain @ u["in"][..., None])[..., 0]}
             return {"out": u["in"] @ self.gain.T}
         return {"out": self.gain * u["in"]}
+
+    def batched(self, variants, batch):
+        """The gains stacked over the batch axes; scalar ones spread over the signal's shape
+        (numpy multiplies arrays of one shape fastest)."""
+        gains = np.stack([v.gain for v in variants]).reshape(batch + self.gain.shape)
+        block = copy.copy(self)
+        block.gain = gains if self.gain.ndim else np.ascontiguousarray(np.broadcast_to(
+            gains.reshape(batch + (1,) * len(self._signal)), batch + self._signal))
+        return block
 
     def label(self):
         if self.gain.ndim == 0:

@@ -1,0 +1,512 @@
+"""Parameter sweeps: many variants of one diagram in one vectorised run, and their metrics.
+
+A swept value is a numpy array with more axes than the parameter it sets (`Gamma`,
+`gamma.gain`, `robot.q0`): its leading axes are batch axes, `(*batch, *shape)`, and the
+swept values broadcast against each other as numpy arrays do (a grid: give each its own axis).
+`prepare` makes every affected block once per variant, so each is checked as in a single
+run, then asks the block for one batched block computing them all (block rule 8); blocks
+that cannot are evaluated variant by variant. States and signals then carry the batch axes
+in front and one pass of the solver runs every variant.
+
+`grid` turns `--grid NAME=SPEC` items into such arrays (an outer product, flattened to one
+batch axis of variants), `run` runs them in chunks and reduces each variant's traces to the
+metrics of `sweep.csv`.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from . import expr
+from .block import Block
+from .blocks import CATALOGUE
+from .build import number, rebuild
+from .diagram import Diagram
+from .errors import DiagramError, DiagramErrors
+from .result import column_names
+from .spec import DiagramSpec, suggest
+
+BUDGET = 1 << 27  # floats of states and kept traces in one chunk of variants (1 GiB)
+SETTLE = 0.02     # the settling band: a fraction of the largest error
+
+
+def prepare(spec: DiagramSpec, overrides: Mapping[str, Any]) -> Diagram:
+    """The diagram with `overrides`; a batched one when some values carry batch axes."""
+    arrays = {k: v for k, v in overrides.items() if isinstance(v, np.ndarray) and v.ndim}
+    single = {k: v for k, v in overrides.items() if k not in arrays}
+    base = Diagram.from_spec(spec, single) if arrays else Diagram.from_spec(spec, overrides)
+    swept, batches, plain = {}, {}, {}
+    for name, value in arrays.items():
+        shape = own_shape(spec, base, name)
+        if value.ndim <= len(shape):
+            plain[name] = value
+        elif value.shape[value.ndim - len(shape):] != shape:
+            raise DiagramError(f"sweep '{name}': values of shape {value.shape} do not end in the "
+                               f"shape of '{name}', {shape}", file=spec.file,
+                               hint=f"give an array of shape (variants, {', '.join(map(str, shape))})"
+                               if shape else "give a 1-D array, one value per variant")
+        else:
+            swept[name] = value.astype(float)
+            batches[name] = value.shape[:value.ndim - len(shape)]
+    if plain:
+        single.update(plain)
+        base = Diagram.from_spec(spec, single)
+    if not swept:
+        return base
+    try:
+        batch = np.broadcast_shapes(*batches.values())
+    except ValueError:
+        shown = ", ".join(f"'{n}' {b}" for n, b in batches.items())
+        raise DiagramError(f"the sweeps' batch shapes do not broadcast: {shown}", file=spec.file,
+                           hint="give each swept value the same leading shape, or its own axis "
+                                "(values[:, None]) for a grid") from None
+    size = math.prod(batch)
+    flat = {name: np.broadcast_to(value, batch + value.shape[len(batches[name]):])
+            .reshape((size,) + value.shape[len(batches[name]):]) for name, value in swept.items()}
+    blocks, variants = _batched_blocks(spec, base, single, flat, batch)
+    diagram = base.batched(blocks, batch, variants)
+    diagram.overrides = dict(overrides)
+    return diagram
+
+
+def own_shape(spec: DiagramSpec, base: Diagram, name: str) -> tuple[int, ...]:
+    """The shape of the value `name` sets in one run; DiagramError when there is no such value."""
+    head, dot, key = name.partition(".")
+    if not dot:
+        if head not in spec.parameters:
+            raise DiagramError(f"sweep '{name}': the diagram has no parameter '{head}'",
+                               file=spec.file, hint=suggest(head, spec.parameters) or
+                               f"parameters: {', '.join(spec.parameters) or '(none)'}")
+        return np.shape(base.parameters[head])
+    if head in spec.blocks:
+        block = base.blocks[head]
+        params = {p.name: p for p in CATALOGUE[spec.blocks[head].type].params}
+        if key not in params:
+            raise DiagramError(f"sweep '{name}': block '{head}' ({block.type_name}) has no "
+                               f"parameter '{key}'", file=spec.file,
+                               line=spec.blocks[head].line, block=head,
+                               hint=suggest(key, params) or f"its parameters: {', '.join(params) or '(none)'}")
+        if params[key].kind != "number":
+            raise DiagramError(f"sweep '{name}': parameter '{key}' of block '{head}' is not a "
+                               "number; only numbers can be swept", file=spec.file,
+                               line=spec.blocks[head].params.line_of(key), block=head)
+        given = {**spec.blocks[head].params, **_block_overrides(base, head)}
+        if key in given:
+            return np.shape(number(given[key], base.parameters))
+        if hasattr(block, key):
+            return np.shape(getattr(block, key))
+        if params[key].default is not None:
+            return np.shape(params[key].default)
+        raise DiagramError(f"sweep '{name}': give '{key}' of block '{head}' a value in the file "
+                           "to sweep it", file=spec.file, line=spec.blocks[head].line, block=head)
+    if head in spec.robots:
+        entry = spec.robots[head]
+        if not isinstance(entry, dict) or key not in entry:
+            raise DiagramError(f"sweep '{name}': robot '{head}' has no '{key}' in the file",
+                               file=spec.file, line=spec.robots.line_of(head),
+                               hint=suggest(key, entry) if isinstance(entry, dict) else None)
+        return np.shape(number(entry[key], base.parameters))
+    raise DiagramError(f"sweep '{name}': the diagram has no parameter, block or robot '{head}'",
+                       file=spec.file, hint=suggest(head, [*spec.parameters, *spec.blocks,
+                                                           *spec.robots]))
+
+
+def _block_overrides(base: Diagram, block: str) -> dict:
+    prefix = f"{block}."
+    return {k[len(prefix):]: v for k, v in base.overrides.items() if k.startswith(prefix)}
+
+
+def _mentions(raw, names) -> bool:
+    """Whether a raw value (an expression, or a list of them) names any of `names`."""
+    if isinstance(raw, str):
+        return any(re.search(rf"(?<![\w.]){re.escape(n)}(?!\w)", raw) for n in names)
+    if isinstance(raw, (list, tuple)):
+        return any(_mentions(item, names) for item in raw)
+    if isinstance(raw, dict):
+        return any(_mentions(item, names) for item in raw.values())
+    return False
+
+
+def _affected(spec: DiagramSpec, single, swept) -> tuple[list[str], list[str]]:
+    """The blocks and robots whose values depend on the swept ones."""
+    names = {n for n in swept if "." not in n}
+    for name, raw in spec.parameters.items():
+        if name not in names and _mentions(single.get(name, raw), names):
+            names.add(name)
+    heads = {n.partition(".")[0] for n in swept if "." in n}
+    robots = [r for r, entry in spec.robots.items() if r in heads or _mentions(entry, names)]
+    blocks = []
+    for name, block_spec in spec.blocks.items():
+        kinds = {p.name: p.kind for p in CATALOGUE[block_spec.type].params}
+        given = {**block_spec.params, **{k.partition(".")[2]: v for k, v in single.items()
+                                         if k.startswith(f"{name}.")}}
+        if name in heads or any(kinds.get(k) == "number" and _mentions(v, names)
+                                or kinds.get(k) == "robot" and v in robots
+                                for k, v in given.items()):
+            blocks.append(name)
+    return blocks, robots
+
+
+def _batched_blocks(spec, base: Diagram, single, flat, batch):
+    """Each affected block made for every variant (`flat`: name -> (variants, *shape)), then
+    batched (rule 8) or looped over; and every variant's own blocks."""
+    blocks, robots = _affected(spec, single, flat)
+    if not blocks:
+        raise DiagramError(f"sweep {', '.join(repr(n) for n in flat)}: no block depends on "
+                           f"{'it' if len(flat) == 1 else 'them'}", file=spec.file,
+                           hint="sweep a parameter that a block or robot uses")
+    made = []
+    for j in range(math.prod(batch)):
+        values = {name: value[j] for name, value in flat.items()}
+        try:
+            made.append(rebuild(spec, _built(base), {**single, **values}, blocks, robots))
+        except DiagramErrors as errors:
+            shown = ", ".join(f"{n} = {_shown(v)}" for n, v in values.items())
+            for error in errors.errors:
+                error.message = f"sweep variant {j} ({shown}): {error.message}"
+            raise DiagramErrors(errors.errors) from None
+    shapes = {(s.block, s.port): s.shape for s in base.signals}
+    feeds = {(w.target, w.target_port): shapes[(w.source, w.source_port)] for w in base.wires}
+    result = {}
+    for name in blocks:
+        variants = [each[name] for each in made]
+        block = base.blocks[name].batched(variants, batch)
+        if block is None:
+            block = Variants(base.blocks[name], variants, batch,
+                             {p.name: feeds[(name, p.name)] for p in base.blocks[name].inputs},
+                             {p.name: shapes[(name, p.name)] for p in base.blocks[name].outputs})
+        result[name] = block
+    return result, made
+
+
+def _built(diagram: Diagram):
+    from .build import Built
+    return Built(diagram.spec, diagram.parameters, diagram.robots, diagram.blocks,
+                 list(diagram.wires), diagram.parameters_used)
+
+
+def _shown(value) -> str:
+    value = np.asarray(value)
+    return f"{float(value):g}" if value.ndim == 0 else str(np.round(value, 12).tolist())
+
+
+class Variants(Block):
+    """The variants of one block, one per point of the batch, evaluated one after another.
+
+    The fallback for a block type that cannot batch its parameters (rule 8): correct for any
+    block, at the cost of a Python loop over the variants in each evaluation.
+    """
+
+    def __init__(self, base: Block, variants: list[Block], batch: tuple[int, ...],
+                 inputs: dict[str, tuple], outputs: dict[str, tuple]):
+        self.type_name = base.type_name
+        self.inputs, self.outputs = base.inputs, base.outputs
+        self.variants, self.batch = variants, batch
+        self._in, self._out = inputs, outputs
+        self._size = base.state_size
+
+    def initial_state(self):
+        return np.stack([v.initial_state() for v in self.variants]).reshape(self.batch + (-1,))
+
+    def label(self):
+        return self.variants[0].label()
+
+    def _each(self, method, t, x, u):
+        """method(variant, t, x_j, u_j) for every variant j; t is a float, or an array of the
+        leading (time) axes followed by one 1 per batch axis."""
+        lead = np.shape(t)[:np.ndim(t) - len(self.batch)] if np.ndim(t) else ()
+        t = np.reshape(t, lead) if np.ndim(t) else t
+        inputs = {name: np.broadcast_to(u[name], lead + self.batch + shape).reshape(lead + (-1,) + shape)
+                  for name, shape in self._in.items() if name in u}  # none, for rule 4's outputs
+        states = (None if x is None else
+                  np.broadcast_to(x, lead + self.batch + x.shape[-1:]).reshape(lead + (-1, x.shape[-1])))
+        results = [method(variant, t, None if states is None else states[..., j, :],
+                          {name: value[(Ellipsis, j) + (slice(None),) * len(self._in[name])]
+                           for name, value in inputs.items()})
+                   for j, variant in enumerate(self.variants)]
+        return lead, results
+
+    def output(self, t, x, u):
+        lead, results = self._each(lambda v, t, x, u: v.output(t, x, u), t, x, u)
+        return {name: np.stack([np.broadcast_to(r[name], lead + shape) for r in results],
+                               axis=len(lead)).reshape(lead + self.batch + shape)
+                for name, shape in self._out.items()}
+
+    def derivative(self, t, x, u):
+        lead, results = self._each(lambda v, t, x, u: v.derivative(t, x, u), t, x, u)
+        return np.stack([np.broadcast_to(r, lead + (self._size,)) for r in results],
+                        axis=len(lead)).reshape(lead + self.batch + (self._size,))
+
+
+@dataclass
+class Grid:
+    """Swept values as one batch axis of variants: `values[name]` is (variants, *shape)."""
+
+    names: list[str]
+    values: dict[str, np.ndarray]
+    points: tuple[int, ...]
+    texts: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def size(self) -> int:
+        return math.prod(self.points)
+
+    def chunk(self, start: int, stop: int) -> dict[str, np.ndarray]:
+        return {name: value[start:stop] for name, value in self.values.items()}
+
+
+def grid(spec: DiagramSpec, base: Diagram, items) -> Grid:
+    """`NAME=VALUES` items as the outer product of their points (the first varies slowest).
+
+    VALUES is START:STOP:COUNT (COUNT evenly spaced values, both ends included; START and
+    STOP may be vectors), or an expression whose leading axis lists the points, e.g.
+    `[1, 2, 5]`, `linspace(1, 20, 100)`, `[[0.3, 1.2], [0.5, 1.0]]` for a vector parameter.
+    """
+    names, points, texts = [], [], {}
+    for item in items:
+        name, equals, text = str(item).partition("=")
+        name, text = name.strip(), text.strip()
+        if not equals or not name or not text:
+            raise DiagramError(f"--grid {item!r}: expected NAME=VALUES",
+                               hint="e.g. --grid Gamma=1:20:1000 or "
+                                    "--grid 'robot.q0=[[0.3, 1.2], [0.5, 1.0]]'")
+        if name in texts:
+            raise DiagramError(f"--grid {name}: given twice", hint="give each parameter one --grid")
+        shape = own_shape(spec, base, name)
+        names.append(name)
+        texts[name] = text
+        points.append(_points(name, text, shape, base.parameters))
+    counts = tuple(len(p) for p in points)
+    values = {}
+    for axis, (name, value) in enumerate(zip(names, points)):
+        placed = value.reshape((1,) * axis + (len(value),) + (1,) * (len(names) - axis - 1)
+                               + value.shape[1:])
+        values[name] = np.broadcast_to(placed, counts + value.shape[1:]).reshape(
+            (math.prod(counts),) + value.shape[1:])
+    return Grid(names, values, counts, texts)
+
+
+def _points(name: str, text: str, shape: tuple, parameters) -> np.ndarray:
+    """The points of one grid, (count, *shape); DiagramError naming the grid when wrong."""
+    parts = text.split(":")
+    example = "[[0.3, 1.2], [0.5, 1.0]]" if shape else "[1, 2, 5]"
+    try:
+        if len(parts) == 3:
+            start, stop, count = (expr.evaluate_value(p.strip(), parameters) for p in parts)
+            if np.ndim(count) or count != int(count) or count < 1:
+                raise DiagramError(f"COUNT must be a whole number >= 1, not {_shown(count)}")
+            for which, end in (("START", start), ("STOP", stop)):
+                if np.shape(end) != shape:
+                    raise DiagramError(f"{which} has shape {np.shape(end)}, but '{name}' has shape "
+                                       f"{shape}")
+            return np.linspace(start, stop, int(count))
+        if len(parts) != 1:
+            raise DiagramError("expected START:STOP:COUNT or a list of values")
+        value = np.asarray(expr.evaluate_value(text, parameters), dtype=float)
+    except DiagramError as error:
+        raise DiagramError(f"--grid {name}={text}: {error.message}",
+                           hint=error.hint or f"e.g. --grid {name}=1:20:100 or --grid "
+                                              f"'{name}={example}'") from None
+    if value.shape == shape:
+        return value[None]
+    if value.ndim == len(shape) + 1 and value.shape[1:] == shape and len(value):
+        return value
+    wanted = f"a value of shape {shape}" if shape else "a number"
+    raise DiagramError(f"--grid {name}: values of shape {value.shape} are not a list of "
+                       f"{wanted} (the shape of '{name}')",
+                       hint=f"give one {'row' if shape else 'number'} per point, e.g. "
+                            f"--grid '{name}={example if shape else '1:20:100'}'")
+
+
+def error_signal(diagram: Diagram, name: str | None = None) -> str:
+    """The signal whose size the metrics measure: `name`, else the output of the first Sum
+    that takes a TrajectoryPlanner's `pos` (the tracking error of the lecture's schemes)."""
+    known = {s.name for s in diagram.signals}
+    if name is not None:
+        if name not in known:
+            raise DiagramError(f"--metric-signal {name}: the diagram has no signal '{name}'",
+                               file=diagram.file,
+                               hint=suggest(name, known) or f"signals: {', '.join(sorted(known))}")
+        return name
+    planners = {n for n, b in diagram.blocks.items() if b.type_name == "TrajectoryPlanner"}
+    for block in diagram.spec.blocks:
+        if diagram.blocks[block].type_name == "Sum" and any(
+                w.target == block and w.source in planners and w.source_port == "pos"
+                for w in diagram.wires):
+            return f"{block}.out"
+    raise DiagramError("no error signal to measure: no Sum block takes a TrajectoryPlanner's pos",
+                       file=diagram.file, hint="name one with --metric-signal BLOCK.PORT")
+
+
+def speed_signal(diagram: Diagram) -> str | None:
+    """The joint velocity command: the signal into the first RobotKinematics' qdot, if any."""
+    for w in diagram.wires:
+        if diagram.blocks[w.target].type_name == "RobotKinematics" and w.target_port == "qdot":
+            return w.source_signal
+    return None
+
+
+def metrics(t, error, speed=None, settle: float = SETTLE) -> dict[str, np.ndarray]:
+    """Per variant, from traces (samples, variants, *shape): the size |e| of the error at the
+    end, its RMS over time, its largest value, the settling time (from then on |e| stays
+    within `settle` of its largest value; nan when it never does), and the peak joint speed."""
+    samples, variants = error.shape[:2]
+    flat = error.reshape(samples, variants, -1)
+    square = np.einsum("svi,svi->sv", flat, flat)  # |e|^2 (a sum over a short last axis is slow)
+    norm = np.sqrt(square)
+    largest = norm.max(axis=0)
+    outside = norm > settle * largest
+    last = samples - 1 - np.argmax(outside[::-1], axis=0)
+    settling = np.where(~outside.any(axis=0), t[0], t[np.minimum(last + 1, samples - 1)])
+    settling = np.where(outside[-1], np.nan, settling)
+    table = {"final_error": norm[-1], "rms_error": np.sqrt(square.mean(axis=0)),
+             "max_error": largest, "settling_time": settling}
+    if speed is not None:
+        flat = speed.reshape(samples, variants, -1)  # max |qdot| without a copy of |qdot|
+        table["peak_joint_speed"] = np.maximum(flat.max(axis=0), -flat.min(axis=0)).max(axis=-1)
+    return table
+
+
+@dataclass(frozen=True)
+class Job:
+    """What every chunk of a sweep runs: the diagram, its fixed overrides, the run settings."""
+
+    spec: DiagramSpec
+    overrides: dict
+    settings: dict
+    error: str
+    speed: str | None
+    keep_traces: bool = False
+
+
+def run_chunk(job: Job, values: Mapping[str, np.ndarray], progress=None) -> dict:
+    """One chunk of variants in one batched run: its metrics and, if kept, its traces."""
+    diagram = prepare(job.spec, {**job.overrides, **values})
+    keep = None if job.keep_traces else [s for s in (job.error, job.speed) if s]
+    result = diagram.run(**job.settings, progress=progress, signals=keep)
+    speed = result[job.speed] if job.speed else None
+    return {"t": result.t, "metrics": metrics(result.t, result[job.error], speed),
+            "traces": dict(result.traces) if job.keep_traces else None,
+            "wall_time": result.wall_time}
+
+
+def chunk_size(diagram: Diagram, job: Job, variants: int) -> int:
+    """Variants per chunk: as many as keep their states and kept traces within BUDGET floats."""
+    settings = {**{k: getattr(diagram.settings, k) for k in ("t_final", "dt", "log_every")},
+                **{k: v for k, v in job.settings.items() if v is not None and
+                   k in ("t_final", "dt", "log_every")}}
+    samples = int(settings["t_final"] / settings["dt"]) // int(settings["log_every"]) + 2
+    kept = [s for s in diagram.signals if job.keep_traces or s.name in (job.error, job.speed)]
+    per_variant = samples * (diagram.x0.shape[-1] + sum(math.prod(s.shape) for s in kept))
+    return max(1, min(variants, BUDGET // max(1, per_variant)))
+
+
+def gather(parts: list[dict], grid: Grid) -> dict:
+    """The chunks' results, in order, as one table of variants (and traces, if kept)."""
+    table = {"variant": np.arange(grid.size)}
+    for name in grid.names:
+        value = grid.values[name]
+        for column, index in zip(column_names(name, value.shape[1:]), np.ndindex(*value.shape[1:])):
+            table[column] = value[(slice(None),) + index]
+    for key in parts[0]["metrics"]:
+        table[key] = np.concatenate([p["metrics"][key] for p in parts])
+    traces = None
+    if parts[0]["traces"] is not None:
+        traces = {"t": parts[0]["t"], **{name: np.concatenate([p["traces"][name] for p in parts],
+                                                              axis=1)
+                                         for name in parts[0]["traces"]}}
+    return {"table": table, "traces": traces}
+
+
+def write(out, table: dict, traces: dict | None, info: dict):
+    """sweep.csv (one row per variant), sweep.json and, if kept, traces.npz, each atomically."""
+    import json
+    from pathlib import Path
+
+    from .files import atomic_path, write_text
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if traces is not None:
+        with atomic_path(out / "traces.npz") as path:
+            with open(path, "wb") as handle:
+                np.savez(handle, **traces)
+    names = list(table)
+    with atomic_path(out / "sweep.csv") as path:
+        with open(path, "w", newline="") as handle:
+            handle.write(",".join(names) + "\n")
+            columns = [table[n].tolist() for n in names]  # floats as repr: shortest exact text
+            handle.writelines(",".join(map(repr, row)) + "\n" for row in zip(*columns))
+    write_text(out / "sweep.json", json.dumps(info, indent=2) + "\n")
+    return out
+
+
+def run(diagram: Diagram, items, settings: Mapping[str, Any] | None = None,
+        metric_signal: str | None = None, keep_traces: bool = False, chunk: int | None = None,
+        address: str | None = None, workers: int | None = None, progress=None) -> dict:
+    """Sweep `diagram` over the `--grid` items: every variant's parameters and metrics in
+    `table` (one entry per variant, in grid order), `traces` when kept, and `info`.
+
+    Locally the variants run in chunks that fit in memory (one, usually); with `address` or
+    `workers`, chunks run on a dask.distributed cluster (see blocksim.distributed).
+    `progress(done, total, unit)` is told how the run advances ("step" or "variant").
+    """
+    import hashlib
+    import time
+
+    from . import __version__
+    points = grid(diagram.spec, diagram, items)
+    settings = {k: v for k, v in (settings or {}).items() if v is not None}
+    job = Job(diagram.spec, dict(diagram.overrides), settings, error_signal(diagram, metric_signal),
+              speed_signal(diagram), keep_traces)
+    whole = prepare(diagram.spec, {**job.overrides, **points.values})  # every variant checked
+    distributed = bool(address or workers)
+    size = chunk or chunk_size(diagram, job, points.size)
+    if distributed and not chunk:
+        size = min(size, -(-points.size // (4 * (workers or 1) if not address else 8)))
+    bounds = [(start, min(start + size, points.size)) for start in range(0, points.size, size)]
+    started = time.perf_counter()
+    if distributed:
+        from . import distributed as dask
+        client = dask.client(address, workers)
+        try:
+            done = [0]
+
+            def tick(count):
+                done[0] += count
+                if progress is not None:
+                    progress(done[0], points.size, "variant")
+            parts = dask.map_chunks(client, run_chunk, job, [points.chunk(a, b) for a, b in bounds],
+                                    tick)
+        finally:
+            dask.close(client)
+    elif len(bounds) == 1:
+        steps = None if progress is None else (lambda k, total: progress(k, total, "step"))
+        keep = None if keep_traces else [s for s in (job.error, job.speed) if s]
+        result = whole.run(**settings, progress=steps, signals=keep)
+        parts = [{"t": result.t, "metrics": metrics(result.t, result[job.error],
+                                                    result[job.speed] if job.speed else None),
+                  "traces": dict(result.traces) if keep_traces else None}]
+    else:
+        parts = []
+        for a, b in bounds:
+            parts.append(run_chunk(job, points.chunk(a, b)))
+            if progress is not None:
+                progress(b, points.size, "variant")
+    wall = time.perf_counter() - started
+    gathered = gather(parts, points)
+    text = diagram.spec.text or ""
+    gathered["info"] = {
+        "diagram": diagram.spec.file, "sha256": hashlib.sha256(text.encode("utf-8")).hexdigest(),
+        "grids": points.texts, "points": list(points.points), "variants": points.size,
+        "overrides": {k: str(v) for k, v in job.overrides.items()},
+        "settings": {k: getattr(whole.settings, k) for k in ("t_final", "dt", "solver", "rtol",
+                                                             "atol", "log_every")} | settings,
+        "metric_signal": job.error, "speed_signal": job.speed, "settle_band": SETTLE,
+        "chunks": len(bounds), "cluster": address or (f"local, {workers} workers" if workers else None),
+        "wall_time": round(wall, 6), "blocksim_version": __version__}
+    return gathered
