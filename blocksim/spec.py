@@ -1,8 +1,12 @@
 """Diagram files: safe YAML -> plain data with the line of every key, block and wire.
 
 Nothing here evaluates a value; `build` does that. The YAML is read with a SafeLoader
-(no tags that construct Python objects), duplicate keys are an error, and a file whose
-aliases would expand to more than MAX_NODES values is refused before it is constructed.
+(no tags that construct Python objects), duplicate keys are an error, and a diagram file is
+untrusted input, so reading one is bounded: a file of more than MAX_BYTES is refused unread,
+one of more than MAX_NODES values as soon as the parser has seen that many, and one whose
+aliases would expand to more than MAX_NODES values before it is constructed. (The pure-Python
+parser takes about 20 us a value, so no file keeps it busy for more than about a second.)
+At most MAX_ERRORS errors are collected; the rest are not looked for.
 """
 
 from __future__ import annotations
@@ -16,7 +20,9 @@ import yaml
 
 from .errors import DiagramError, DiagramErrors
 
-MAX_NODES = 200_000
+MAX_BYTES = 1_000_000
+MAX_NODES = 20_000
+MAX_ERRORS = 50
 SECTIONS = ("version", "title", "description", "parameters", "robots", "simulation", "blocks",
             "wires")
 NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
@@ -44,6 +50,12 @@ class MarkedList(list):
         super().__init__(*args)
         self.line = line
         self.lines: list[int] = []
+
+
+def shown(value) -> str:
+    """`repr(value)` cut to 80 characters: messages quote what a file holds, however long."""
+    text = repr(value)
+    return text if len(text) <= 80 else text[:76] + "...'"
 
 
 def suggest(name: str, choices) -> str | None:
@@ -87,7 +99,45 @@ class DiagramSpec:
 
 
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that builds Marked mappings and MarkedLists and refuses duplicate keys."""
+    """SafeLoader that builds Marked mappings and MarkedLists, refuses duplicate keys, and stops
+    composing after MAX_NODES values."""
+
+    nodes = 0
+
+    def compose_node(self, parent, index):
+        self.nodes += 1
+        if self.nodes > MAX_NODES:
+            raise DiagramError(f"the file has more than {MAX_NODES} values",
+                               line=self.peek_event().start_mark.line + 1,
+                               hint="a diagram holds parameters, blocks and wires, not data sets")
+        return super().compose_node(parent, index)
+
+    def construct_object(self, node, deep=False):
+        """As SafeLoader's; a value no constructor can make (an int of 5000 digits, the date
+        2001-13-45) is a DiagramError at its line."""
+        try:
+            return super().construct_object(node, deep)
+        except DiagramError:
+            raise
+        except (ArithmeticError, ValueError, TypeError) as exc:
+            what = shown(node.value) if isinstance(node.value, str) else node.tag
+            raise DiagramError(f"cannot read the value {what}: {str(exc).split(';')[0]}",
+                               line=node.start_mark.line + 1) from None
+
+
+class Errors(list):
+    """The errors of one file, up to MAX_ERRORS: adding the last one raises them all."""
+
+    def __init__(self, file: str | None = None):
+        super().__init__()
+        self.file = file
+
+    def append(self, error: DiagramError) -> None:
+        super().append(error)
+        if len(self) >= MAX_ERRORS:
+            super().append(DiagramError(f"{MAX_ERRORS} errors: stopped looking for more",
+                                        file=self.file, hint="fix these first"))
+            raise DiagramErrors(list(self))
 
 
 def _construct_mapping(loader, node):
@@ -136,13 +186,18 @@ def _expanded_size(node, sizes: dict[int, int]) -> int:
 
 def parse_yaml(text: str, file: str) -> Any:
     """The YAML document in `text`, with line marks; DiagramError on any problem."""
-    loader = _Loader(text)
+    try:
+        loader = _Loader(text)
+    except yaml.reader.ReaderError as exc:
+        raise DiagramError(f"the file holds the control character #x{exc.character:04x}",
+                           file=file, line=text.count("\n", 0, exc.position) + 1,
+                           hint="a diagram file is plain text: remove it") from None
     try:
         node = loader.get_single_node()
         if node is None:
             raise DiagramError("the file is empty", file=file,
                                hint="a diagram needs at least 'blocks:' and 'wires:'")
-        if _expanded_size(node, {}) > MAX_NODES:
+        if _expanded_size(node, {}) > MAX_NODES:  # only aliases can make it more than composed
             raise DiagramError(f"the file expands to more than {MAX_NODES} values",
                                file=file, line=1, hint="YAML aliases nested inside each other "
                                "multiply; write the values out")
@@ -196,8 +251,11 @@ def from_data(top: Any, file: str = "<diagram>", text: str | None = None) -> Dia
     if not isinstance(top, dict):
         raise DiagramError("a diagram file must be a mapping with 'blocks:' and 'wires:'",
                            file=file, line=1)
-    top = marked(top)
-    errors: list[DiagramError] = []
+    try:
+        top = marked(top)
+    except RecursionError:
+        raise DiagramError("the diagram is nested too deeply to read", file=file) from None
+    errors = Errors(file)
     for key in top:
         if key not in SECTIONS:
             errors.append(DiagramError(f"unknown section '{key}'", file=file,
@@ -215,7 +273,7 @@ def from_data(top: Any, file: str = "<diagram>", text: str | None = None) -> Dia
     spec.simulation = _section(top, "simulation", Marked, errors, file)
     for key in spec.parameters:
         if not isinstance(key, str) or not NAME.match(key):
-            errors.append(DiagramError(f"parameter name {key!r} is not a name", file=file,
+            errors.append(DiagramError(f"parameter name {shown(key)} is not a name", file=file,
                                        line=spec.parameters.line_of(key),
                                        hint="names are letters, digits and _, not starting with a digit"))
     blocks = _section(top, "blocks", Marked, errors, file)
@@ -224,7 +282,7 @@ def from_data(top: Any, file: str = "<diagram>", text: str | None = None) -> Dia
     for name, body in blocks.items():
         line = blocks.line_of(name)
         if not isinstance(name, str) or not NAME.match(name):
-            errors.append(DiagramError(f"block name {name!r} is not a name", file=file, line=line,
+            errors.append(DiagramError(f"block name {shown(name)} is not a name", file=file, line=line,
                                        hint="names are letters, digits and _, not starting with a digit"))
             continue
         if not isinstance(body, dict) or "type" not in body:
@@ -246,7 +304,7 @@ def from_data(top: Any, file: str = "<diagram>", text: str | None = None) -> Dia
         line = wires.lines[index] if index < len(wires.lines) else None
         match = WIRE.match(text) if isinstance(text, str) else None
         if not match:
-            errors.append(DiagramError(f"wire {text!r} is not of the form 'source.port -> "
+            errors.append(DiagramError(f"wire {shown(text)} is not of the form 'source.port -> "
                                        "destination.port'", file=file, line=line,
                                        hint="e.g. - planner.pos -> error.in1"))
             continue
@@ -260,8 +318,12 @@ def read(path) -> DiagramSpec:
     """The diagram file at `path`, parsed and laid out; DiagramError when it can't be."""
     file = str(path)
     try:
-        with open(path, encoding="utf-8") as handle:
-            text = handle.read()
+        with open(path, "rb") as handle:
+            data = handle.read(MAX_BYTES + 1)
+        if len(data) > MAX_BYTES:
+            raise DiagramError(f"the file is larger than {MAX_BYTES} bytes", file=file,
+                               hint="a diagram holds parameters, blocks and wires, not data sets")
+        text = data.decode("utf-8")
     except FileNotFoundError:
         raise DiagramError("no such file", file=file,
                            hint="check the path; shipped diagrams are under diagrams/") from None
