@@ -16,6 +16,10 @@ Rules every block follows (the simulator relies on each):
    them (`...`, `@`, `einsum`). `t` is a float or an array that broadcasts against the batch axes;
    a block with no inputs and no state returns outputs of shape `(*t.shape, *shape)`.
 7. A block never writes into its inputs, its state, or its parameters; it may return views.
+8. `batched(variants, batch)` (optional) returns one block that computes all `variants` of
+   this one (the same type, made with other parameter values: a sweep) at once, their
+   parameters stacked with batch axes `batch` in front; None (the default) when it cannot,
+   and the simulator then evaluates the variants one by one.
 """
 
 from __future__ import annotations
@@ -25,7 +29,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .errors import ParameterError
+
 REQUIRED = object()
+MAX_PORTS = 1000  # inputs or outputs of one block
 
 
 @dataclass(frozen=True)
@@ -43,7 +50,7 @@ class Param:
 
     kind: "number" (a number, list, matrix or expression, passed as a float ndarray),
     "text" (a string), "choice" (one of `choices`), "robot" (a name in `robots:`, passed as
-    the model), "any" (a number or a string, e.g. a list of points).
+    the model), "flag" (true or false), "any" (a number or a string, e.g. a list of points).
     """
 
     name: str
@@ -96,7 +103,14 @@ class Block:
         """What the block computes, in a few characters, for pictures (e.g. 'J⁻¹(q)')."""
         return self.type_name
 
+    def batched(self, variants: list["Block"], batch: tuple[int, ...]) -> "Block | None":
+        """One block computing every variant of this one at once (rule 8), or None."""
+        return None
+
 
 def numbered_ports(prefix: str, count: int, **kwargs) -> tuple[Port, ...]:
     """`in1 ... inN` (or `out1 ...`): the ports of blocks with a variable number of them."""
+    if count > MAX_PORTS:  # a diagram file is untrusted: 10**7 ports would take minutes
+        raise ParameterError(None, f"{count} ports '{prefix}1 ...' are too many "
+                                   f"(at most {MAX_PORTS})")
     return tuple(Port(f"{prefix}{i}", **kwargs) for i in range(1, count + 1))

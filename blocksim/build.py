@@ -13,9 +13,14 @@ from . import expr
 from .blocks import CATALOGUE
 from .errors import DiagramError, DiagramErrors, ParameterError
 from .robots import make_robot
-from .spec import DiagramSpec, Marked, suggest
+from .spec import DiagramSpec, Errors, Marked, shown, suggest
 
 BLOCK_EXTRAS = ("layout", "label")
+FAILED = object()          # in place of a robot that could not be made (its error is reported)
+
+
+class _Reported(Exception):
+    """A value names a part whose own error is already reported: say nothing more."""
 
 
 @dataclass(frozen=True)
@@ -53,11 +58,11 @@ class Built:
 
 
 class _Collector:
-    """Gathers the errors of one file, each placed at its line."""
+    """Gathers the errors of one file, each placed at its line (up to spec.MAX_ERRORS)."""
 
     def __init__(self, file: str):
         self.file = file
-        self.errors: list[DiagramError] = []
+        self.errors = Errors(file)
 
     def add(self, message: str, line=None, block=None, port=None, hint=None):
         self.errors.append(DiagramError(message, file=self.file, line=line, block=block,
@@ -123,6 +128,7 @@ def make_robots(spec: DiagramSpec, parameters, overrides, errors: _Collector):
         if not isinstance(body, dict):
             errors.add(f"robot '{name}' needs a mapping, e.g. {{model: planar, links: [1, 1]}}",
                        line=line)
+            robots[name] = FAILED
             continue
         entry = dict(body, **overrides.get(name, {}))
         try:
@@ -130,8 +136,10 @@ def make_robots(spec: DiagramSpec, parameters, overrides, errors: _Collector):
         except ParameterError as exc:
             key_line = body.line_of(exc.param) if isinstance(body, Marked) else line
             errors.place(exc, f"robot '{name}': ", key_line)
+            robots[name] = FAILED
         except DiagramError as exc:
             errors.place(exc, f"robot '{name}': ", line)
+            robots[name] = FAILED
     return robots
 
 
@@ -141,17 +149,20 @@ def _convert(param, raw, parameters, robots):
         return number(raw, parameters)
     if param.kind == "robot":
         if not isinstance(raw, str) or raw not in robots:
-            raise ParameterError(param.name, f"unknown robot {raw!r}",
+            raise ParameterError(param.name, f"unknown robot {shown(raw)}",
                                  hint=suggest(raw, robots) or
                                  f"robots: {', '.join(robots) or '(none: add a robots: section)'}")
+        if robots[raw] is FAILED:
+            raise _Reported()
         return robots[raw]
     if param.kind == "flag":
         flag = {"true": True, "false": False}.get(raw.lower(), raw) if isinstance(raw, str) else raw
         if not isinstance(flag, bool):
-            raise ParameterError(param.name, f"'{param.name}' must be true or false, not {raw!r}")
+            raise ParameterError(param.name,
+                                 f"'{param.name}' must be true or false, not {shown(raw)}")
         return flag
     if not isinstance(raw, str):
-        raise ParameterError(param.name, f"'{param.name}' must be text, not {raw!r}")
+        raise ParameterError(param.name, f"'{param.name}' must be text, not {shown(raw)}")
     if param.kind == "choice" and raw not in param.choices:
         raise ParameterError(param.name, f"'{param.name}' must be one of "
                                          f"{', '.join(param.choices)}, not '{raw}'",
@@ -189,6 +200,8 @@ def make_block(name: str, block_spec, parameters, robots, overrides, errors: _Co
             continue
         try:
             kwargs[param.name] = _convert(param, given[param.name], parameters, robots)
+        except _Reported:
+            ok = False
         except DiagramError as exc:
             ok = False
             errors.place(exc, f"block '{name}': {param.name}: " if not isinstance(exc, ParameterError)
@@ -278,19 +291,21 @@ def build(spec: DiagramSpec, overrides: Mapping[str, Any] | None = None) -> Buil
     parameters = evaluate_parameters(spec, parameter_overrides, errors)
     if len(parameters) < len(spec.parameters):
         errors.raise_if_any()
-    robots = make_robots(spec, parameters, robot_overrides, errors)
-    blocks = {}
-    for name, block_spec in spec.blocks.items():
-        block = make_block(name, block_spec, parameters, robots, block_overrides, errors)
-        if block is not None:
-            blocks[name] = block
+    with np.errstate(all="ignore"):  # a block set up with an overflow is named when it outputs it
+        robots = make_robots(spec, parameters, robot_overrides, errors)
+        blocks = {}
+        for name, block_spec in spec.blocks.items():
+            block = make_block(name, block_spec, parameters, robots, block_overrides, errors)
+            if block is not None:
+                blocks[name] = block
     wires = resolve_wires(spec, blocks, errors)
     errors.raise_if_any()
     used = dict(parameters)
     for name, values in block_overrides.items():
         kinds = {param.name: param.kind for param in blocks[name].params}
         for key, value in values.items():
-            used[f"{name}.{key}"] = number(value, parameters) if kinds[key] == "number" else value
+            used[f"{name}.{key}"] = (number(value, parameters) if kinds.get(key) == "number"
+                                     else value)  # BLOCK_EXTRAS (label, layout) have no kind
     for name, values in robot_overrides.items():
         for key, value in values.items():
             try:
@@ -298,3 +313,21 @@ def build(spec: DiagramSpec, overrides: Mapping[str, Any] | None = None) -> Buil
             except DiagramError:
                 used[f"{name}.{key}"] = value  # a text field, such as the model's name
     return Built(spec, parameters, robots, blocks, wires, used)
+
+
+def rebuild(spec: DiagramSpec, built: Built, overrides: Mapping[str, Any], blocks, robots=()):
+    """The named `blocks` (and `robots`) made anew with `overrides`, the rest of `built` kept:
+    one variant of a sweep. DiagramErrors with all that is wrong."""
+    parameter_overrides, block_overrides, robot_overrides = split_overrides(spec, overrides)
+    errors = _Collector(spec.file)
+    parameters = (evaluate_parameters(spec, parameter_overrides, errors) if parameter_overrides
+                  else built.parameters)
+    errors.raise_if_any()
+    models = dict(built.robots)
+    if robots:
+        made = make_robots(spec, parameters, robot_overrides, errors)
+        models.update((name, made[name]) for name in robots if name in made)
+    made = {name: make_block(name, spec.blocks[name], parameters, models, block_overrides, errors)
+            for name in blocks}
+    errors.raise_if_any()
+    return made

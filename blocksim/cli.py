@@ -1,10 +1,13 @@
-"""The `blocksim` command: run, validate, blocks. Errors become `error: FILE:LINE: ...` lines
-on stderr and exit codes (0 done, 1 the simulation failed, 2 the diagram or command is wrong);
-never a traceback."""
+"""The `blocksim` command: run, sweep, validate, draw, blocks. Errors become
+`error: FILE:LINE: ...` lines on stderr and exit codes (0 done, 1 the simulation failed, 2 the
+diagram or command is wrong); never a traceback."""
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
+from contextlib import contextmanager
 from pathlib import Path
 
 import click
@@ -47,6 +50,25 @@ def _progress(total_hint: int):
     return update, bar
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+@contextmanager
+def _interruptible():
+    """SIGTERM stops what runs inside as Ctrl-C (SIGINT) does, by KeyboardInterrupt, so a run
+    stopped either way keeps its traces; the handler before is back afterwards."""
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGTERM) is signal.SIG_IGN):
+        yield
+        return
+    before = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL if before is None else before)
+
+
 class _Group(click.Group):
     """Turns every blocksim error into its message and exit code."""
 
@@ -64,6 +86,14 @@ class _Group(click.Group):
             ctx.exit(130)
         except (click.exceptions.Exit, click.ClickException, SystemExit):
             raise
+        except OSError as error:  # a disk full, a folder not writable: not a bug
+            where = f"{error.filename}: " if error.filename else ""
+            click.echo(f"error: {where}{error.strerror or error}", err=True)
+            ctx.exit(1)
+        except MemoryError:
+            click.echo("error: out of memory; keep fewer samples (--log-every N) or shorten "
+                       "t_final", err=True)
+            ctx.exit(1)
         except Exception as error:  # a bug of blocksim's: still one line, never a traceback
             click.echo(f"error: internal error: {type(error).__name__}: {error}; please report "
                        "it with the diagram file", err=True)
@@ -86,17 +116,27 @@ def main():
 @click.option("--dt", type=float, help="step of fixed-step solvers and sample interval [s]")
 @click.option("--solver", help="euler, rk4, rk45, rk23, dop853, radau, bdf, lsoda")
 @click.option("--log-every", type=int, help="keep every N-th sample in the traces")
+@click.option("--force", is_flag=True, help="run even when the traces would not fit in the "
+              "memory available")
 @click.option("--no-plots", is_flag=True, help="write traces and run.json only")
-def run(diagram, out, sets, t_final, dt, solver, log_every, no_plots):
+@click.option("--report", is_flag=True, help="also write report.html: the picture, the "
+              "settings, final values and interactive plots of every wire, in one offline file")
+@click.option("--animate", is_flag=True, help="also write plots/<robot>.gif: the planar arm "
+              "moving along its path")
+def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, report, animate):
     """Simulate DIAGRAM and write traces.csv, traces.npz, run.json and plots/ into OUT."""
     model = _load(diagram, _overrides(sets))
+    if animate:
+        from .animate import arms
+        arms(model)  # a DiagramError (exit 2) before simulating when there is no planar arm
     out = Path(out) if out else Path("runs") / Path(diagram).stem
-    steps = round((t_final or model.settings.t_final) / (dt or model.settings.dt))
-    progress, bar = _progress(steps)
+    steps = (t_final or model.settings.t_final) / (dt or model.settings.dt)
+    progress, bar = _progress(round(steps) if 0 < steps < 2 ** 52 else None)
     failure = None
     try:
-        result = model.run(t_final=t_final, dt=dt, solver=solver, log_every=log_every,
-                           progress=progress)
+        with _interruptible():
+            result = model.run(t_final=t_final, dt=dt, solver=solver, log_every=log_every,
+                               progress=progress, force=force)
     except SimulationError as error:
         failure, result = error, error.partial
     finally:
@@ -109,6 +149,12 @@ def run(diagram, out, sets, t_final, dt, solver, log_every, no_plots):
     result.save(out)
     if not no_plots and len(result.t):
         result.plot(out=out / "plots")
+    if animate and len(result.t):
+        from .animate import animate as write_gifs
+        write_gifs(result, out / "plots")
+    if report:
+        from .report import write_report
+        write_report(result, out / "report.html")
     if failure is not None:
         kept = f"up to t = {result.t[-1]:g} s" if len(result.t) else "(none were computed)"
         click.echo(f"the traces {kept} are in {out}/", err=True)
@@ -129,8 +175,83 @@ def validate(diagram, sets):
 
 
 @main.command()
+@click.argument("diagram")
+@click.option("-o", "--out", type=click.Path(dir_okay=False),
+              help="the picture, FIGURE.svg or FIGURE.png (default <diagram stem>.svg)")
+@click.option("--set", "sets", multiple=True, metavar="NAME=VALUE", help="as for run")
+def draw(diagram, out, sets):
+    """Draw DIAGRAM as the lecture draws it: blocks left to right, feedback underneath."""
+    from .draw import draw as draw_picture
+    model = _load(diagram, _overrides(sets))
+    out = draw_picture(model, out or f"{Path(diagram).stem}.svg")
+    click.echo(f"{Path(diagram).name}: {len(model.blocks)} blocks, {len(model.wires)} wires "
+               f"-> {out}")
+
+
+@main.command()
 @click.argument("type_name", required=False, metavar="[TYPE]")
 def blocks(type_name):
     """The block catalogue, or one block type's ports, parameters and equation."""
     from .catalogue import describe, overview
     click.echo(describe(type_name) if type_name else overview())
+
+
+@main.command()
+@click.argument("diagram")
+@click.option("--grid", "grids", multiple=True, required=True, metavar="NAME=VALUES",
+              help="sweep NAME (Gamma, gamma.gain, robot.q0) over VALUES: START:STOP:COUNT or "
+                   "a list such as [1, 2, 5]; several --grid sweep every combination")
+@click.option("-o", "--out", type=click.Path(file_okay=False), help="output folder "
+              "(default runs/<diagram stem>-sweep/)")
+@click.option("--set", "sets", multiple=True, metavar="NAME=VALUE", help="as for run, in every variant")
+@click.option("--t-final", type=float, help="simulated time [s]")
+@click.option("--dt", type=float, help="step of fixed-step solvers and sample interval [s]")
+@click.option("--solver", help="euler, rk4, rk45, rk23, dop853, radau, bdf, lsoda")
+@click.option("--metric-signal", metavar="BLOCK.PORT", help="the error the metrics measure "
+              "(default: the output of the Sum that takes the planner's pos)")
+@click.option("--keep-traces", is_flag=True, help="also write traces.npz: every signal, "
+              "shape (samples, variants, *signal shape)")
+@click.option("--dask", "address", metavar="ADDRESS", help="run chunks of variants on the "
+              "dask.distributed scheduler at ADDRESS (tcp://HOST:8786)")
+@click.option("--workers", type=click.IntRange(min=1), help="run chunks of variants on a local "
+              "dask cluster of N worker processes")
+@click.option("--chunk", type=click.IntRange(min=1), help="variants per batched run "
+              "(default: as many as fit in memory; with dask, a few chunks per worker)")
+def sweep(diagram, grids, out, sets, t_final, dt, solver, metric_signal, keep_traces, address,
+          workers, chunk):
+    """Run every variant of DIAGRAM over the --grid values in vectorised batches; write
+    sweep.csv (one row per variant: its parameters, final and RMS error, settling time, peak
+    joint speed) and sweep.json into OUT."""
+    from .sweep import run as run_sweep, write
+    if address and workers:
+        raise DiagramError("--dask and --workers: give one", hint="--dask ADDRESS uses a running "
+                           "cluster; --workers N starts one here")
+    model = _load(diagram, _overrides(sets))
+    out = Path(out) if out else Path("runs") / f"{Path(diagram).stem}-sweep"
+    bars = {}
+
+    def progress(done, total, unit):
+        if unit not in bars:
+            bars[unit] = _bar(total, unit)
+        if bars[unit] is not None and (done % 1000 == 0 or done == total or unit == "variant"):
+            bars[unit].update(done - bars[unit].n)
+    try:
+        swept = run_sweep(model, grids, {"t_final": t_final, "dt": dt, "solver": solver},
+                          metric_signal, keep_traces, chunk, address, workers, progress)
+    finally:
+        for bar in bars.values():
+            if bar is not None:
+                bar.close()
+    write(out, swept["table"], swept["traces"], swept["info"])
+    info = swept["info"]
+    click.echo(f"{Path(diagram).name}: {info['variants']} variants "
+               f"({' x '.join(map(str, info['points']))}) in {info['wall_time']:.3f} s -> "
+               f"{out}/sweep.csv")
+
+
+def _bar(total: int, unit: str):
+    """A tqdm bar on a terminal, shown once the sweep has run for 2 s; None otherwise."""
+    if not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+    return tqdm(total=total, delay=2.0, unit=unit, unit_scale=True, leave=False)

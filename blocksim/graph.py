@@ -80,7 +80,8 @@ def signal_shapes(blocks: dict, wires, order, file: str, lines: dict) -> dict[tu
     for name in order:
         if not blocks[name].feedthrough:
             check(name, {})
-    for name in order:
+    # blocks with state last: they may be fed by blocks that come after them in the order
+    for name in sorted(order, key=lambda name: not blocks[name].feedthrough):
         sources = [(port.name, feeds[(name, port.name)]) for port in blocks[name].inputs]
         if all((w.source, w.source_port) in shapes for _, w in sources):
             check(name, {port: shapes[(w.source, w.source_port)] for port, w in sources})

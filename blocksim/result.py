@@ -5,20 +5,80 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
+import math
+import os
 import platform
 from pathlib import Path
 
 import numpy as np
 
-from .errors import SimulationError
-from .files import atomic_path, write_text
+from .errors import DiagramError, SimulationError
+from .files import atomic_paths
 from .spec import suggest
 
-CHUNK = 1024
+MAX_STEPS = 2 ** 52        # beyond, k dt and (k + 1) dt are no longer different floats
+IMPLICIT = ("radau", "bdf", "lsoda")  # they keep n x n Jacobians (and factors) of the state
+CSV_ROWS = 10_000          # rows of traces.csv formatted at a time
+
+
+def available_memory() -> int | None:
+    """Bytes a run may still allocate: the system's MemAvailable, within any cgroup limit."""
+    found = []
+    try:
+        with open("/proc/meminfo") as handle:
+            found += [int(line.split()[1]) * 1024 for line in handle
+                      if line.startswith("MemAvailable:")]
+    except (OSError, ValueError, IndexError):
+        try:
+            found.append(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+        except (ValueError, OSError, AttributeError):
+            pass
+    try:
+        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
+        if limit != "max":
+            found.append(int(limit) - int(Path("/sys/fs/cgroup/memory.current").read_text()))
+    except (OSError, ValueError):
+        pass
+    return min(found) if found else None
+
+
+def _size(count: float) -> str:
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if count >= scale:
+            return f"{count / scale:.3g} {unit}"
+    return f"{count:.0f} bytes"
+
+
+def check_memory(settings, signals, x0, batch=(), force: bool = False, file=None) -> None:
+    """DiagramError, before anything is allocated, for a run that cannot keep what it computes.
+
+    A run keeps its time grid, and at every kept sample its state and the kept signals, as
+    float64: (steps + 1 + samples (states + values)) 8 bytes, plus the n x n Jacobians of an
+    implicit solver. More than the memory available is refused unless `force`; more than
+    MAX_STEPS steps always is.
+    """
+    steps = settings.t_final / settings.dt
+    if not steps < MAX_STEPS:
+        raise DiagramError(f"simulation: t_final / dt = {steps:.3g} steps are too many (at most "
+                           f"{MAX_STEPS:.3g})", file=file,
+                           hint="give a longer dt or a shorter t_final")
+    samples = math.ceil(steps) // settings.log_every + 1
+    values = math.prod(batch) * sum(math.prod(s.shape) for s in signals) + np.size(x0)
+    jacobians = 3 * np.size(x0) ** 2 if settings.solver in IMPLICIT else 0
+    needed = 8 * (steps + 1 + samples * values + jacobians)
+    available = available_memory()
+    if force or available is None or needed <= available:
+        return
+    every = settings.log_every * math.ceil(8 * samples * values / max(available / 2, 1))
+    raise DiagramError(
+        f"the run would keep {_size(needed)}: {samples} samples of {values} values, "
+        f"8 bytes each; only {_size(available)} of memory is available", file=file,
+        hint=f"keep every {every}-th sample with --log-every {every} (log_every: {every} under "
+             "simulation:), shorten t_final, or run it anyway with --force")
 
 
 class Traces:
-    """Every signal at the sample instants, filled in chunks from the values a run computed."""
+    """The kept signals at the sample instants, filled a block of consecutive samples at a time."""
 
     def __init__(self, signals, grid, log_every: int = 1):
         self.signals = signals
@@ -26,28 +86,16 @@ class Traces:
         self.times = grid[::log_every]
         self.arrays: list[np.ndarray] | None = None
         self.count = 0
-        self.pending: list[tuple] = []
 
-    def add(self, k: int, values) -> None:
-        """Keep the values of sample k (references: blocks never change arrays they return)."""
-        if k % self.log_every:
-            return
-        self.pending.append(tuple(values))
-        if len(self.pending) >= CHUNK:
-            self._flush(check=True)
-
-    def _flush(self, check: bool) -> None:
-        if not self.pending:
-            return
+    def extend(self, columns, check: bool = True) -> None:
+        """Keep the next samples: one array (samples, *batch, *shape) per signal, in order."""
         if self.arrays is None:
-            self.arrays = [np.empty((len(self.times),) + np.shape(v)) for v in self.pending[0]]
-        rows, self.pending = self.pending, []
-        columns = [np.stack([row[j] for row in rows]) for j in range(len(self.arrays))]
+            self.arrays = [np.empty((len(self.times),) + column.shape[1:]) for column in columns]
         if check:
             self._check(columns)
         for array, column in zip(self.arrays, columns):
             array[self.count:self.count + len(column)] = column
-        self.count += len(rows)
+        self.count += len(columns[0]) if columns else 0
 
     def _check(self, columns) -> None:
         """SimulationError at the first sample where a signal is not finite (first in order)."""
@@ -65,13 +113,6 @@ class Traces:
                               block=culprit.block, port=culprit.port,
                               time=float(self.times[self.count]),
                               hint="the traces up to that instant are kept")
-
-    def finish(self, check: bool = True) -> None:
-        self._flush(check)
-
-    def last_time(self) -> float | None:
-        done = self.count + len(self.pending)
-        return float(self.times[done - 1]) if done else None
 
     def as_dict(self) -> dict[str, np.ndarray]:
         if self.arrays is None:
@@ -95,7 +136,8 @@ def _jsonable(value):
 
 
 class Result:
-    """The traces of one run: `t`, `result["block.port"]` of shape (samples, *signal shape)."""
+    """The traces of one run: `t`, `result["block.port"]` of shape (samples, *signal shape);
+    of a batched run (a sweep, `batch` the shape of its variants), (samples, *batch, *shape)."""
 
     def __init__(self, diagram, settings, traces: Traces, wall_time: float, error=None):
         self.diagram = diagram
@@ -104,6 +146,7 @@ class Result:
         self.traces = traces.as_dict()
         self.shapes = {s.name: s.shape for s in diagram.signals}
         self.scopes = diagram.scopes
+        self.batch = diagram.batch
         self.wall_time = wall_time
         self.error = error
         self.status = ("done" if error is None else
@@ -144,6 +187,7 @@ class Result:
             "log_every": settings.log_every,
             "steps": len(settings.grid()) - 1,
             "samples": int(len(self.t)),
+            **({"batch": list(self.batch)} if self.batch else {}),
             "signals": {name: list(shape) for name, shape in self.shapes.items()},
             "status": self.status,
             "error": None if self.error is None else str(self.error),
@@ -153,27 +197,35 @@ class Result:
             "numpy": np.__version__,
         }
 
-    def table(self) -> tuple[list[str], np.ndarray]:
-        """Column names and a (samples, columns) array: t, then every signal component."""
-        names, columns = ["t"], [self.t[:, None]]
+    def table(self, rows=slice(None)) -> tuple[list[str], np.ndarray]:
+        """Column names and a (samples, columns) array: t, then every signal component (of the
+        samples `rows`, all by default)."""
+        t = self.t[rows]
+        names, columns = ["t"], [t[:, None]]
         for name, trace in self.traces.items():
             names += column_names(name, self.shapes[name])
-            columns.append(trace.reshape(len(self.t), int(np.prod(self.shapes[name]))))
-        return names, np.hstack(columns) if columns else np.empty((0, 1))
+            columns.append(trace[rows].reshape(len(t), int(np.prod(self.shapes[name]))))
+        return names, np.hstack(columns)
 
     def save(self, out) -> Path:
-        """traces.csv, traces.npz and run.json into `out`, each written atomically."""
+        """traces.csv, traces.npz and run.json into `out` (a batched run: traces.npz and
+        run.json; its rows would not fit a table). All are written under temporary names, then
+        renamed into place, run.json last: a failure on the way leaves the files there were."""
         out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        names, table = self.table()
-        with atomic_path(out / "traces.csv") as path:
-            with open(path, "w", newline="") as handle:
-                csv.writer(handle).writerow(names)
-                np.savetxt(handle, table, fmt="%.17g", delimiter=",")
-        with atomic_path(out / "traces.npz") as path:
-            with open(path, "wb") as handle:
+        names = ["traces.npz", "run.json"] if self.batch else [
+            "traces.csv", "traces.npz", "run.json"]
+        info = json.dumps(self.info(), indent=2) + "\n"
+        with atomic_paths(*(out / name for name in names)) as paths:
+            files = dict(zip(names, paths))
+            if "traces.csv" in files:
+                with open(files["traces.csv"], "w", newline="") as handle:
+                    csv.writer(handle).writerow(self.table(slice(0))[0])
+                    for start in range(0, len(self.t), CSV_ROWS):  # a copy of CSV_ROWS at a time
+                        rows = self.table(slice(start, start + CSV_ROWS))[1]
+                        np.savetxt(handle, rows, fmt="%.17g", delimiter=",")
+            with open(files["traces.npz"], "wb") as handle:
                 np.savez(handle, t=self.t, **self.traces)
-        write_text(out / "run.json", json.dumps(self.info(), indent=2) + "\n")
+            files["run.json"].write_text(info, encoding="utf-8")
         return out
 
     def plot(self, names=None, out=None):

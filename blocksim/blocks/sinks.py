@@ -29,4 +29,4 @@ class Scope(Block):
         return {}
 
     def label(self):
-        return "scope"
+        return "Scope"
