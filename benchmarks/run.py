@@ -86,8 +86,8 @@ def checks(outputs) -> list[str]:
             _, logs = outputs[f"{kind} {loop} loop"]
             gap = max(float(np.abs(mine[name] - trace).max()) for name, trace in logs.items())
             lines.append(f"{kind}: blocksim and the {loop} loop agree to {gap:.1e} on every wire")
-    lines.append(f"task rk45: largest error against the closed form {task_space_law(outputs['task blocksim rk45']):.1e}"
-                 " (target <= 5e-7)")
+    law = task_space_law(outputs["task blocksim rk45"])
+    lines.append(f"task rk45: largest error against the closed form {law:.1e} (target <= 5e-7)")
     sweep, task = outputs["task sweep 1000"], blocksim.load(TASK)
     gains = np.linspace(1.0, 20.0, VARIANTS)
     gap = 0.0

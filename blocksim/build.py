@@ -151,7 +151,7 @@ def _convert(param, raw, parameters, robots):
         if not isinstance(raw, str) or raw not in robots:
             raise ParameterError(param.name, f"unknown robot {shown(raw)}",
                                  hint=suggest(raw, robots) or
-                                 f"robots: {', '.join(robots) or '(none: add a robots: section)'}")
+                                 f"robots: {', '.join(map(str, robots)) or '(none: add a robots: section)'}")
         if robots[raw] is FAILED:
             raise _Reported()
         return robots[raw]

@@ -186,7 +186,7 @@ class Diagram:
                                           hint=_nonfinite_hint(step, step.u))
         if len(parts) == 1:
             return parts[0]
-        return np.concatenate(np.broadcast_arrays(*parts), axis=-1)
+        return _joined(parts)
 
     def _loop_function(self, solver: str, grid, values: list, keep=()):
         """f(t, x) for the solver's loop: the signals of time alone looked up, the rest computed.
@@ -218,7 +218,7 @@ class Diagram:
         steps = self._path + self._stateful
         names = {"rows": rows, "values": values, "evaluate": evaluate, "timed": timed,
                  "refill": refill, "tables": tables, "span": span, "steps": steps,
-                 "failure": self._failure, "np": np}
+                 "failure": self._failure, "joined": _joined}
         code = ["def f(t, x):",
                 "    row = rows.get(t)",
                 "    if row is None:",
@@ -251,7 +251,7 @@ class Diagram:
         code += ["    except Exception as exc:",
                  "        raise failure(exc, steps[n], t) from None",
                  f"    return {rates[0]}" if len(rates) == 1 else
-                 f"    return np.concatenate(np.broadcast_arrays({', '.join(rates)}), axis=-1)"]
+                 f"    return joined(({', '.join(rates)},))"]
         exec(compile("\n".join(code), f"<loop of {self.file}>", "exec"), names)
         return names["f"]
 
@@ -289,7 +289,8 @@ class Diagram:
         rows = max(1, ELEMENTS // (widest * max(1, math.prod(self.batch))))
         times = traces.times
         kept = min((len(v) for v in taken.values()), default=0) if taken else 0
-        starts = sorted({*range(traces.count, count, rows), *([kept] if traces.count < kept < count else [])})
+        starts = sorted({*range(traces.count, count, rows),
+                         *([kept] if traces.count < kept < count else [])})
         for start, stop in zip(starts, starts[1:] + [count]):
             loop = {k: v[start:stop] for k, v in taken.items()} if stop <= kept else None
             try:
@@ -331,8 +332,8 @@ class Diagram:
         known = {s.name for s in self.signals}
         for name in names:
             if name not in known:
-                raise DiagramError(f"no signal '{name}'", file=self.file,
-                                   hint=suggest(name, known) or f"signals: {', '.join(sorted(known))}")
+                raise DiagramError(f"no signal '{name}'", file=self.file, hint=suggest(name, known)
+                                   or f"signals: {', '.join(sorted(known))}")
         return tuple(s for s in self.signals if s.name in set(names))
 
     def run(self, t_final=None, dt=None, solver=None, set=None, rtol=None, atol=None,
@@ -414,7 +415,6 @@ class Diagram:
             raise error
         return result
 
-
     def _run_variants(self, settings: Settings, traces: Traces, progress) -> Result:
         """The variants of a batch one by one, their traces stacked; a failure names the variant."""
         started = time.perf_counter()
@@ -434,6 +434,12 @@ class Diagram:
         traces.extend([np.stack([r[s.name] for r in runs], axis=1).reshape(
             (len(traces.times),) + self.batch + s.shape) for s in traces.signals], check=False)
         return Result(self, settings, traces, time.perf_counter() - started)
+
+
+def _joined(parts) -> np.ndarray:
+    """The blocks' derivatives side by side on the last axis, their batch axes broadcast."""
+    batch = np.broadcast_shapes(*(np.shape(p)[:-1] for p in parts))
+    return np.concatenate([np.broadcast_to(p, batch + np.shape(p)[-1:]) for p in parts], axis=-1)
 
 
 def _nonfinite_hint(step, u) -> str:

@@ -28,7 +28,8 @@ def client(address: str | None = None, workers: int | None = None):
             return Client(address, timeout=10)
         except (OSError, TimeoutError) as error:
             raise DiagramError(f"--dask {address}: cannot reach the scheduler ({error})",
-                               hint="check the address (tcp://HOST:8786) and that the scheduler runs") from None
+                               hint="check the address (tcp://HOST:8786) and that the "
+                                    "scheduler runs") from None
     cluster = LocalCluster(n_workers=workers or 1, threads_per_worker=1, processes=True,
                            host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
     return Client(cluster)

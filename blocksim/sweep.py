@@ -48,8 +48,9 @@ def prepare(spec: DiagramSpec, overrides: Mapping[str, Any]) -> Diagram:
         elif value.shape[value.ndim - len(shape):] != shape:
             raise DiagramError(f"sweep '{name}': values of shape {value.shape} do not end in the "
                                f"shape of '{name}', {shape}", file=spec.file,
-                               hint=f"give an array of shape (variants, {', '.join(map(str, shape))})"
-                               if shape else "give a 1-D array, one value per variant")
+                               hint="give an array of shape (variants, "
+                                    f"{', '.join(map(str, shape))})" if shape else
+                                    "give a 1-D array, one value per variant")
         else:
             swept[name] = value.astype(float)
             batches[name] = value.shape[:value.ndim - len(shape)]
@@ -90,7 +91,8 @@ def own_shape(spec: DiagramSpec, base: Diagram, name: str) -> tuple[int, ...]:
             raise DiagramError(f"sweep '{name}': block '{head}' ({block.type_name}) has no "
                                f"parameter '{key}'", file=spec.file,
                                line=spec.blocks[head].line, block=head,
-                               hint=suggest(key, params) or f"its parameters: {', '.join(params) or '(none)'}")
+                               hint=suggest(key, params)
+                               or f"its parameters: {', '.join(params) or '(none)'}")
         if params[key].kind != "number":
             raise DiagramError(f"sweep '{name}': parameter '{key}' of block '{head}' is not a "
                                "number; only numbers can be swept", file=spec.file,
@@ -160,11 +162,11 @@ def _batched_blocks(spec, base: Diagram, single, flat, batch):
         raise DiagramError(f"sweep {', '.join(repr(n) for n in flat)}: no block depends on "
                            f"{'it' if len(flat) == 1 else 'them'}", file=spec.file,
                            hint="sweep a parameter that a block or robot uses")
-    made = []
+    made, built = [], _built(base)
     for j in range(math.prod(batch)):
         values = {name: value[j] for name, value in flat.items()}
         try:
-            made.append(rebuild(spec, _built(base), {**single, **values}, blocks, robots))
+            made.append(rebuild(spec, built, {**single, **values}, blocks, robots))
         except DiagramErrors as errors:
             shown = ", ".join(f"{n} = {_shown(v)}" for n, v in values.items())
             for error in errors.errors:
@@ -221,10 +223,12 @@ class Variants(Block):
         leading (time) axes followed by one 1 per batch axis."""
         lead = np.shape(t)[:np.ndim(t) - len(self.batch)] if np.ndim(t) else ()
         t = np.reshape(t, lead) if np.ndim(t) else t
-        inputs = {name: np.broadcast_to(u[name], lead + self.batch + shape).reshape(lead + (-1,) + shape)
+        inputs = {name: np.broadcast_to(u[name], lead + self.batch + shape)
+                  .reshape(lead + (-1,) + shape)
                   for name, shape in self._in.items() if name in u}  # none, for rule 4's outputs
         states = (None if x is None else
-                  np.broadcast_to(x, lead + self.batch + x.shape[-1:]).reshape(lead + (-1, x.shape[-1])))
+                  np.broadcast_to(x, lead + self.batch + x.shape[-1:])
+                  .reshape(lead + (-1, x.shape[-1])))
         results = [method(variant, t, None if states is None else states[..., j, :],
                           {name: value[(Ellipsis, j) + (slice(None),) * len(self._in[name])]
                            for name, value in inputs.items()})
@@ -384,9 +388,10 @@ class Job:
     keep_traces: bool = False
 
 
-def run_chunk(job: Job, values: Mapping[str, np.ndarray], progress=None) -> dict:
-    """One chunk of variants in one batched run: its metrics and, if kept, its traces."""
-    diagram = prepare(job.spec, {**job.overrides, **values})
+def run_chunk(job: Job, values: Mapping[str, np.ndarray], progress=None, diagram=None) -> dict:
+    """One chunk of variants in one batched run (of `diagram`, if already prepared for them):
+    its metrics and, if kept, its traces."""
+    diagram = diagram or prepare(job.spec, {**job.overrides, **values})
     keep = None if job.keep_traces else [s for s in (job.error, job.speed) if s]
     result = diagram.run(**job.settings, progress=progress, signals=keep)
     speed = result[job.speed] if job.speed else None
@@ -464,16 +469,15 @@ def run(diagram: Diagram, items, settings: Mapping[str, Any] | None = None,
     job = Job(diagram.spec, dict(diagram.overrides), settings, error_signal(diagram, metric_signal),
               speed_signal(diagram), keep_traces)
     whole = prepare(diagram.spec, {**job.overrides, **points.values})  # every variant checked
-    distributed = bool(address or workers)
     size = chunk or chunk_size(diagram, job, points.size)
-    if distributed and not chunk:
-        size = min(size, -(-points.size // (4 * (workers or 1) if not address else 8)))
-    bounds = [(start, min(start + size, points.size)) for start in range(0, points.size, size)]
     started = time.perf_counter()
-    if distributed:
+    if address or workers:
         from . import distributed as dask
         client = dask.client(address, workers)
         try:
+            if not chunk:  # four chunks per worker, so that a slow or lost one costs little
+                size = min(size, -(-points.size // (4 * max(1, len(client.nthreads())))))
+            bounds = [(a, min(a + size, points.size)) for a in range(0, points.size, size)]
             done = [0]
 
             def tick(count):
@@ -484,14 +488,12 @@ def run(diagram: Diagram, items, settings: Mapping[str, Any] | None = None,
                                     tick)
         finally:
             dask.close(client)
-    elif len(bounds) == 1:
+    elif size >= points.size:
+        bounds = [(0, points.size)]
         steps = None if progress is None else (lambda k, total: progress(k, total, "step"))
-        keep = None if keep_traces else [s for s in (job.error, job.speed) if s]
-        result = whole.run(**settings, progress=steps, signals=keep)
-        parts = [{"t": result.t, "metrics": metrics(result.t, result[job.error],
-                                                    result[job.speed] if job.speed else None),
-                  "traces": dict(result.traces) if keep_traces else None}]
+        parts = [run_chunk(job, points.values, steps, whole)]
     else:
+        bounds = [(a, min(a + size, points.size)) for a in range(0, points.size, size)]
         parts = []
         for a, b in bounds:
             parts.append(run_chunk(job, points.chunk(a, b)))
@@ -507,6 +509,7 @@ def run(diagram: Diagram, items, settings: Mapping[str, Any] | None = None,
         "settings": {k: getattr(whole.settings, k) for k in ("t_final", "dt", "solver", "rtol",
                                                              "atol", "log_every")} | settings,
         "metric_signal": job.error, "speed_signal": job.speed, "settle_band": SETTLE,
-        "chunks": len(bounds), "cluster": address or (f"local, {workers} workers" if workers else None),
+        "chunks": len(bounds),
+        "cluster": address or (f"local, {workers} workers" if workers else None),
         "wall_time": round(wall, 6), "blocksim_version": __version__}
     return gathered

@@ -50,8 +50,8 @@ def test_initial_joint_positions_swept():
     diagram = blocksim.load(TASK)
     q0 = np.array([[0.3, 1.2], [0.5, 1.0], [-0.2, 1.6]])
     assert_variants_equal_single_runs(
-        diagram, {"robot.q0": q0}, [((i,), {"robot.q0": str(q.tolist())}) for i, q in enumerate(q0)],
-        **SHORT)
+        diagram, {"robot.q0": q0},
+        [((i,), {"robot.q0": str(q.tolist())}) for i, q in enumerate(q0)], **SHORT)
 
 
 def test_a_grid_of_gain_and_initial_state_by_broadcasting():
@@ -171,3 +171,14 @@ def test_a_sweep_that_changes_nothing_is_refused(write_diagram):
     with pytest.raises(DiagramError, match="sweep 'unused': no block depends on it; sweep a "
                                            "parameter that a block or robot uses"):
         blocksim.load(path).run(set={"unused": np.array([1.0, 2.0])})
+
+
+def test_states_of_different_sizes_side_by_side_single_and_batched():
+    spec = {"robots": {"arm": {"model": "planar", "links": [1.0, 0.8]}},
+            "simulation": {"t_final": 1.0, "dt": 0.01},
+            "blocks": {"a": {"type": "Integrator", "x0": 1.5},
+                       "b": {"type": "RobotKinematics", "robot": "arm", "q0": [0.1, 0.2]}},
+            "wires": ["a -> a.in", "b -> b.qdot"]}  # x' = x for both: x(t) = x0 e^t
+    result = blocksim.load(spec).run(set={"a.x0": np.array([1.5, -2.0])})
+    np.testing.assert_allclose(result["a.out"][-1], np.array([1.5, -2.0]) * np.e, rtol=1e-8)
+    np.testing.assert_allclose(result["b.q"][-1], np.array([[0.1, 0.2]] * 2) * np.e, rtol=1e-8)

@@ -99,8 +99,8 @@ def test_the_metric_signal_may_be_named(tmp_path):
                                "did you mean 'Gamma'?"),
     (["--grid", "gamma.gian=1:2:3"], f"error: {TASK}:21: sweep 'gamma.gian': block 'gamma' "
                                      "(Gain) has no parameter 'gian'; did you mean 'gain'?"),
-    (["--grid", "nothing.x=1:2:3"], f"error: {TASK}: sweep 'nothing.x': the diagram has no parameter, "
-                                    "block or robot 'nothing'"),
+    (["--grid", "nothing.x=1:2:3"], f"error: {TASK}: sweep 'nothing.x': the diagram has no "
+                                    "parameter, block or robot 'nothing'"),
     (["--grid", "robot.q0=[1, 2, 3]"], "error: --grid robot.q0: values of shape (3,) are not a "
                                        "list of a value of shape (2,) (the shape of 'robot.q0'); "
                                        "give one row per point, e.g. --grid "
