@@ -6,8 +6,9 @@ shape, the state layout, the bindings from ports to signal slots, and the run pl
   ahead of the solver's loop, vectorised over the solver's stage times (block rule 6), and
   looked up in the loop;
 - the loop calls only the blocks on the way to a derivative;
-- every wire's trace comes after the loop, from the states at the sample instants, in one
-  vectorised evaluation of the whole diagram per chunk of samples.
+- every wire's trace keeps the values the loop computed at the sample instants; the signals
+  the loop does not compute there (time alone, off its path, or an adaptive solver's
+  interpolated samples) come after it, in one vectorised evaluation per chunk of samples.
 A diagram may carry batch axes (`batch`, from a parameter sweep): its states and signals then
 have them in front, `(*batch, *shape)`, and one pass runs every variant.
 """
@@ -362,11 +363,12 @@ class Diagram:
         states = np.empty((len(traces.times),) + self.x0.shape)
         kept, every, last = [0], settings.log_every, len(grid) - 1
         values: list = [None] * len(self.signals)
-        # A batched fixed-step run keeps the loop's own values at the samples: evaluating the
-        # diagram again for every variant would cost a quarter of the loop. A single run
-        # evaluates them again, vectorised over the samples: faster than stacking small arrays.
+        # A fixed-step run keeps the values its loop computed at the samples, so logging costs
+        # no block evaluation; only the signals of time alone and those off the loop's path are
+        # evaluated after it, vectorised over the samples. Adaptive solvers never evaluate at
+        # the samples (they interpolate the state there), so they evaluate every signal after.
         taken = ({s.slot: [] for s in traces.signals if s.slot in self._path_slots}
-                 if self.batch and settings.solver in solvers.FIXED_STEP else {})
+                 if settings.solver in solvers.FIXED_STEP else {})
 
         def observe(k, t, x):
             if k % every == 0:
