@@ -200,36 +200,42 @@ class Diagram:
         are left in `values` after each call.
         """
         timed, looked_up, evaluate = self._timed, self._looked_up, self._evaluate
-        times = solvers.stage_times(solver, grid) if solver in solvers.FIXED_STEP else None
-        rows = ({} if times is None or not looked_up else
-                dict(zip(times.tolist(), range(len(times)))))
+        times = (solvers.stage_times(solver, grid) if solver in solvers.FIXED_STEP and looked_up
+                 else np.zeros(0))
         widest = max((math.prod(self.signals[k].shape) for k in looked_up), default=1)
         window = max(1, ELEMENTS // (widest * max(1, math.prod(self.batch))))
         ones = (1,) * len(self.batch)
         tables: list = []
-        span = [0, 0]
+        rows: dict = {}  # stage time -> its row in `tables`, for the current window only
 
-        def refill(row):
+        def refill(t):
+            """Tables for the window of stage times from t on; None when t is not one."""
+            row = int(np.searchsorted(times, t))
+            if row == len(times) or times[row] != t:
+                return None
             scratch: list = [None] * len(self.signals)
-            evaluate(times[row:row + window].reshape((-1,) + ones), None, scratch, steps=timed)
+            part = times[row:row + window]
+            evaluate(part.reshape((-1,) + ones), None, scratch, steps=timed)
             tables[:] = [scratch[k] for k in looked_up]
-            span[:] = row, row + len(tables[0])
+            rows.clear()
+            rows.update(zip(part.tolist(), range(len(part))))
+            return 0
 
         whole = slice(0, self.x0.shape[-1])
         steps = self._path + self._stateful
         names = {"rows": rows, "values": values, "evaluate": evaluate, "timed": timed,
-                 "refill": refill, "tables": tables, "span": span, "steps": steps,
+                 "refill": refill, "tables": tables, "steps": steps,
                  "failure": self._failure, "joined": _joined}
+        lookup = ["    i = rows.get(t)",
+                  "    if i is None:",
+                  "        i = refill(t)",
+                  "    if i is None:",
+                  "        evaluate(t, x, values, steps=timed)",
+                  *(f"        s{k} = values[{k}]" for k in looked_up),
+                  "    else:",
+                  *(f"        s{k} = tables[{n}][i]" for n, k in enumerate(looked_up))]
         code = ["def f(t, x):",
-                "    row = rows.get(t)",
-                "    if row is None:",
-                "        evaluate(t, x, values, steps=timed)",
-                *(f"        s{k} = values[{k}]" for k in looked_up),
-                "    else:",
-                "        if not span[0] <= row < span[1]:",
-                "            refill(row)",
-                "        i = row - span[0]",
-                *(f"        s{k} = tables[{n}][i]" for n, k in enumerate(looked_up)),
+                *(lookup if looked_up else []),
                 "    n = 0",
                 "    try:"]
         for n, step in enumerate(steps):

@@ -110,29 +110,28 @@ def _rk4(f, t, x, h, k1):
 
 
 def fixed_step(method: str, f, x0, grid, observe, f_checked=None):
-    """Euler or classic RK4 with the exact steps of `grid` (times as Python floats).
+    """Euler or classic RK4 with the exact steps of `grid` (each time as a Python float).
 
     When a step makes the state non-finite it is taken again with `f_checked`, which raises
     naming the block at fault; failing that, SimulationError names the time and carries the
     state (`.state`) so the caller can name the block whose state it is.
     """
     step = _rk4 if method == "rk4" else _euler
-    times = np.asarray(grid, dtype=float).tolist()
-    x = x0
-    for k in range(len(times) - 1):
-        t = times[k]
-        h = times[k + 1] - t
+    x, last = x0, len(grid) - 1
+    for k in range(last):
+        t = float(grid[k])
+        h = float(grid[k + 1]) - t
         k1 = f(t, x)
         observe(k, t, x)
         x_next = step(f, t, x, h, k1)
         if not _finite(x_next):
             if f_checked is not None:
                 step(f_checked, t, x, h, f_checked(t, x))
-            error = SimulationError("the state became non-finite", time=times[k + 1])
+            error = SimulationError("the state became non-finite", time=float(grid[k + 1]))
             error.state = x_next
             raise error
         x = x_next
-    observe(len(times) - 1, times[-1], x)
+    observe(last, float(grid[last]), x)
 
 
 def _blame(f_checked, solver, shape) -> None:

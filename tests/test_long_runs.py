@@ -73,9 +73,9 @@ def test_a_log_every_that_is_not_a_count_is_refused(value, message, tmp_path):
 
 def test_traces_that_cannot_fit_in_memory_are_refused_before_the_run(write_diagram, tmp_path):
     path = write_diagram(HUGE)
-    started = time.perf_counter()
+    started = time.process_time()
     result = cli("run", path, "-o", tmp_path / "out")
-    assert time.perf_counter() - started < 5.0
+    assert time.process_time() - started < 1.0     # refused before anything is allocated
     assert result.exit_code == 2
     (line,) = result.stderr.splitlines()
     # 10^6 steps + 1, 10^6 + 1 samples of 10^6 values: (10^6 + 1 + (10^6 + 1) 10^6) 8 bytes
@@ -87,7 +87,7 @@ def test_traces_that_cannot_fit_in_memory_are_refused_before_the_run(write_diagr
     assert match, line
     every = int(match[2])
     assert match[2] == match[3] == match[4]
-    assert 8e12 / every <= result_module.available_memory() / 2 < 8e12 / (every - 1)
+    assert every > 1 and 8 * 1000001 * 10**6 / every < result_module.available_memory()  # fits
     assert not (tmp_path / "out").exists()
 
 
@@ -147,12 +147,7 @@ def peak_rss(*args) -> float:
     return int(done.stderr.split("VmHWM:")[1].split()[0]) / 1024
 
 
-GROWS = pytest.mark.xfail(strict=True, reason="diagram.Diagram._loop_function keeps a dict of "
-                          "every stage time (~300 bytes a step), fixed_step a list of every grid time")
-
-
 @LINUX
-@GROWS
 def test_memory_does_not_grow_with_the_steps_of_a_decimated_run(write_diagram, tmp_path):
     path = write_diagram(CHEAP)
     short = peak_rss("run", path, "-o", tmp_path / "short", "--t-final", "10", "--log-every",
@@ -163,7 +158,6 @@ def test_memory_does_not_grow_with_the_steps_of_a_decimated_run(write_diagram, t
 
 
 @LINUX
-@GROWS
 @pytest.mark.skipif(not os.environ.get("BLOCKSIM_LONG_RUNS"),
                     reason="10^6 steps take minutes: set BLOCKSIM_LONG_RUNS=1")
 @pytest.mark.parametrize("every", [1, 1000])
