@@ -6,9 +6,8 @@ shape, the state layout, the bindings from ports to signal slots, and the run pl
   ahead of the solver's loop, vectorised over the solver's stage times (block rule 6), and
   looked up in the loop;
 - the loop calls only the blocks on the way to a derivative;
-- every wire's trace keeps the values the loop computed at the sample instants; the signals
-  the loop does not compute there (time alone, off its path, or an adaptive solver's
-  interpolated samples) come after it, in one vectorised evaluation per chunk of samples.
+- every wire's trace comes after the loop, from the states at the sample instants, in one
+  vectorised evaluation per chunk of samples (a batched run keeps the loop's own values).
 A diagram may carry batch axes (`batch`, from a parameter sweep): its states and signals then
 have them in front, `(*batch, *shape)`, and one pass runs every variant.
 """
@@ -369,12 +368,13 @@ class Diagram:
         states = np.empty((len(traces.times),) + self.x0.shape)
         kept, every, last = [0], settings.log_every, len(grid) - 1
         values: list = [None] * len(self.signals)
-        # A fixed-step run keeps the values its loop computed at the samples, so logging costs
-        # no block evaluation; only the signals of time alone and those off the loop's path are
-        # evaluated after it, vectorised over the samples. Adaptive solvers never evaluate at
-        # the samples (they interpolate the state there), so they evaluate every signal after.
+        # A batched fixed-step run keeps the values its loop computed at the samples: evaluating
+        # the diagram again for every variant would cost a quarter of the loop. A single run
+        # keeps only the states and evaluates every signal after the loop, vectorised over the
+        # samples: that costs a few per cent of the loop, and memory stays bounded on long runs
+        # (holding the loop's own small arrays would cost ~100 bytes per signal per sample).
         taken = ({s.slot: [] for s in traces.signals if s.slot in self._path_slots}
-                 if settings.solver in solvers.FIXED_STEP else {})
+                 if self.batch and settings.solver in solvers.FIXED_STEP else {})
 
         def observe(k, t, x):
             if k % every == 0:
