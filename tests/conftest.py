@@ -1,7 +1,9 @@
-"""Shared test helpers: paths to the shipped diagrams and a writer for diagrams made in tests."""
+"""Shared test helpers: paths to the shipped diagrams, a writer for diagrams made in tests, and
+rotations written out independently of blocksim."""
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -16,3 +18,13 @@ def write_diagram(tmp_path):
         path.write_text(text, encoding="utf-8")
         return path
     return write
+
+
+def rodrigues(v):
+    """exp(S(v)) for one rotation vector, written out here."""
+    angle = np.linalg.norm(v)
+    if angle == 0:
+        return np.eye(3)
+    k = v / angle
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K

@@ -12,22 +12,13 @@ from blocksim.blocks import (ForwardKinematics, InverseKinematics, Jacobian, Jac
 from blocksim.blocks import ik as ik_module
 from blocksim.errors import ParameterError, ShapeError, SimulationError
 from blocksim.robots import PRESETS, make_robot
+from conftest import rodrigues
 
 RNG = np.random.default_rng(3)
 
 
 def robot(spec):
     return make_robot(spec, lambda value: np.asarray(value, dtype=float))
-
-
-def rodrigues(v):
-    """exp(S(v)) for one rotation vector, written out here."""
-    angle = np.linalg.norm(v)
-    if angle == 0:
-        return np.eye(3)
-    k = v / angle
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
 
 
 def angle_axis(R):

@@ -17,7 +17,7 @@ from scipy.integrate import cumulative_simpson
 import blocksim
 from blocksim.cli import main
 from blocksim.robots import make_robot
-from conftest import LECTURE, ROOT
+from conftest import LECTURE, ROOT, rodrigues
 
 TOOLBOX = ROOT / "diagrams" / "toolbox"
 
@@ -28,15 +28,6 @@ def model(spec):
 
 def run(name, **kw):
     return blocksim.load(TOOLBOX / name).run(**kw)
-
-
-def rodrigues(v):
-    angle = np.linalg.norm(v)
-    if angle == 0:
-        return np.eye(3)
-    k = v / angle
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
 
 
 def angle(R):

@@ -41,20 +41,25 @@ def orientation_error(Q_desired, Q, form: str) -> np.ndarray:
     return vector_from_quaternion(Q_e)
 
 
-class OrientationError(Block):
+class _Difference(Block):
+    """desired, actual -> out: the ports and the `form` parameter of the orientation errors."""
+
+    params = (_FORM,)
+
+    def __init__(self, form="angle_axis"):
+        self.form = form
+        self.inputs = (Port("desired"), Port("actual"))
+        self.outputs = (Port("out"),)
+
+
+class OrientationError(_Difference):
     """out = e_O(R_d, R), the orientation error of R = actual against R_d = desired (3.7.3).
 
     Ports: desired, actual -> out (3,). Each input is a rotation vector theta r (3,), a unit
     quaternion (w, x, y, z) (4,) or a rotation matrix (3, 3); the two may differ.
     """
 
-    params = (_FORM,)
     equation = "out = theta r | r sin(theta) | eps of R_d R^T"
-
-    def __init__(self, form="angle_axis"):
-        self.form = form
-        self.inputs = (Port("desired"), Port("actual"))
-        self.outputs = (Port("out"),)
 
     def shapes(self, inputs):
         for port in ("desired", "actual"):
@@ -74,20 +79,14 @@ class OrientationError(Block):
         return "$e_O$"
 
 
-class PoseError(Block):
+class PoseError(_Difference):
     """out = [p_d - p, e_O(R_d, R)]: the error of a spatial pose [x, y, z, theta r] (task pose).
 
     Ports: desired, actual -> out (each (6,), a pose as ForwardKinematics gives it: position,
     then rotation vector); out feeds a gain and JacobianInverse, whose rows are [v; omega].
     """
 
-    params = (_FORM,)
     equation = "out = [p_d - p; e_O(R_d, R)]"
-
-    def __init__(self, form="angle_axis"):
-        self.form = form
-        self.inputs = (Port("desired"), Port("actual"))
-        self.outputs = (Port("out"),)
 
     def shapes(self, inputs):
         for port in ("desired", "actual"):
