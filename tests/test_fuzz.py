@@ -289,6 +289,10 @@ def test_generated_diagrams_load_or_raise_a_diagram_error(diagram):
 @example({"blocks": {"s": {"type": "Step", "time": 0.05, "before": 0, "after": 1e300},
                      "k": {"type": "Gain", "gain": 1e300}, "x": {"type": "Integrator", "x0": 0}},
           "wires": ["s -> k", "k -> x"], "simulation": {"solver": "radau"}})  # ValueError in LU
+@example({"robots": {"arm": {"model": "planar", "links": [1.0, 0.8]}},
+          "blocks": {"a": {"type": "Integrator", "x0": 1.5},
+                     "b": {"type": "RobotKinematics", "robot": "arm", "q0": [0.0, 0.0]}},
+          "wires": ["a -> a.in", "b -> b.qdot"]})                # states (1,) and (2,) broadcast
 def test_generated_diagrams_run_to_a_result_or_a_simulation_error(diagram):
     model = load(diagram)
     if model is not None:
@@ -499,6 +503,9 @@ FOUND = {           # files that crashed blocksim, and the first words of what i
                     "fuzz.yaml:2: cannot read the value '9999"),
     "no such date": ("parameters:\n  a: 2001-13-45\nblocks: {}\nwires: []\n",
                      "fuzz.yaml:2: cannot read the value '2001-13-45': month must be in 1..12"),
+    "a robot named .nan": ("robots:\n  .nan: {model: planar, links: [1]}\nblocks:\n"
+                           "  r: {type: RobotKinematics, robot: arm}\nwires: [r -> r]\n",
+                           "fuzz.yaml:4: block 'r': unknown robot 'arm'; robots: nan"),
     "10**400 setting": ("simulation: {log_every: " + "1" + "0" * 400 + "}\nblocks: {}\nwires: []\n",
                         "fuzz.yaml:1: simulation: log_every must be a finite number > 0, not inf"),
 }
