@@ -100,7 +100,8 @@ class Block:
         return np.zeros_like(x)
 
     def label(self) -> str:
-        """What the block computes, in a few characters, for pictures (e.g. 'J⁻¹(q)')."""
+        """What the block computes, in a few characters of matplotlib mathtext, for pictures
+        (e.g. '$J^{-1}(q)$')."""
         return self.type_name
 
     def batched(self, variants: list["Block"], batch: tuple[int, ...]) -> "Block | None":
