@@ -13,7 +13,18 @@ from ..errors import ParameterError, SimulationError
 from .robot import ROBOT, TASK, check_q, check_task, too_few_joints
 
 
-class Manipulability(Block):
+class _Objective(Block):
+    """q -> w, grad: the ports of a secondary objective w(q) and its gradient, for null spaces."""
+
+    inputs = (Port("q"),)
+    outputs = (Port("w"), Port("grad"))
+
+    def shapes(self, inputs):
+        check_q(self.robot, inputs)
+        return {"w": (), "grad": (self.robot.n,)}
+
+
+class Manipulability(_Objective):
     """w = sqrt(det(J Jᵀ)) (Yoshikawa), and grad = dw/dq = w tr((J Jᵀ)^-1 J (dJ/dq_i)ᵀ).
 
     Ports: q -> w, grad (w a scalar, grad (n,)). dJ/dq comes in closed form from the robot model
@@ -30,12 +41,6 @@ class Manipulability(Block):
         if self.m > robot.n:
             raise too_few_joints(robot, self.task, self.m, "task", "for manipulability "
                                  f"(J Jᵀ of a {self.m}x{robot.n} J is singular everywhere)")
-        self.inputs = (Port("q"),)
-        self.outputs = (Port("w"), Port("grad"))
-
-    def shapes(self, inputs):
-        check_q(self.robot, inputs)
-        return {"w": (), "grad": (self.robot.n,)}
 
     def output(self, t, x, u):
         J, H = self.robot.jacobian_hessian(u["q"], self.task)
@@ -53,7 +58,7 @@ class Manipulability(Block):
         return "$w(q)$\nmanip."
 
 
-class JointLimits(Block):
+class JointLimits(_Objective):
     """w = -1/(2n) sum_i ((q_i - qbar_i) / (qmax_i - qmin_i))², qbar the mid-range (Siciliano eq. 3.57).
 
     Ports: q -> w, grad (w a scalar, 0 at mid-range and negative elsewhere; grad (n,) =
@@ -80,12 +85,6 @@ class JointLimits(Block):
         self.qlim = qlim
         self._middle = qlim.mean(axis=1)
         self._scale = 1.0 / span
-        self.inputs = (Port("q"),)
-        self.outputs = (Port("w"), Port("grad"))
-
-    def shapes(self, inputs):
-        check_q(self.robot, inputs)
-        return {"w": (), "grad": (self.robot.n,)}
 
     def output(self, t, x, u):
         s = (u["q"] - self._middle) * self._scale
