@@ -3,8 +3,8 @@
 __version__ = "0.1.0"
 
 from .block import Block, Param, Port
-from .diagram import Diagram, Interrupted, load
-from .errors import AlgebraicLoopError, BlocksimError, DiagramError, SimulationError
+from .diagram import Diagram, load
+from .errors import AlgebraicLoopError, BlocksimError, DiagramError, Interrupted, SimulationError
 from .result import Result
 
 __all__ = ["load", "Diagram", "Result", "Block", "Port", "Param", "BlocksimError",

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 
-from .errors import BlocksimError, DiagramError, DiagramErrors, SimulationError
+from .errors import BlocksimError, DiagramError, DiagramErrors, Interrupted, SimulationError
 
 
 def _report(error: BlocksimError) -> None:
@@ -39,10 +39,9 @@ def _load(path, overrides=None):
 
 def _progress(total_hint: int):
     """A tqdm bar on a terminal for runs longer than about 2 s; None otherwise."""
-    if not sys.stderr.isatty():
+    bar = _bar(total_hint, "sample")
+    if bar is None:
         return None, None
-    from tqdm import tqdm
-    bar = tqdm(total=total_hint, delay=2.0, unit="sample", unit_scale=True, leave=False)
 
     def update(k, total):
         if k % 1000 == 0 or k == total:
@@ -80,7 +79,7 @@ class _Group(click.Group):
             ctx.exit(2)
         except SimulationError as error:
             _report(error)
-            ctx.exit(130 if type(error).__name__ == "Interrupted" else 1)
+            ctx.exit(130 if isinstance(error, Interrupted) else 1)
         except KeyboardInterrupt:
             click.echo("error: interrupted", err=True)
             ctx.exit(130)
@@ -158,7 +157,7 @@ def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, rep
     if failure is not None:
         kept = f"up to t = {result.t[-1]:g} s" if len(result.t) else "(none were computed)"
         click.echo(f"the traces {kept} are in {out}/", err=True)
-        sys.exit(130 if type(failure).__name__ == "Interrupted" else 1)
+        sys.exit(130 if isinstance(failure, Interrupted) else 1)
     click.echo(f"{Path(diagram).name}: {len(result.t)} samples of {len(result.names)} signals "
                f"({result.settings.solver}, dt = {result.settings.dt:g} s) in "
                f"{result.wall_time:.3f} s -> {out}/")
@@ -250,7 +249,7 @@ def sweep(diagram, grids, out, sets, t_final, dt, solver, metric_signal, keep_tr
 
 
 def _bar(total: int, unit: str):
-    """A tqdm bar on a terminal, shown once the sweep has run for 2 s; None otherwise."""
+    """A tqdm bar on a terminal, shown once the work has run for 2 s; None otherwise."""
     if not sys.stderr.isatty():
         return None
     from tqdm import tqdm

@@ -24,7 +24,7 @@ import numpy as np
 
 from . import solvers
 from .build import Built, build
-from .errors import BlocksimError, DiagramError, SimulationError
+from .errors import DiagramError, Interrupted, SimulationError
 from .graph import block_order, check_loops, port_graph, signal_shapes
 from .result import Result, Traces, check_memory
 from .solvers import Settings
@@ -32,10 +32,6 @@ from .spec import DiagramSpec, suggest
 
 ELEMENTS = 1 << 16  # floats per signal in one vectorised evaluation: bounds the temporaries,
                     # and keeps them in cache (a larger one is slower)
-
-
-class Interrupted(SimulationError):
-    """The run was stopped by the user (SIGINT/SIGTERM); `partial` holds what was computed."""
 
 
 @dataclass(frozen=True)
@@ -467,4 +463,4 @@ def load(source, overrides: Mapping[str, Any] | None = None) -> Diagram:
     return Diagram.from_spec(spec, overrides)
 
 
-__all__ = ["Diagram", "Interrupted", "Signal", "load", "BlocksimError"]
+__all__ = ["Diagram", "Signal", "load"]

@@ -64,6 +64,10 @@ class SimulationError(BlocksimError, RuntimeError):
         return f"{text}; {self.hint}" if self.hint else text
 
 
+class Interrupted(SimulationError):
+    """The run was stopped by the user (SIGINT/SIGTERM); `partial` holds what was computed."""
+
+
 class ParameterError(DiagramError):
     """A block's or a robot's parameter `param` is wrong; the loader adds file, line and block."""
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DiagramError, SimulationError
+from .errors import DiagramError, Interrupted, SimulationError
 from .files import atomic_paths
 from .spec import suggest
 
@@ -150,7 +150,7 @@ class Result:
         self.wall_time = wall_time
         self.error = error
         self.status = ("done" if error is None else
-                       "interrupted" if type(error).__name__ == "Interrupted" else "failed")
+                       "interrupted" if isinstance(error, Interrupted) else "failed")
 
     def __getitem__(self, name: str) -> np.ndarray:
         if name not in self.traces:
