@@ -20,6 +20,12 @@ Rules every block follows (the simulator relies on each):
    this one (the same type, made with other parameter values: a sweep) at once, their
    parameters stacked with batch axes `batch` in front; None (the default) when it cannot,
    and the simulator then evaluates the variants one by one.
+9. `fused(e, x, u)` and `fused_derivative(e, x, u)` (optional) give the same math as
+   straight-line scalar code for the fused mode (blocksim.fused): `u` maps each input to the
+   names of its elements (C order), `x` lists the state's; they return the output (or
+   derivative) elements as expressions on those names, made with `e.let`, numbers read with
+   `e.param` and checks with `e.check`. Only names, `math.` functions and numbers the block's
+   own code writes go into an expression. None (the default): the block has no fused form.
 """
 
 from __future__ import annotations
@@ -98,6 +104,14 @@ class Block:
 
     def derivative(self, t, x, u) -> np.ndarray:
         return np.zeros_like(x)
+
+    def fused(self, e, x, u) -> dict[str, list[str]] | None:
+        """This block's outputs as scalar expressions (rule 9), or None."""
+        return None
+
+    def fused_derivative(self, e, x, u) -> list[str] | None:
+        """dx/dt as scalar expressions (rule 9), or None; a block with no state has none."""
+        return [] if not self.state_size else None
 
     def label(self) -> str:
         """What the block computes, in a few characters of matplotlib mathtext, for pictures

@@ -15,6 +15,10 @@ import click
 from .errors import BlocksimError, DiagramError, DiagramErrors, Interrupted, SimulationError
 
 
+FUSED = ("run the loop as compiled code (euler, rk4; needs numba: pip install "
+         "'blocksim[fast]'), the same results to rounding")
+
+
 def _report(error: BlocksimError) -> None:
     errors = error.errors if isinstance(error, DiagramErrors) else [error]
     for each in errors:
@@ -122,7 +126,9 @@ def main():
               "settings, final values and interactive plots of every wire, in one offline file")
 @click.option("--animate", is_flag=True, help="also write plots/<robot>.gif: the planar arm "
               "moving along its path")
-def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, report, animate):
+@click.option("--fused", is_flag=True, help=FUSED)
+def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, report, animate,
+        fused):
     """Simulate DIAGRAM and write traces.csv, traces.npz, run.json and plots/ into OUT."""
     model = _load(diagram, _overrides(sets))
     if animate:
@@ -135,7 +141,7 @@ def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, rep
     try:
         with _interruptible():
             result = model.run(t_final=t_final, dt=dt, solver=solver, log_every=log_every,
-                               progress=progress, force=force)
+                               progress=progress, force=force, fused=fused)
     except SimulationError as error:
         failure, result = error, error.partial
     finally:
@@ -216,8 +222,9 @@ def blocks(type_name):
               "dask cluster of N worker processes")
 @click.option("--chunk", type=click.IntRange(min=1), help="variants per batched run "
               "(default: as many as fit in memory; with dask, a few chunks per worker)")
+@click.option("--fused", is_flag=True, help=FUSED + "; the variants run on every core")
 def sweep(diagram, grids, out, sets, t_final, dt, solver, metric_signal, keep_traces, address,
-          workers, chunk):
+          workers, chunk, fused):
     """Run every variant of DIAGRAM over the --grid values in vectorised batches; write
     sweep.csv (one row per variant: its parameters, final and RMS error, settling time, peak
     joint speed) and sweep.json into OUT."""
@@ -235,7 +242,8 @@ def sweep(diagram, grids, out, sets, t_final, dt, solver, metric_signal, keep_tr
         if bars[unit] is not None and (done % 1000 == 0 or done == total or unit == "variant"):
             bars[unit].update(done - bars[unit].n)
     try:
-        swept = run_sweep(model, grids, {"t_final": t_final, "dt": dt, "solver": solver},
+        swept = run_sweep(model, grids, {"t_final": t_final, "dt": dt, "solver": solver,
+                                         "fused": fused or None},
                           metric_signal, keep_traces, chunk, address, workers, progress)
     finally:
         for bar in bars.values():

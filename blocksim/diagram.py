@@ -339,18 +339,20 @@ class Diagram:
         return tuple(s for s in self.signals if s.name in set(names))
 
     def run(self, t_final=None, dt=None, solver=None, set=None, rtol=None, atol=None,
-            log_every=None, progress=None, signals=None, force=False) -> Result:
+            log_every=None, progress=None, signals=None, force=False, fused=False) -> Result:
         """Simulate and return the traces of every signal (or only of the names in `signals`).
 
         `set` overrides parameters as `--set` does; a numpy array with more axes than the
         parameter has is a sweep over its leading axes (blocksim.sweep): one pass runs all.
+        `fused`: run the loop as compiled code (blocksim.fused; needs numba), the same results
+        to rounding; DiagramError before it starts when a block on the way has no fused form.
         SimulationError (with `.partial`, the traces up to the failure) when the run fails.
         DiagramError before it starts when its traces would not fit in memory, unless `force`.
         """
         if set:
             from .sweep import prepare
             return prepare(self.spec, {**self.overrides, **set}).run(
-                t_final, dt, solver, None, rtol, atol, log_every, progress, signals, force)
+                t_final, dt, solver, None, rtol, atol, log_every, progress, signals, force, fused)
         given = {"t_final": t_final, "dt": dt, "solver": solver, "rtol": rtol, "atol": atol,
                  "log_every": log_every}
         settings = Settings.from_mapping(
@@ -359,6 +361,11 @@ class Diagram:
         check_memory(settings, self._kept(signals), self.x0, self.batch, force, self.file)
         grid = settings.grid()
         traces = Traces(self._kept(signals), grid, settings.log_every)
+        if fused and self.x0.size:
+            result = self._run_fused(settings, traces, progress)
+            if result is not None:
+                return result
+            traces = Traces(self._kept(signals), grid, settings.log_every)
         if self.batch and settings.solver not in solvers.FIXED_STEP:
             return self._run_variants(settings, traces, progress)
         states = np.empty((len(traces.times),) + self.x0.shape)
@@ -418,6 +425,24 @@ class Diagram:
             error.partial = result
             raise error
         return result
+
+    def _run_fused(self, settings: Settings, traces: Traces, progress) -> Result | None:
+        """The run as compiled code (blocksim.fused); None when a step failed there, so the
+        numpy loop runs it again and reports the failure as it always does."""
+        from .fused import Plan
+        key = (settings.solver, tuple(s.slot for s in traces.signals))
+        plans = self.__dict__.setdefault("_plans", {})
+        if key not in plans:
+            plans[key] = Plan(self, settings.solver, traces.signals)
+        started = time.perf_counter()
+        try:
+            plans[key].run(settings, traces, progress)
+        except Interrupted as error:
+            error.partial = Result(self, settings, traces, time.perf_counter() - started, error)
+            raise
+        except SimulationError:
+            return None
+        return Result(self, settings, traces, time.perf_counter() - started)
 
     def _run_variants(self, settings: Settings, traces: Traces, progress) -> Result:
         """The variants of a batch one by one, their traces stacked; a failure names the variant."""

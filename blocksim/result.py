@@ -97,6 +97,11 @@ class Traces:
             array[self.count:self.count + len(column)] = column
         self.count += len(columns[0]) if columns else 0
 
+    def adopt(self, arrays, count: int) -> None:
+        """Keep `arrays`, one per signal in order, (samples, *batch, *shape), filled and checked
+        up to sample `count`, as the traces themselves (no copy)."""
+        self.arrays, self.count = list(arrays), count
+
     def _check(self, columns) -> None:
         """SimulationError at the first sample where a signal is not finite (first in order)."""
         first, culprit = None, None

@@ -50,6 +50,10 @@ class Robot:
     _sizes: dict[str, int]
     _rows: dict[str, object]
 
+    def fused_kinematics(self, e, q, task: str | None = None):
+        """(mu, J rows) as scalar expressions for the fused mode (block rule 9), or None."""
+        return None
+
     def task_size(self, task: str | None = None) -> int:
         """m, the length of mu for `task` (default: `self.task`)."""
         return self._sizes[self._check_task(task)]
@@ -162,6 +166,25 @@ class Planar(Robot):
             return jac
         self._check_task(task)
         return np.concatenate((jac, np.ones_like(jac[..., :1, :])), axis=-2)
+
+    def fused_kinematics(self, e, q, task: str | None = None):
+        """mu and the rows of J as `task_value` and `jacobian` compute them, on scalars; the
+        angles' cosines and sines are named once for both."""
+        links = e.param(self.links, self.links.shape)
+        c = [q[0]]
+        for angle in q[1:]:
+            c.append(e.let(f"{c[-1]} + {angle}"))
+        cos = [e.let(f"math.cos({a})") for a in c]
+        sin = [e.let(f"math.sin({a})") for a in c]
+        x = e.let(" + ".join(f"{cos_i} * {l}" for cos_i, l in zip(cos, links)))
+        y = e.let(" + ".join(f"{sin_i} * {l}" for sin_i, l in zip(sin, links)))
+        rows = [[e.let("-(" + " + ".join(f"{sin[j]} * {links[j]}" for j in range(i, self.n)) + ")")
+                 for i in range(self.n)],
+                [e.let(" + ".join(f"{cos[j]} * {links[j]}" for j in range(i, self.n)))
+                 for i in range(self.n)]]
+        if (task or self.task) == "position":
+            return [x, y], rows
+        return [x, y, c[-1]], rows + [["1.0"] * self.n]
 
     def fkine(self, q) -> np.ndarray:
         """T = [[Rz(phi), (x, y, 0)], [0, 1]]."""

@@ -45,6 +45,12 @@ class Integrator(Block):
             return u["in"]
         return u["in"].reshape(u["in"].shape[:u["in"].ndim - len(self.shape)] + (-1,))
 
+    def fused(self, e, x, u):
+        return {"out": x}
+
+    def fused_derivative(self, e, x, u):
+        return u["in"]
+
     def batched(self, variants, batch):
         """The initial values stacked over the batch axes."""
         block = copy.copy(self)
@@ -87,6 +93,12 @@ class RobotKinematics(Block):
         return {"q": x}
 
     def derivative(self, t, x, u):
+        return u["qdot"]
+
+    def fused(self, e, x, u):
+        return {"q": x}
+
+    def fused_derivative(self, e, x, u):
         return u["qdot"]
 
     def batched(self, variants, batch):

@@ -6,6 +6,7 @@ import copy
 
 import numpy as np
 
+from ..fused import matvec, reshaped
 from ..block import Block, Param, Port, numbered_ports
 from ..errors import ParameterError, ShapeError
 
@@ -49,6 +50,16 @@ class Sum(Block):
             total = total + u[name] if positive else total - u[name]
         return {"out": total}
 
+    def fused(self, e, x, u):
+        (first, plus), *rest = self._terms
+        out = []
+        for i, value in enumerate(u[first]):
+            total = value if plus else f"-{value}"
+            for name, positive in rest:
+                total += f" {'+' if positive else '-'} {u[name][i]}"
+            out.append(e.let(total))
+        return {"out": out}
+
     def label(self):
         return "Σ"
 
@@ -90,6 +101,14 @@ class Gain(Block):
             return {"out": u["in"] @ self.gain.T}
         return {"out": self.gain * u["in"]}
 
+    def fused(self, e, x, u):
+        v = u["in"]
+        if self.is_matrix:
+            shape = self.gain.shape[-2:]
+            return {"out": matvec(e, reshaped(e.param(self.gain, shape), shape), v)}
+        gain = e.param(self.gain, () if self.gain.ndim == 0 else self._signal)
+        return {"out": [e.let(f"{gain[i % len(gain)]} * {value}") for i, value in enumerate(v)]}
+
     def batched(self, variants, batch):
         """The gains stacked over the batch axes; scalar ones spread over the signal's shape
         (numpy multiplies arrays of one shape fastest)."""
@@ -129,10 +148,17 @@ class Saturation(Block):
             if np.broadcast_shapes(bound.shape, shape) != shape:
                 raise ShapeError("in", f"{name} of shape {bound.shape} does not fit an input of "
                                        f"shape {shape}")
+        self._signal = shape
         return {"out": shape}
 
     def output(self, t, x, u):
         return {"out": np.clip(u["in"], self.lower, self.upper)}
+
+    def fused(self, e, x, u):
+        shape = self._signal
+        lower, upper = (e.param(np.broadcast_to(b, shape), shape) for b in (self.lower, self.upper))
+        return {"out": [e.let(f"min(max({v}, {lo}), {hi})")
+                        for v, lo, hi in zip(u["in"], lower, upper)]}
 
     def label(self):
         return "sat"
@@ -168,6 +194,9 @@ class Mux(Block):
                  for p, scalar in zip(self.inputs, self._scalar)]
         return {"out": np.concatenate(np.broadcast_arrays(*parts), axis=-1)}
 
+    def fused(self, e, x, u):
+        return {"out": [value for p in self.inputs for value in u[p.name]]}
+
 
 class Demux(Block):
     """[out1, ..., outN] = in split into consecutive pieces of the given sizes.
@@ -199,3 +228,6 @@ class Demux(Block):
     def output(self, t, x, u):
         signal = u["in"]
         return {name: signal[..., piece] for name, piece in self._slices}
+
+    def fused(self, e, x, u):
+        return {name: u["in"][piece] for name, piece in self._slices}

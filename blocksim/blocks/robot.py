@@ -6,6 +6,7 @@ import numpy as np
 
 from ..block import Block, Param, Port
 from ..errors import ParameterError, ShapeError, SimulationError
+from ..fused import ROUNDING, dot, matmul, matvec, solve, transpose
 
 ROBOT = Param("robot", "name of a model in robots:", kind="robot")
 TASK = Param("task", "position, or pose (adds orientation); default: the robot entry's task",
@@ -58,6 +59,10 @@ class ForwardKinematics(Block):
     def output(self, t, x, u):
         return {"mu": self.robot.task_value(u["q"], self.task)}
 
+    def fused(self, e, x, u):
+        kinematics = self.robot.fused_kinematics(e, u["q"], self.task)
+        return None if kinematics is None else {"mu": kinematics[0]}
+
     def label(self):
         return "FK\n$k(q)$"
 
@@ -84,11 +89,14 @@ class Jacobian(Block):
     def output(self, t, x, u):
         return {"J": self.robot.jacobian(u["q"], self.task)}
 
+    def fused(self, e, x, u):
+        kinematics = self.robot.fused_kinematics(e, u["q"], self.task)
+        return None if kinematics is None else {"J": [a for row in kinematics[1] for a in row]}
+
     def label(self):
         return "$J(q)$"
 
 
-_ROUNDING = 4 * np.finfo(float).eps  # a determinant this small against its terms is rounding: 0
 
 
 def _solve(J, v):
@@ -105,13 +113,13 @@ def _solve(J, v):
             (a, b), (c, d) = J.tolist()
             x, y = v.tolist()
             ad, bc = a * d, b * c
-            det = 0.0 if abs(ad - bc) <= _ROUNDING * (abs(ad) + abs(bc)) else ad - bc
+            det = 0.0 if abs(ad - bc) <= ROUNDING * (abs(ad) + abs(bc)) else ad - bc
             qdot = np.array(((d * x - b * y) / det, (a * y - c * x) / det))
         else:
             a, b, c, d = J[..., 0, 0], J[..., 0, 1], J[..., 1, 0], J[..., 1, 1]
             x, y = v[..., 0], v[..., 1]
             ad, bc = a * d, b * c
-            det = np.where(np.abs(ad - bc) <= _ROUNDING * (np.abs(ad) + np.abs(bc)), 0.0, ad - bc)
+            det = np.where(np.abs(ad - bc) <= ROUNDING * (np.abs(ad) + np.abs(bc)), 0.0, ad - bc)
             qdot = np.empty(np.broadcast_shapes(det.shape, x.shape) + (2,))
             np.divide(d * x - b * y, det, out=qdot[..., 0])
             np.divide(a * y - c * x, det, out=qdot[..., 1])
@@ -225,6 +233,37 @@ class JacobianInverse(Block):
             return {"qdot": self._apply(J, v)}
         qdot0 = u["qdot0"]
         return {"qdot": qdot0 + self._apply(J, v - (J @ qdot0[..., None])[..., 0])}
+
+    def fused(self, e, x, u):
+        """The same math on scalars for m <= 3 (the adjugate stands in for LAPACK's solve); a
+        failed check, or a solve numpy would take otherwise, sends the run to the numpy loop."""
+        kinematics = self.robot.fused_kinematics(e, u["q"], self.task)
+        if (kinematics is None or hasattr(self, "threshold")
+                or self.method != "transpose" and self.m > 3
+                or self.method == "pinv" and self.m > self.robot.n):
+            return None
+        J, v = kinematics[1], u["v"]
+        if self.nullspace:
+            qdot0 = u["qdot0"]
+            v = [e.let(f"{a} - {b}") for a, b in zip(v, matvec(e, J, qdot0))]
+        JT = transpose(J)
+        if self.method == "transpose":
+            qdot = matvec(e, JT, v)
+        elif self.method == "inverse":
+            qdot = solve(e, J, v, singular=True)
+        else:
+            gram = matmul(e, J, JT)
+            if self.method == "dls":
+                k = e.param(self.damping, ())[0]
+                gram = [[e.let(f"{g} + {k} * {k}") if i == j else g for j, g in enumerate(row)]
+                        for i, row in enumerate(gram)]
+            qdot = matvec(e, JT, solve(e, gram, v, singular=self.method == "pinv"))
+        if self.method in ("inverse", "pinv"):
+            tol = e.param(np.asarray(self.singular_tol), ())[0]
+            e.check(f"{tol} * {tol} * ({dot(qdot, qdot)}) > {dot(v, v)}")
+        if self.nullspace:
+            qdot = [e.let(f"{a} + {b}") for a, b in zip(qdot0, qdot)]
+        return {"qdot": qdot}
 
     def _checked(self, J, v, qdot):
         """qdot, unless |qdot| > |v| / singular_tol, which proves sigma_min(J) < singular_tol.
