@@ -9,11 +9,15 @@ same equations; rk45 on the task-space diagram against its closed form; a sweep 
 gains of the task-space diagram in one batched run (the signals its metrics need), each
 variant checked against its own single run; and `blocksim run --no-plots` as a command,
 against the same run in process. Peak memory is traced (tracemalloc) in a separate pass.
+With numba installed (`blocksim[fast]`), the same runs and the sweep in the fused mode too
+(the sweep on every core and on one), and the fused command's start-up, compiling afresh
+and with numba's cache.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -46,11 +50,37 @@ def task_space_law(result):
     return float(np.abs(mu_d - mu - (mu_d[0] - mu[0]) * np.exp(-5.0 * t)[:, None]).max())
 
 
+def one_core(run):
+    """`run` with numba's parallel loops on one thread."""
+    import numba
+
+    def on_one():
+        threads = numba.get_num_threads()
+        numba.set_num_threads(1)
+        try:
+            return run()
+        finally:
+            numba.set_num_threads(threads)
+    return on_one
+
+
+def fused_cases(task, joint, gains) -> dict:
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return {}
+    sweep = lambda: task.run(set={"gamma.gain": gains}, signals=SWEPT, fused=True)  # noqa: E731
+    return {"task fused": lambda: task.run(fused=True),
+            "joint fused": lambda: joint.run(fused=True),
+            "task sweep 1000 fused": sweep,
+            "  the same on 1 core": one_core(sweep)}
+
+
 def cases():
     """name -> function running the case once and returning what it computed."""
     task, joint = blocksim.load(TASK), blocksim.load(JOINT)
     gains = np.linspace(1.0, 20.0, VARIANTS)
-    return {
+    return {**{
         "task numpy loop": reference.task_space_numpy,
         "task scalar loop": reference.task_space_scalar,
         "task blocksim": task.run,
@@ -59,21 +89,37 @@ def cases():
         "joint numpy loop": reference.joint_space_numpy,
         "joint scalar loop": reference.joint_space_scalar,
         "joint blocksim": joint.run,
-    }
+    }, **fused_cases(task, joint, gains)}
+
+
+def command_time(*flags, env=None) -> float:
+    """Wall time of `blocksim run DIAGRAM --no-plots [flags]` as a command."""
+    command = [str(Path(sys.executable).with_name("blocksim")), "run", str(TASK), "--no-plots",
+               *flags]
+    with tempfile.TemporaryDirectory() as out:
+        started = time.perf_counter()
+        subprocess.run(command + ["-o", out], check=True, capture_output=True,
+                       env=None if env is None else {**os.environ, **env})
+        return time.perf_counter() - started
+
+
+def fused_start_up() -> tuple[float, float] | None:
+    """`blocksim run --fused --no-plots` as a command: compiling afresh, and from the cache."""
+    if "task fused" not in cases():
+        return None
+    with tempfile.TemporaryDirectory() as cache:
+        fresh = command_time("--fused", env={"BLOCKSIM_CACHE": cache})
+        return fresh, command_time("--fused", env={"BLOCKSIM_CACHE": cache})
 
 
 def command_overhead(rounds: int) -> tuple[float, float]:
     """Median wall time of `blocksim run --no-plots` as a command, and of its run in process."""
-    command = [str(Path(sys.executable).with_name("blocksim")), "run", str(TASK), "--no-plots"]
     walls, runs = [], []
-    with tempfile.TemporaryDirectory() as out:
-        for _ in range(rounds):
-            started = time.perf_counter()
-            subprocess.run(command + ["-o", out], check=True, capture_output=True)
-            walls.append(time.perf_counter() - started)
-            started = time.perf_counter()
-            blocksim.load(TASK).run()
-            runs.append(time.perf_counter() - started)
+    for _ in range(rounds):
+        walls.append(command_time())
+        started = time.perf_counter()
+        blocksim.load(TASK).run()
+        runs.append(time.perf_counter() - started)
     return statistics.median(walls), statistics.median(runs)
 
 
@@ -96,6 +142,14 @@ def checks(outputs) -> list[str]:
         gap = max(gap, *(float(np.abs(sweep[n][:, i] - single[n]).max()) for n in SWEPT))
     lines.append(f"task sweep: variants 0, {VARIANTS // 2}, {VARIANTS - 1} equal their own single "
                  f"runs to {gap:.1e} (target 1e-12)")
+    if "task fused" in outputs:
+        for kind in ("task", "joint"):
+            mine, theirs = outputs[f"{kind} fused"], outputs[f"{kind} blocksim"]
+            gap = max(float(np.abs(mine[n] - theirs[n]).max()) for n in theirs.names)
+            lines.append(f"{kind} fused: agrees with the numpy loop to {gap:.1e} on every wire")
+        gap = max(float(np.abs(outputs["task sweep 1000 fused"][n] - sweep[n]).max())
+                  for n in SWEPT)
+        lines.append(f"task sweep fused: agrees with the numpy sweep to {gap:.1e}")
     return lines
 
 
@@ -129,9 +183,9 @@ def main(argv=None) -> None:
 
     print(f"blocksim {blocksim.__version__}, numpy {np.__version__}, Python "
           f"{sys.version.split()[0]}: medians of {rounds} interleaved rounds")
-    print(f"{'case':22} {'time':>9} {'peak MB':>9}")
+    print(f"{'case':24} {'time':>9} {'peak MB':>9}")
     for name in runs:
-        print(f"{name:22} {median[name]:8.3f}s {memory[name]:9.1f}")
+        print(f"{name:24} {median[name]:8.3f}s {memory[name]:9.1f}")
     print("ratios")
     for kind in ("task", "joint"):
         mine = median[f"{kind} blocksim"]
@@ -143,6 +197,18 @@ def main(argv=None) -> None:
           f"one run (target <= 3x)")
     print(f"  `blocksim run --no-plots`: {wall:.3f} s as a command, {in_process:.3f} s in process: "
           f"+{wall - in_process:.3f} s (target <= 0.5 s)")
+    if "task fused" in median:
+        for kind in ("task", "joint"):
+            print(f"  {kind} fused: {median[f'{kind} fused'] / median[f'{kind} scalar loop']:.2f}x "
+                  f"the scalar loop (target <= 2x), "
+                  f"{median[f'{kind} fused'] / median[f'{kind} numpy loop']:.3f}x the numpy loop")
+        one, fused = median["task blocksim"], median["task sweep 1000 fused"]
+        print(f"  task sweep of {VARIANTS}, fused: {fused / one:.2f}x one run (target <= 3x), "
+              f"{median['  the same on 1 core'] / one:.2f}x on one core; "
+              f"{fused / median['task fused']:.0f}x one fused run")
+        fresh, cached = fused_start_up()
+        print(f"  `blocksim run --fused --no-plots`: {fresh:.2f} s compiling afresh, {cached:.2f} s "
+              "with numba's cache")
     print("checks")
     for line in checks(outputs):
         print(f"  {line}")

@@ -192,7 +192,7 @@ class Plan:
                 self._emit_output(e, step, names, state)
         for n, s in enumerate(self.logged):
             for i, value in enumerate(names[s.slot]):
-                e.lines.append(f"L{n}[i, j, {i}] = {value}")
+                e.lines.append(f"L{n}[j, i, {i}] = {value}")
                 e.lines.append(f"ok = ok and math.isfinite({value})")
         late = e.lines
         source = self._module(body, late, rates, len(e.params))
@@ -208,23 +208,37 @@ class Plan:
             names[k] = list(out[port])
 
     def _unfused(self, step) -> DiagramError:
+        from .sweep import Variants
         robot = getattr(step.block, "robot", None)
+        spec = self.diagram.spec.blocks.get(step.name)
+        where = dict(file=self.diagram.file, block=step.name, line=getattr(spec, "line", None))
+        if isinstance(step.block, Variants):
+            return DiagramError(f"block '{step.name}' ({step.block.type_name}) runs variant by "
+                                "variant in this sweep (what is swept cannot be batched), which "
+                                "the fused mode cannot do", **where,
+                                hint="sweep it without fused")
         model = (f" for robot '{robot.name}'" if isinstance(robot, Robot)
                  and type(robot).fused_kinematics is Robot.fused_kinematics else "")
-        spec = self.diagram.spec.blocks.get(step.name)
         return DiagramError(f"block '{step.name}' ({step.block.type_name}) has no fused form"
-                            f"{model}", file=self.diagram.file, block=step.name,
-                            line=getattr(spec, "line", None),
+                            f"{model}", **where,
                             hint="fused forms exist for Integrator, RobotKinematics, Sum, Gain, "
                                  "Saturation, Mux, Demux and, on planar robots, "
                                  "ForwardKinematics, Jacobian and JacobianInverse; run it "
                                  "without fused (the numpy loop runs every block)")
 
     def _module(self, body, late, rates, params) -> str:
+        """stage(): f at one stage, logging the kept signals when asked; run(): steps k0 ..
+        k1-1 of every variant (in parallel), their samples logged variant by variant into
+        L (fast to write) and then copied to O, the traces' layout (sample, variant, element)."""
+        logs = len(self.logged)
         args = ", ".join([*(f"P{n}" for n in range(params)),
                           *(f"T{n}" for n in range(len(self.looked_up))),
-                          *(f"L{n}" for n in range(len(self.logged)))])
+                          *(f"L{n}" for n in range(logs))])
         tail = f", {args}" if args else ""
+        copies = [line for n in range(logs) for line in (
+            f"        for e in range(L{n}.shape[2]):",
+            f"            O{n}[i0 + i, j, e] = L{n}[j, i, e]")]
+        outputs = "".join(f", O{n}" for n in range(logs))
         xs = [f"x{i}" for i in range(self.size)]
         lines = ["import math", "from numba import njit, prange", "", "",
                  "@njit(cache=True, inline=\"always\")",
@@ -235,10 +249,10 @@ class Plan:
                  *(f"        {line}" for line in late or ["pass"]),
                  f"    return ok, {', '.join(rates)}", "", "",
                  "@njit(cache=True, parallel=True)",
-                 f"def run(X, grid, k0, k1, every, i0, last, failed{tail}):",
+                 f"def run(X, grid, k0, k1, every, i0, rows, last, failed{tail}{outputs}):",
                  "    for j in prange(X.shape[0]):",
                  *(f"        x{i} = X[j, {i}]" for i in range(self.size)),
-                 "        i = i0",
+                 "        i = 0",
                  "        good = True",
                  "        for k in range(k0, k1):",
                  "            t = grid[k]",
@@ -256,7 +270,10 @@ class Plan:
                  f"j, {STAGES[self.solver]} * (k1 - k0), grid[k1], True, i, {', '.join(xs)}{tail})",
                  "            if not good:",
                  "                failed[j] = k1",
-                 *(f"        X[j, {i}] = x{i}" for i in range(self.size)), ""]
+                 *(f"        X[j, {i}] = x{i}" for i in range(self.size)),
+                 "    for i in prange(rows):",
+                 "        for j in range(X.shape[0]):" if copies else "        pass",
+                 *(f"    {line}" for line in copies), ""]
         return "\n".join(lines)
 
     def _step(self, xs, tail) -> list[str]:
@@ -319,15 +336,18 @@ class Plan:
                 for s in self.logged]  # the traces' own layout: they keep these arrays
         failed = np.full(self.variants, -1, dtype=np.int64)
         chunk = max(1, WORK // self.variants)
+        buffers = [np.empty((self.variants, chunk // every + 2, log.shape[-1])) for log in logs]
         count = 0
         try:
             for k0 in range(0, last, chunk):
                 k1 = min(last, k0 + chunk)
-                run(X, grid, k0, k1, every, count, k1 == last and last % every == 0, failed,
-                    *self.params, *self.tables(grid, k0, k1), *logs)
+                final = k1 == last and last % every == 0
+                rows = (k1 - 1) // every + 1 + final - count
+                run(X, grid, k0, k1, every, count, rows, final, failed, *self.params,
+                    *self.tables(grid, k0, k1), *buffers, *logs)
                 if (failed >= 0).any():
                     raise SimulationError("a fused step failed", time=float(grid[failed.max()]))
-                count = (k1 - 1) // every + 1 + (k1 == last and last % every == 0)
+                count += rows
                 if progress is not None:
                     progress(k1, last)
         except KeyboardInterrupt:

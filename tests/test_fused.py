@@ -1,0 +1,179 @@
+"""The fused mode (blocksim.fused): the same traces as the numpy loop, to rounding, for every
+lecture diagram and for sweeps; failures, interrupts and unfusable blocks as the numpy loop
+reports them; and generated code that holds nothing of the diagram file."""
+
+import sys
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import blocksim
+from blocksim import fused
+from blocksim.cli import main
+from blocksim.errors import DiagramError, Interrupted, SimulationError
+from conftest import LECTURE, ROOT
+
+pytest.importorskip("numba")
+
+TASK = LECTURE / "task_space_control.yaml"
+SHORT = {"t_final": 0.5}
+
+
+def assert_same_traces(a, b, tolerance=1e-12):
+    """Every signal of two results equal to `tolerance` relative to its largest value."""
+    assert a.names == b.names
+    np.testing.assert_array_equal(a.t, b.t)
+    for name in a.names:
+        assert a[name].shape == b[name].shape, name
+        scale = max(1.0, float(np.abs(b[name]).max()))
+        np.testing.assert_allclose(a[name], b[name], rtol=0, atol=tolerance * scale, err_msg=name)
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in LECTURE.glob("*.yaml")))
+def test_every_lecture_diagram_runs_fused_as_the_numpy_loop_does(name):
+    diagram = blocksim.load(LECTURE / f"{name}.yaml")
+    assert_same_traces(diagram.run(fused=True), diagram.run())
+
+
+def test_fused_task_space_control_follows_the_lectures_law():
+    result = blocksim.load(TASK).run(fused=True)
+    error = result["error.out"]  # mu_tilde(t) = mu_tilde(0) e^(-Gamma t), Gamma = 5
+    assert np.abs(error - error[0] * np.exp(-5.0 * result.t)[:, None]).max() < 1e-9
+
+
+@pytest.mark.parametrize("settings", [{"solver": "euler"}, {"log_every": 7},
+                                      {"t_final": 0.2505, "dt": 0.001}])
+def test_other_solver_sampling_and_a_short_last_step(settings):
+    diagram = blocksim.load(TASK)
+    assert_same_traces(diagram.run(fused=True, **settings), diagram.run(**settings))
+
+
+def test_some_signals_kept_only():
+    diagram = blocksim.load(TASK)
+    kept = ["planner.pos", "jinv.qdot"]
+    assert_same_traces(diagram.run(fused=True, signals=kept, **SHORT),
+                       diagram.run(signals=kept, **SHORT))
+
+
+@pytest.mark.parametrize("sweep", [
+    {"gamma.gain": np.linspace(1.0, 20.0, 9)},
+    {"robot.q0": np.array([[0.3, 1.2], [0.5, 1.0], [-0.2, 1.6]])},
+    {"Gamma": np.array([2.0, 8.0])[:, None], "robot.q0": np.array([[0.3, 1.2], [0.5, 1.0]])[None]},
+])
+def test_a_fused_sweep_equals_the_numpy_sweep(sweep):
+    diagram = blocksim.load(TASK)
+    assert_same_traces(diagram.run(set=sweep, fused=True, **SHORT),
+                       diagram.run(set=sweep, **SHORT))
+
+
+def test_a_swept_matrix_gain_fused(write_diagram):
+    diagram = blocksim.load(write_diagram("""
+simulation: {t_final: 0.5, dt: 0.001, solver: rk4}
+blocks:
+  x: {type: Integrator, x0: [1.0, -0.5]}
+  k: {type: Gain, gain: [[-1.0, 0.5], [-0.5, -2.0]]}
+wires:
+  - x -> k
+  - k -> x
+"""))
+    gains = np.array([[[-1.0, 0.5], [-0.5, -2.0]], [[-3.0, 1.0], [0.0, -0.5]]])
+    result = diagram.run(set={"k.gain": gains}, fused=True)
+    from scipy.linalg import expm  # x(t) = e^(K t) x0, independently of blocksim
+    for i, gain in enumerate(gains):
+        np.testing.assert_allclose(result["x.out"][-1, i], expm(gain * 0.5) @ [1.0, -0.5],
+                                   atol=1e-10)
+
+
+def test_a_failing_run_reports_as_the_numpy_loop_does():
+    diagram = blocksim.load(ROOT / "diagrams" / "toolbox" / "near_singularity_inverse.yaml")
+    errors = []
+    for mode in (True, False):
+        with pytest.raises(SimulationError) as caught:
+            diagram.run(fused=mode)
+        errors.append(caught.value)
+    assert str(errors[0]) == str(errors[1])
+    assert "block 'jinv' (JacobianInverse): J(q) is singular" in str(errors[0])
+    assert_same_traces(errors[0].partial, errors[1].partial)
+
+
+def test_a_block_without_a_fused_form_is_named_with_its_line():
+    diagram = blocksim.load(ROOT / "diagrams" / "toolbox" / "redundant_3r_manipulability.yaml")
+    line = next(i for i, text in enumerate(diagram.spec.text.splitlines(), 1)
+                if text.strip().startswith("manip:"))
+    with pytest.raises(DiagramError) as caught:
+        diagram.run(fused=True)
+    assert str(caught.value).startswith(
+        f"{diagram.file}:{line}: block 'manip' (Manipulability) has no fused form; fused forms "
+        "exist for Integrator, RobotKinematics, Sum, Gain,")
+
+
+def test_an_adaptive_solver_is_refused():
+    with pytest.raises(DiagramError, match="the fused mode runs the fixed-step solvers euler and "
+                                           "rk4, not 'rk45'; use solver: rk4"):
+        blocksim.load(TASK).run(fused=True, solver="rk45")
+
+
+def test_without_numba_the_error_says_what_to_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "numba", None)
+    monkeypatch.setattr(fused, "_MODULES", {})
+    with pytest.raises(DiagramError, match=r"the fused mode needs numba; pip install "
+                                           r"'blocksim\[fast\]'"):
+        blocksim.load(TASK).run(fused=True, **SHORT)
+
+
+def test_an_interrupt_between_compiled_calls_keeps_the_samples_so_far(monkeypatch):
+    monkeypatch.setattr(fused, "WORK", 100)  # 100 steps per compiled call
+
+    def progress(k, total):
+        if k >= 300:
+            raise KeyboardInterrupt
+
+    with pytest.raises(Interrupted) as caught:
+        blocksim.load(TASK).run(fused=True, progress=progress)
+    partial = caught.value.partial
+    assert len(partial.t) == 300 and partial.t[-1] == pytest.approx(0.299)
+    error = partial["error.out"]
+    assert np.abs(error - error[0] * np.exp(-5.0 * partial.t)[:, None]).max() < 1e-9
+
+
+def test_the_generated_code_holds_nothing_of_the_diagram(write_diagram):
+    text = TASK.read_text().replace("Gamma: 5.0", "Gamma: 5.123456789").replace("gamma", "zz_gain")
+    diagram = blocksim.load(write_diagram(text))
+    source = fused.Plan(diagram, "rk4", diagram.signals).source
+    for word in ("5.123456789", "zz_gain", "planner", "Gamma", "arm", "0.8", "1.2"):
+        assert word not in source
+    assert_same_traces(diagram.run(fused=True, **SHORT), diagram.run(**SHORT))
+
+
+def test_cli_run_and_sweep_with_fused(tmp_path):
+    runner = CliRunner()
+    for mode in ("fused", "numpy"):
+        flag = ["--fused"] if mode == "fused" else []
+        result = runner.invoke(main, ["run", str(TASK), "-o", str(tmp_path / mode), "--no-plots",
+                                      "--t-final", "0.5", *flag])
+        assert result.exit_code == 0, result.output
+        result = runner.invoke(main, ["sweep", str(TASK), "-o", str(tmp_path / f"{mode}-sweep"),
+                                      "--grid", "Gamma=1:20:5", "--t-final", "0.5", *flag])
+        assert result.exit_code == 0, result.output
+    a, b = (np.load(tmp_path / mode / "traces.npz") for mode in ("fused", "numpy"))
+    for name in b.files:
+        np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-12)
+    a, b = (np.genfromtxt(tmp_path / f"{mode}-sweep" / "sweep.csv", delimiter=",", names=True)
+            for mode in ("fused", "numpy"))
+    for name in b.dtype.names:
+        np.testing.assert_allclose(a[name], b[name], rtol=1e-10, atol=1e-12, equal_nan=True)
+
+
+def test_a_swept_planner_runs_fused_its_tables_per_variant():
+    diagram = blocksim.load(TASK)
+    sweep = {"planner.radius": np.array([0.1, 0.2, 0.3])}  # the planner runs variant by variant
+    assert_same_traces(diagram.run(set=sweep, fused=True, **SHORT), diagram.run(set=sweep, **SHORT))
+
+
+def test_a_block_that_runs_variant_by_variant_in_the_loop_is_refused():
+    with pytest.raises(DiagramError, match=r"task_space_control.yaml:24: block 'robot' "
+                                           r"\(RobotKinematics\) runs variant by variant in this "
+                                           r"sweep .*; sweep it without fused"):
+        blocksim.load(TASK).run(set={"arm.links": np.array([[1.0, 0.8], [1.0, 0.9]])},
+                                fused=True, **SHORT)
