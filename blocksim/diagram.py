@@ -438,11 +438,12 @@ class Diagram:
         try:
             plans[key].run(settings, traces, progress)
         except Interrupted as error:
-            error.partial = Result(self, settings, traces, time.perf_counter() - started, error)
+            error.partial = Result(self, settings, traces, time.perf_counter() - started, error,
+                                   fused=True)
             raise
         except SimulationError:
             return None
-        return Result(self, settings, traces, time.perf_counter() - started)
+        return Result(self, settings, traces, time.perf_counter() - started, fused=True)
 
     def _run_variants(self, settings: Settings, traces: Traces, progress) -> Result:
         """The variants of a batch one by one, their traces stacked; a failure names the variant."""

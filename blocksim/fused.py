@@ -32,6 +32,8 @@ from .robots import Robot
 WORK = 1 << 18  # variant-steps per compiled call: progress, interrupts and tables go by these
 STAGES = {"euler": 1, "rk4": 3}  # distinct stage times per step: t (and t + h/2, t + h)
 ROUNDING = 4 * np.finfo(float).eps  # a 2 x 2 determinant this small against its terms is 0
+INLINE = 150  # lines of a stage numba inlines into the loop: faster steps, but each copy costs
+              # compile time (a 6-joint arm's stage, ~600 lines, would take ~40 s to compile)
 
 
 class Emitter:
@@ -241,14 +243,14 @@ class Plan:
         outputs = "".join(f", O{n}" for n in range(logs))
         xs = [f"x{i}" for i in range(self.size)]
         lines = ["import math", "from numba import njit, prange", "", "",
-                 "@njit(cache=True, inline=\"always\")",
+                 f"@njit(cache=True, inline={'always' if len(body) <= INLINE else 'never'!r})",
                  f"def stage(j, r, t, log, i, {', '.join(xs)}{tail}):",
                  "    ok = True",
                  *(f"    {line}" for line in body),
                  "    if log:",
                  *(f"        {line}" for line in late or ["pass"]),
                  f"    return ok, {', '.join(rates)}", "", "",
-                 "@njit(cache=True, parallel=True)",
+                 f"@njit(cache=True, parallel={self.variants > 1})",
                  f"def run(X, grid, k0, k1, every, i0, rows, last, failed{tail}{outputs}):",
                  "    for j in prange(X.shape[0]):",
                  *(f"        x{i} = X[j, {i}]" for i in range(self.size)),

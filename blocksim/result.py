@@ -144,8 +144,10 @@ class Result:
     """The traces of one run: `t`, `result["block.port"]` of shape (samples, *signal shape);
     of a batched run (a sweep, `batch` the shape of its variants), (samples, *batch, *shape)."""
 
-    def __init__(self, diagram, settings, traces: Traces, wall_time: float, error=None):
+    def __init__(self, diagram, settings, traces: Traces, wall_time: float, error=None,
+                 fused: bool = False):
         self.diagram = diagram
+        self.fused = fused  # computed by the fused mode's compiled loop
         self.settings = settings
         self.t = traces.times[:traces.count]
         self.traces = traces.as_dict()
@@ -193,6 +195,7 @@ class Result:
             "steps": len(settings.grid()) - 1,
             "samples": int(len(self.t)),
             **({"batch": list(self.batch)} if self.batch else {}),
+            **({"fused": True} if self.fused else {}),
             "signals": {name: list(shape) for name, shape in self.shapes.items()},
             "status": self.status,
             "error": None if self.error is None else str(self.error),

@@ -307,6 +307,53 @@ class DH(Robot):
         """Geometric Jacobian rows [v] ("position") or [v; omega] ("pose"), shape (..., m, n)."""
         return self.geometric_jacobian(q)[..., :self.task_size(task), :]
 
+    def fused_kinematics(self, e, q, task: str | None = None):
+        """p_e and the position rows of J as `task_value` and `jacobian` compute them, on
+        scalars; None for "pose" (its rotation vector branches). A frame is its columns x, y,
+        z, p, rows 0-2 (no position reads row 3), and A_i is applied as the turns and shifts it
+        is made of: the zeros of its form cost nothing, and a link takes 48 operations instead
+        of the matrix product's 68. cos and sin of alpha are the model's own, as numpy's."""
+        if (task or self.task) != "position":
+            return None
+        d, a, theta, offsets, ca, sa = (e.param(v, v.shape) for v in (
+            self.d, self.a, self.theta, self.offsets, self._ca, self._sa))
+        base, tool = (e.param(T, T.shape) for T in (self.base, self.tool))
+
+        def mix(c, u, s, v, sign="+"):  # c u + s v (or c u - s v) for 3-vectors u, v
+            return [e.let(f"{c} * {ui} {sign} {s} * {vi}") for ui, vi in zip(u, v)]
+
+        frames = [[base[k::4][:3] for k in range(4)]]                     # T_0 = base
+        for i in range(self.n):
+            x, y, z, p = frames[-1]
+            move = e.let(f"{q[i]} + {offsets[i]}")                        # as link_transforms
+            if self.prismatic[i]:
+                angle, length = theta[i], e.let(f"{d[i]} + {move}")
+            else:
+                angle, length = e.let(f"{theta[i]} + {move}"), d[i]
+            c, s = e.let(f"math.cos({angle})"), e.let(f"math.sin({angle})")
+            if self.modified:  # Rx(alpha) Tx(a) Rz(theta) Tz(d)
+                y, z = mix(ca[i], y, sa[i], z), mix(ca[i], z, sa[i], y, "-")
+                x, y = mix(c, x, s, y), mix(c, y, s, x, "-")
+                p = [e.let(f"{pk} + {a[i]} * {xk} + {length} * {zk}")
+                     for pk, xk, zk in zip(p, frames[-1][0], z)]
+            else:              # Rz(theta) Tz(d) Tx(a) Rx(alpha)
+                x, y = mix(c, x, s, y), mix(c, y, s, x, "-")
+                p = [e.let(f"{pk} + {length} * {zk} + {a[i]} * {xk}")
+                     for pk, zk, xk in zip(p, z, x)]
+                y, z = mix(ca[i], y, sa[i], z), mix(ca[i], z, sa[i], y, "-")
+            frames.append([x, y, z, p])
+        end = [e.let(" + ".join(f"{column[k]} * {tool[4 * m + 3]}"
+                                for m, column in enumerate(frames[-1]))) for k in range(3)]
+        columns = []                                                      # as _jacobian_from
+        for i, (_, _, z, p) in enumerate(frames[1:] if self.modified else frames[:-1]):
+            if self.prismatic[i]:
+                columns.append(z)
+                continue
+            r = [e.let(f"{ek} - {pk}") for ek, pk in zip(end, p)]        # p_e - p_i
+            columns.append([e.let(f"{z[(k + 1) % 3]} * {r[(k + 2) % 3]} - {z[(k + 2) % 3]} * "
+                                  f"{r[(k + 1) % 3]}") for k in range(3)])  # z_i x r, as cross
+        return end, [list(row) for row in zip(*columns)]
+
 
 PRESETS = {
     "puma560": dict(

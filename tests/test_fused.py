@@ -2,6 +2,7 @@
 lecture diagram and for sweeps; failures, interrupts and unfusable blocks as the numpy loop
 reports them; and generated code that holds nothing of the diagram file."""
 
+import json
 import sys
 
 import numpy as np
@@ -21,7 +22,10 @@ SHORT = {"t_final": 0.5}
 
 
 def assert_same_traces(a, b, tolerance=1e-12):
-    """Every signal of two results equal to `tolerance` relative to its largest value."""
+    """Every signal of a fused run and of a numpy run equal to `tolerance` relative to its
+    largest value; the first came from the compiled loop (a failed fused step would have run
+    in numpy, and the comparison would prove nothing)."""
+    assert a.fused and not b.fused
     assert a.names == b.names
     np.testing.assert_array_equal(a.t, b.t)
     for name in a.names:
@@ -94,7 +98,10 @@ def test_a_failing_run_reports_as_the_numpy_loop_does():
         errors.append(caught.value)
     assert str(errors[0]) == str(errors[1])
     assert "block 'jinv' (JacobianInverse): J(q) is singular" in str(errors[0])
-    assert_same_traces(errors[0].partial, errors[1].partial)
+    first, second = errors[0].partial, errors[1].partial  # both from the numpy loop
+    assert not first.fused and first.names == second.names and len(first.t) > 1000
+    for name in first.names:
+        np.testing.assert_array_equal(first[name], second[name])
 
 
 def test_a_block_without_a_fused_form_is_named_with_its_line():
@@ -153,6 +160,8 @@ def test_cli_run_and_sweep_with_fused(tmp_path):
         result = runner.invoke(main, ["run", str(TASK), "-o", str(tmp_path / mode), "--no-plots",
                                       "--t-final", "0.5", *flag])
         assert result.exit_code == 0, result.output
+        info = json.loads((tmp_path / mode / "run.json").read_text())
+        assert info.get("fused", False) == (mode == "fused")
         result = runner.invoke(main, ["sweep", str(TASK), "-o", str(tmp_path / f"{mode}-sweep"),
                                       "--grid", "Gamma=1:20:5", "--t-final", "0.5", *flag])
         assert result.exit_code == 0, result.output
