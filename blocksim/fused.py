@@ -224,9 +224,10 @@ class Plan:
         return DiagramError(f"block '{step.name}' ({step.block.type_name}) has no fused form"
                             f"{model}", **where,
                             hint="fused forms exist for Integrator, RobotKinematics, Sum, Gain, "
-                                 "Saturation, Mux, Demux and, on planar robots, "
-                                 "ForwardKinematics, Jacobian and JacobianInverse; run it "
-                                 "without fused (the numpy loop runs every block)")
+                                 "Saturation, Mux, Demux and ForwardKinematics, Jacobian and "
+                                 "JacobianInverse on planar robots and, for the position task, "
+                                 "DH robots; run it without fused (the numpy loop runs every "
+                                 "block)")
 
     def _module(self, body, late, rates, params) -> str:
         """stage(): f at one stage, logging the kept signals when asked; run(): steps k0 ..
@@ -338,7 +339,8 @@ class Plan:
                 for s in self.logged]  # the traces' own layout: they keep these arrays
         failed = np.full(self.variants, -1, dtype=np.int64)
         chunk = max(1, WORK // self.variants)
-        buffers = [np.empty((self.variants, chunk // every + 2, log.shape[-1])) for log in logs]
+        buffers = [np.empty((self.variants, min(chunk, last) // every + 2, log.shape[-1]))
+                   for log in logs]
         count = 0
         try:
             for k0 in range(0, last, chunk):

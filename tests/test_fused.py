@@ -112,7 +112,9 @@ def test_a_block_without_a_fused_form_is_named_with_its_line():
         diagram.run(fused=True)
     assert str(caught.value).startswith(
         f"{diagram.file}:{line}: block 'manip' (Manipulability) has no fused form; fused forms "
-        "exist for Integrator, RobotKinematics, Sum, Gain,")
+        "exist for Integrator, RobotKinematics, Sum, Gain, Saturation, Mux, Demux and "
+        "ForwardKinematics, Jacobian and JacobianInverse on planar robots and, for the position "
+        "task, DH robots; run it without fused")
 
 
 def test_an_adaptive_solver_is_refused():
