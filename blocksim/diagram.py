@@ -432,10 +432,10 @@ class Diagram:
         from .fused import Plan
         key = (settings.solver, tuple(s.slot for s in traces.signals))
         plans = self.__dict__.setdefault("_plans", {})
-        if key not in plans:
-            plans[key] = Plan(self, settings.solver, traces.signals)
         started = time.perf_counter()
         try:
+            if key not in plans:  # DiagramError when a block on the way has no fused form
+                plans[key] = Plan(self, settings.solver, traces.signals)
             plans[key].run(settings, traces, progress)
         except Interrupted as error:
             error.partial = Result(self, settings, traces, time.perf_counter() - started, error,

@@ -14,6 +14,7 @@ from blocksim import fused
 from blocksim.cli import main
 from blocksim.errors import DiagramError, Interrupted, SimulationError
 from conftest import LECTURE, ROOT
+from test_batch import MATRIX
 
 pytest.importorskip("numba")
 
@@ -72,15 +73,7 @@ def test_a_fused_sweep_equals_the_numpy_sweep(sweep):
 
 
 def test_a_swept_matrix_gain_fused(write_diagram):
-    diagram = blocksim.load(write_diagram("""
-simulation: {t_final: 0.5, dt: 0.001, solver: rk4}
-blocks:
-  x: {type: Integrator, x0: [1.0, -0.5]}
-  k: {type: Gain, gain: [[-1.0, 0.5], [-0.5, -2.0]]}
-wires:
-  - x -> k
-  - k -> x
-"""))
+    diagram = blocksim.load(write_diagram(MATRIX))  # dx/dt = K x
     gains = np.array([[[-1.0, 0.5], [-0.5, -2.0]], [[-3.0, 1.0], [0.0, -0.5]]])
     result = diagram.run(set={"k.gain": gains}, fused=True)
     from scipy.linalg import expm  # x(t) = e^(K t) x0, independently of blocksim
@@ -188,3 +181,36 @@ def test_a_block_that_runs_variant_by_variant_in_the_loop_is_refused():
                                            r"sweep .*; sweep it without fused"):
         blocksim.load(TASK).run(set={"arm.links": np.array([[1.0, 0.8], [1.0, 0.9]])},
                                 fused=True, **SHORT)
+
+
+MIXED = """
+robots:
+  arm: {model: planar, links: [1.0, 0.8]}
+simulation: {t_final: 1.0, dt: 0.001, solver: rk4}
+blocks:
+  x:     {type: Integrator, x0: [0.3, 1.2]}
+  split: {type: Demux, sizes: [1, 1]}
+  join:  {type: Mux, n: 2}
+  sat:   {type: Saturation, lower: -0.5, upper: [0.5, 0.8]}
+  k:     {type: Gain, gain: [-2.0, -1.0]}
+  jac:   {type: Jacobian, robot: arm, task: pose}
+  fk:    {type: ForwardKinematics, robot: arm, task: pose}
+wires:
+  - x -> split
+  - split.out1 -> join.in1
+  - split.out2 -> join.in2
+  - join -> sat
+  - sat -> k
+  - k -> x
+  - x -> jac
+  - x -> fk
+"""
+
+
+def test_demux_mux_saturation_a_diagonal_gain_and_the_pose_kinematics(write_diagram):
+    diagram = blocksim.load(write_diagram(MIXED))
+    fused_run = diagram.run(fused=True)
+    assert_same_traces(fused_run, diagram.run())
+    t, x2 = fused_run.t, fused_run["x.out"][:, 1]  # saturated at 0.8 until x2 falls to 0.8
+    assert np.abs(x2[t <= 0.4] - (1.2 - 0.8 * t[t <= 0.4])).max() < 1e-12
+    assert fused_run["jac.J"].shape == (len(t), 3, 2)
