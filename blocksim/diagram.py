@@ -127,6 +127,7 @@ class Diagram:
                                tuple((p.name, slot[(name, p.name)]) for p in block.outputs),
                                state))
         self._steps = tuple(steps)
+        self._plans: dict = {}  # the fused mode's, by solver and kept signals: of these blocks
         self._stateful = tuple(s for s in steps if s.state is not None)
         self._timed = tuple(s for s in steps if s.name in timed)
         need = {k for s in self._stateful for _, k in s.inputs}
@@ -431,7 +432,7 @@ class Diagram:
         numpy loop runs it again and reports the failure as it always does."""
         from .fused import Plan
         key = (settings.solver, tuple(s.slot for s in traces.signals))
-        plans = self.__dict__.setdefault("_plans", {})
+        plans = self._plans
         started = time.perf_counter()
         try:
             if key not in plans:  # DiagramError when a block on the way has no fused form

@@ -13,6 +13,7 @@ import blocksim
 from blocksim import fused
 from blocksim.cli import main
 from blocksim.errors import DiagramError, Interrupted, SimulationError
+from blocksim.sweep import prepare
 from conftest import LECTURE, ROOT
 from test_batch import MATRIX
 
@@ -214,3 +215,12 @@ def test_demux_mux_saturation_a_diagonal_gain_and_the_pose_kinematics(write_diag
     t, x2 = fused_run.t, fused_run["x.out"][:, 1]  # saturated at 0.8 until x2 falls to 0.8
     assert np.abs(x2[t <= 0.4] - (1.2 - 0.8 * t[t <= 0.4])).max() < 1e-12
     assert fused_run["jac.J"].shape == (len(t), 3, 2)
+
+
+def test_a_batched_copy_of_a_diagram_that_ran_fused_makes_its_own_plan():
+    diagram = blocksim.load(TASK)
+    diagram.run(fused=True, **SHORT)
+    sweep = {"gamma.gain": np.array([1.0, 9.0])}
+    batched = prepare(diagram.spec, sweep)
+    copy = diagram.batched({"gamma": batched.blocks["gamma"]}, batched.batch, batched._variants)
+    assert_same_traces(copy.run(fused=True, **SHORT), diagram.run(set=sweep, **SHORT))
