@@ -103,10 +103,8 @@ def command_time(*flags, env=None) -> float:
         return time.perf_counter() - started
 
 
-def fused_start_up() -> tuple[float, float] | None:
+def fused_start_up() -> tuple[float, float]:
     """`blocksim run --fused --no-plots` as a command: compiling afresh, and from the cache."""
-    if "task fused" not in cases():
-        return None
     with tempfile.TemporaryDirectory() as cache:
         fresh = command_time("--fused", env={"BLOCKSIM_CACHE": cache})
         return fresh, command_time("--fused", env={"BLOCKSIM_CACHE": cache})

@@ -110,8 +110,8 @@ class Block:
         return None
 
     def fused_derivative(self, e, x, u) -> list[str] | None:
-        """dx/dt as scalar expressions (rule 9), or None; a block with no state has none."""
-        return [] if not self.state_size else None
+        """dx/dt as scalar expressions (rule 9) of a block with state, or None."""
+        return None
 
     def label(self) -> str:
         """What the block computes, in a few characters of matplotlib mathtext, for pictures
