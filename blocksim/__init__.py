@@ -1,11 +1,11 @@
 """blocksim: the kinematic-control block diagrams of a robotics course, from YAML to traces."""
 
-__version__ = "0.1.0"
-
-from .block import Block, Param, Port
-from .diagram import Diagram, load
 from .errors import AlgebraicLoopError, BlocksimError, DiagramError, Interrupted, SimulationError
-from .result import Result
+from .files.load import load
+from .framework.block import Block, Param, Port
+from .framework.diagram import Diagram
+from .simulation.result import Result
+from .version import __version__
 
 __all__ = ["load", "Diagram", "Result", "Block", "Port", "Param", "BlocksimError",
            "DiagramError", "AlgebraicLoopError", "SimulationError", "Interrupted", "__version__"]

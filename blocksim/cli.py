@@ -14,7 +14,6 @@ import click
 
 from .errors import BlocksimError, DiagramError, DiagramErrors, Interrupted, SimulationError
 
-
 FUSED = ("run the loop as compiled code (euler, rk4; needs numba: pip install "
          "'blocksim[fast]'), the same results to rounding")
 
@@ -37,7 +36,7 @@ def _overrides(items) -> dict:
 
 
 def _load(path, overrides=None):
-    from .diagram import load
+    from .files.load import load
     return load(path, overrides)
 
 
@@ -132,7 +131,7 @@ def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, rep
     """Simulate DIAGRAM and write traces.csv, traces.npz, run.json and plots/ into OUT."""
     model = _load(diagram, _overrides(sets))
     if animate:
-        from .animate import arms
+        from .present.animate import arms
         arms(model)  # a DiagramError (exit 2) before simulating when there is no planar arm
     out = Path(out) if out else Path("runs") / Path(diagram).stem
     steps = (t_final or model.settings.t_final) / (dt or model.settings.dt)
@@ -155,10 +154,10 @@ def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, rep
     if not no_plots and len(result.t):
         result.plot(out=out / "plots")
     if animate and len(result.t):
-        from .animate import animate as write_gifs
+        from .present.animate import animate as write_gifs
         write_gifs(result, out / "plots")
     if report:
-        from .report import write_report
+        from .present.report import write_report
         write_report(result, out / "report.html")
     if failure is not None:
         kept = f"up to t = {result.t[-1]:g} s" if len(result.t) else "(none were computed)"
@@ -186,7 +185,7 @@ def validate(diagram, sets):
 @click.option("--set", "sets", multiple=True, metavar="NAME=VALUE", help="as for run")
 def draw(diagram, out, sets):
     """Draw DIAGRAM as the lecture draws it: blocks left to right, feedback underneath."""
-    from .draw import draw as draw_picture
+    from .present.draw import draw as draw_picture
     model = _load(diagram, _overrides(sets))
     out = draw_picture(model, out or f"{Path(diagram).stem}.svg")
     click.echo(f"{Path(diagram).name}: {len(model.blocks)} blocks, {len(model.wires)} wires "
@@ -197,7 +196,7 @@ def draw(diagram, out, sets):
 @click.argument("type_name", required=False, metavar="[TYPE]")
 def blocks(type_name):
     """The block catalogue, or one block type's ports, parameters and equation."""
-    from .catalogue import describe, overview
+    from .present.catalogue import describe, overview
     click.echo(describe(type_name) if type_name else overview())
 
 
@@ -228,7 +227,8 @@ def sweep(diagram, grids, out, sets, t_final, dt, solver, metric_signal, keep_tr
     """Run every variant of DIAGRAM over the --grid values in vectorised batches; write
     sweep.csv (one row per variant: its parameters, final and RMS error, settling time, peak
     joint speed) and sweep.json into OUT."""
-    from .sweep import run as run_sweep, write
+    from .analysis.sweep import run as run_sweep
+    from .analysis.sweep import write
     if address and workers:
         raise DiagramError("--dask and --workers: give one", hint="--dask ADDRESS uses a running "
                            "cluster; --workers N starts one here")

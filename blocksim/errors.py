@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import difflib
+
 
 class BlocksimError(Exception):
     """Base of every error blocksim reports, as `FILE:LINE: what is wrong; hint`."""
@@ -81,3 +83,9 @@ class ShapeError(DiagramError):
 
     def __init__(self, port: str, message: str, *, hint: str | None = None):
         super().__init__(message, port=port, hint=hint)
+
+
+def suggest(name: str, choices) -> str | None:
+    """`did you mean 'X'?` for the closest of `choices`, or None."""
+    close = difflib.get_close_matches(str(name), [str(c) for c in choices], n=1, cutoff=0.6)
+    return f"did you mean '{close[0]}'?" if close else None

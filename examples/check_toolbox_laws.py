@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 import blocksim
-from blocksim.robots import Planar
+from blocksim.robotics.robots import Planar
 
 ROOT = Path(__file__).resolve().parent.parent / "diagrams"
 

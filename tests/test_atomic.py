@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from blocksim import files
+from blocksim import atomic as files
 from blocksim.cli import main
 from conftest import LECTURE
 

@@ -9,7 +9,7 @@ import pytest
 from click.testing import CliRunner
 
 from blocksim.cli import main
-from blocksim.spec import MAX_BYTES, MAX_NODES
+from blocksim.files.spec import MAX_BYTES, MAX_NODES
 from conftest import LECTURE
 
 BASE = (LECTURE / "task_space_control.yaml").read_text()

@@ -5,7 +5,7 @@ import json
 import numpy as np
 from click.testing import CliRunner
 
-from blocksim.blocks import CATALOGUE
+from blocksim.library import CATALOGUE
 from blocksim.cli import main
 from conftest import LECTURE
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from blocksim import distributed
+from blocksim.analysis import distributed
 from blocksim.cli import main
 from conftest import LECTURE
 

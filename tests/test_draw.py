@@ -10,7 +10,7 @@ from click.testing import CliRunner
 
 import blocksim
 from blocksim.cli import main
-from blocksim.draw import Picture, svg
+from blocksim.present.draw import Picture, svg
 from blocksim.errors import DiagramError
 from conftest import LECTURE
 
@@ -84,9 +84,9 @@ DIAGRAMS = list(_diagrams())
 
 def _from_text(text, name):
     import yaml
-    from blocksim.diagram import Diagram
-    from blocksim.spec import from_data
-    return Diagram.from_spec(from_data(yaml.safe_load(text), f"{name}.yaml", text))
+    from blocksim.files.batch import single_run
+    from blocksim.files.spec import from_data
+    return single_run(from_data(yaml.safe_load(text), f"{name}.yaml", text))
 
 
 def groups(text):

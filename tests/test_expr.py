@@ -9,12 +9,12 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from blocksim.errors import DiagramError
-from blocksim.expr import CONSTANTS, FUNCTIONS, MAX_LENGTH, evaluate, evaluate_value
+from blocksim.files.expr import CONSTANTS, FUNCTIONS, MAX_LENGTH, evaluate, evaluate_value
 
 NAMES = {"Gamma": 5.0, "l1": 1.0, "l2": 0.8, "q0": np.array([0.3, 1.2, -0.5]),
          "M": np.array([[1.0, 2.0], [3.0, 4.0]])}
 ALLOWED = ("an expression may use numbers, earlier parameters, pi, e, + - * / // % ** @, "
-           "lists [a, b], indices q0[1] and the functions in blocksim.expr.FUNCTIONS")
+           "lists [a, b], indices q0[1] and the functions in blocksim.files.expr.FUNCTIONS")
 NOT_FINITE = "overflow, division by zero and math domain errors such as sqrt(-1) or log(0) are not allowed"
 ALL_FUNCTIONS = "the functions are " + ", ".join(FUNCTIONS)
 
@@ -150,7 +150,7 @@ def test_whitelists_are_read_only():
     ("x.real", "attribute access '.real' is not allowed", ALLOWED),
     ("().__class__", "attribute access '.__class__' is not allowed", ALLOWED),
     ("q0.sum()", "attribute access '.sum' is not allowed", ALLOWED),
-    ("[1][0](2)", "only the functions in blocksim.expr.FUNCTIONS can be called", ALLOWED),
+    ("[1][0](2)", "only the functions in blocksim.files.expr.FUNCTIONS can be called", ALLOWED),
     ("sin(x=1)", "keyword arguments are not allowed", "pass arguments by position, e.g. zeros(2, 3)"),
     ("sin(*q0)", "a starred argument is not allowed", ALLOWED),
     ("lambda: 1", "a lambda is not allowed", ALLOWED),

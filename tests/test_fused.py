@@ -10,10 +10,10 @@ import pytest
 from click.testing import CliRunner
 
 import blocksim
-from blocksim import fused
+from blocksim.backends import fused
 from blocksim.cli import main
 from blocksim.errors import DiagramError, Interrupted, SimulationError
-from blocksim.sweep import prepare
+from blocksim.files.batch import prepare
 from conftest import LECTURE, ROOT
 from test_batch import MATRIX
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import blocksim
-from blocksim.fused import Emitter, Plan
-from blocksim.robots import DH, PRESETS, make_robot, preset
-from blocksim.rotations import transform
+from blocksim.backends.fused import Emitter, Plan
+from blocksim.robotics.robots import DH, PRESETS, make_robot, preset
+from blocksim.robotics.rotations import transform
 
 pytest.importorskip("numba")
 

@@ -22,9 +22,9 @@ from click.testing import CliRunner
 from hypothesis import HealthCheck, example, given, settings, strategies as st
 
 import blocksim
-from blocksim import spec
+from blocksim.files import spec
 from blocksim.cli import main
-from blocksim.diagram import Diagram
+from blocksim.files.batch import single_run
 from blocksim.errors import DiagramError, DiagramErrors, SimulationError
 from conftest import LECTURE
 
@@ -220,7 +220,7 @@ def check_reported(error: DiagramError, file: str | None = None) -> None:
 
 def load_text(text: str, file: str = "fuzz.yaml"):
     """What `blocksim.load` makes of a file holding `text` (without writing one)."""
-    return Diagram.from_spec(spec.from_data(spec.parse_yaml(text, file), file, text))
+    return single_run(spec.from_data(spec.parse_yaml(text, file), file, text))
 
 
 def load(source, file: str | None = None):

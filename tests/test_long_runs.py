@@ -14,7 +14,7 @@ import pytest
 from click.testing import CliRunner
 
 import blocksim
-from blocksim import result as result_module
+from blocksim.simulation import traces as result_module
 from blocksim.cli import main
 from blocksim.errors import DiagramError
 from conftest import LECTURE

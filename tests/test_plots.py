@@ -7,10 +7,10 @@ from click.testing import CliRunner
 from PIL import Image
 
 import blocksim
-from blocksim.animate import animate, arms
+from blocksim.present.animate import animate, arms
 from blocksim.cli import main
 from blocksim.errors import DiagramError
-from blocksim.laws import Law, comparisons, recognise
+from blocksim.analysis.laws import Law, comparisons, recognise
 from conftest import LECTURE
 
 

@@ -18,7 +18,7 @@ import pytest
 from PIL import Image
 
 import blocksim
-from blocksim.report import render, write_report
+from blocksim.present.report import render, write_report
 from conftest import LECTURE
 
 CHROMIUM = shutil.which("chromium")

@@ -7,11 +7,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from blocksim.blocks import (ForwardKinematics, InverseKinematics, Jacobian, JacobianInverse, JointLimits,
+from blocksim.framework.block import Signature, bound
+from blocksim.library import (ForwardKinematics, InverseKinematics, Jacobian, JacobianInverse, JointLimits,
                              Manipulability, OrientationError, PoseError, TrajectoryPlanner)
-from blocksim.blocks import ik as ik_module
+from blocksim.library import ik as ik_module
 from blocksim.errors import ParameterError, ShapeError, SimulationError
-from blocksim.robots import PRESETS, make_robot
+from blocksim.robotics.robots import PRESETS, make_robot
 from conftest import rodrigues
 
 RNG = np.random.default_rng(3)
@@ -42,8 +43,9 @@ def random_rotations(count):
 
 
 def shaped(block, shapes, **inputs):
-    block.shapes(shapes)
-    return block.output(0.0, None, {name: np.asarray(value, float) for name, value in inputs.items()})
+    """The block's outputs for inputs of `shapes`, its Signature passed in (block rule 4)."""
+    output = bound(block.output, Signature(shapes, block.shapes(shapes)))
+    return output(0.0, None, {name: np.asarray(value, float) for name, value in inputs.items()})
 
 
 # OrientationError, PoseError
@@ -84,8 +86,9 @@ def test_orientation_error_is_zero_at_the_goal_and_batches():
     zero = shaped(block, {"desired": (3,), "actual": (3,)}, desired=v, actual=v)["out"]
     assert zero.shape == (3, 4, 3) and np.abs(zero).max() < 1e-15
     other = random_rotations(12).reshape(3, 4, 3)
-    batch = block.output(0.0, None, {"desired": v, "actual": other})["out"]
-    single = [[block.output(0.0, None, {"desired": v[i, j], "actual": other[i, j]})["out"]
+    vectors = {"desired": (3,), "actual": (3,)}
+    batch = shaped(block, vectors, desired=v, actual=other)["out"]
+    single = [[shaped(block, vectors, desired=v[i, j], actual=other[i, j])["out"]
                for j in range(4)] for i in range(3)]
     np.testing.assert_allclose(batch, single, atol=1e-15)
 

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from blocksim.block import REQUIRED
-from blocksim.blocks.sources import Clock, Constant, Step, TrajectoryPlanner
+from blocksim.framework.block import REQUIRED
+from blocksim.library.sources import Clock, Constant, Step, TrajectoryPlanner
 from blocksim.errors import ParameterError
-from blocksim.trajectory import POSE_PROFILES, PROFILES, make_profile
+from blocksim.robotics.trajectory import POSE_PROFILES, PROFILES, make_profile
 
 T = np.linspace(-1.0, 3.0, 20).reshape(4, 5)
 CIRCLE = dict(center=np.array([1.0, 0.5]), radius=np.array(0.3), period=np.array(5.0))

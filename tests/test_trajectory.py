@@ -5,7 +5,7 @@ import pytest
 from scipy.interpolate import CubicSpline
 
 from blocksim.errors import ParameterError
-from blocksim.trajectory import PROFILES, make_profile
+from blocksim.robotics.trajectory import PROFILES, make_profile
 
 RNG = np.random.default_rng(0)
 START, GOAL = np.array([0.5, -1.0, 2.0]), np.array([1.5, 1.0, 2.0])

@@ -1,0 +1,1 @@
+"""The diagram file format: YAML with line marks, the restricted evaluator, building."""

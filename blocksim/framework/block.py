@@ -1,0 +1,226 @@
+"""The block contract: ports, parameters, and the pure (t, x, u) math every block provides.
+
+Rules every block follows (the simulator relies on each):
+
+1. `inputs` and `outputs` are tuples of `Port`, fixed when the block is constructed.
+2. Parameters are fixed at construction and checked there (raise `ParameterError`); a block
+   keeps no run state and stores nothing after construction, so one block object serves many
+   diagrams and runs.
+3. `shapes(inputs)` maps each input's shape to each output's shape, or raises `ShapeError`
+   naming the input; it runs when the diagram is built and stores nothing. A block without
+   feedthrough is asked first with `inputs == {}` (its output shapes follow from its
+   parameters), then with all. The shapes found make the block's `Signature`.
+4. A method that needs the shapes (any of rules 6, 8, 9, 11) declares a keyword parameter
+   `sig`; the diagram then passes the block's resolved `Signature` to it. The shapes are
+   passed in, never kept on the block.
+5. An output port declared `feedthrough=False` depends on the state only, never on `u`; a
+   block's outputs are either all direct feedthrough or none (loops close through the latter).
+6. `output(t, x, u)` returns `{output name: array}`; `u` is `{input name: array}` and `x` the
+   block's state, shape `(*batch, state_size)`: its continuous state, or its discrete state
+   for a block that has one. A block has continuous or discrete state, never both.
+7. Continuous state: `initial_state()` and `derivative(t, x, u)`, dx/dt of x's shape.
+8. Discrete state and sample times: every block has `sample_time` (None: continuous) and
+   `offset`, set by `with_rate`; its hits are offset + k sample_time. At a hit the blocks that
+   hit compute their outputs in the order of the signal flow, then `update(t, x, u)` gives
+   each one's next discrete state (from `initial_discrete()` on). Between hits the outputs
+   of a block with a sample time hold, whether it has state or not.
+9. Arrays carry leading batch axes: a signal is `(*batch, *shape)`. Block math broadcasts over
+   them (`...`, `@`, `einsum`). `t` is a float or an array that broadcasts against the batch axes;
+   a block with no inputs and no state returns outputs of shape `(*t.shape, *shape)`.
+10. A block never writes into its inputs, its state, or its parameters; it may return views.
+11. `batched(variants, batch)` (optional) returns one block that computes all `variants` of
+   this one (the same type, made with other parameter values: a sweep) at once, their
+   parameters stacked with batch axes `batch` in front; None (the default) when it cannot,
+   and the simulator then evaluates the variants one by one.
+12. `fused(e, x, u)`, `fused_derivative(e, x, u)` and `fused_update(e, x, u)` (optional) give
+   the same math as straight-line scalar code for the fused mode (blocksim.backends.fused):
+   `u` maps each input to the names of its elements (C order), `x` lists the state's; they
+   return the output (or derivative, or next state) elements as expressions on those names,
+   made with `e.let`, numbers read with `e.param` and checks with `e.check`. Only names,
+   `math.` functions and numbers the block's own code writes go into an expression. None (the
+   default): the block has no fused form.
+13. `roles` names what the block is, for the analysis and the pictures (laws, metrics,
+   notation, drawing), which ask for a role, never for a type name: see ROLES.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import inspect
+import math
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..errors import ParameterError
+
+REQUIRED = object()
+MAX_PORTS = 1000  # inputs or outputs of one block
+ROLES = {
+    "planner": "a desired path: outputs pos, vel, acc (vel and acc its derivatives)",
+    "sum": "a signed sum of its inputs; has `signs`",
+    "gain": "a linear gain out = K in; has `gain`",
+    "integrator": "out = x0 + integral of in (continuous, or discrete at its sample time)",
+    "robot": "the robot at kinematic level: qdot -> q; has `robot`",
+    "forward_kinematics": "mu = k(q): q -> mu; has `robot`",
+    "inverse_jacobian": "joint speeds from a task-space command: q, v -> qdot; has `robot`",
+    "task_space": "reads task-space signals (mu, mu_dot) on its inputs",
+    "scope": "draws its inputs together (desired against actual)",
+    "hold": "a held copy of its input at its sample hits",
+    "keeps_space": "its output lives where its input does (a joint-space input, a joint-space output)",
+}
+
+
+@dataclass(frozen=True)
+class Port:
+    """A named input or output; `feedthrough` (outputs only): depends on the inputs at the same instant."""
+
+    name: str
+    feedthrough: bool = True
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class Signature:
+    """A block's resolved shapes in one diagram: input and output name -> shape (rule 4)."""
+
+    inputs: dict[str, tuple[int, ...]]
+    outputs: dict[str, tuple[int, ...]]
+
+
+@dataclass(frozen=True)
+class Param:
+    """A constructor parameter as the diagram file gives it.
+
+    kind: "number" (a number, list, matrix or expression, passed as a float ndarray),
+    "text" (a string), "choice" (one of `choices`), "robot" (a name in `robots:`, passed as
+    the model), "flag" (true or false), "any" (a number or a string, e.g. a list of points).
+    """
+
+    name: str
+    doc: str
+    default: Any = REQUIRED
+    kind: str = "number"
+    choices: tuple[str, ...] = ()
+
+    @property
+    def required(self) -> bool:
+        return self.default is REQUIRED
+
+
+class Block:
+    """Base of every block; subclasses set `params` and build their ports in `__init__`."""
+
+    type_name: ClassVar[str] = ""
+    params: ClassVar[tuple[Param, ...]] = ()
+    equation: ClassVar[str] = ""
+    roles: ClassVar[frozenset[str]] = frozenset()
+    origin: ClassVar[str] = "blocksim"   # where the type comes from: a plugin's name, "register"
+    sample_time: float | None = None     # rule 8; set by with_rate
+    offset: float = 0.0
+
+    inputs: tuple[Port, ...] = ()
+    outputs: tuple[Port, ...] = ()
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls.type_name = cls.__name__
+
+    @property
+    def state_size(self) -> int:
+        return int(np.size(self.initial_state()))
+
+    @property
+    def feedthrough(self) -> bool:
+        """True when the outputs depend on the inputs at the same instant (rule 4)."""
+        return any(port.feedthrough for port in self.outputs)
+
+    @property
+    def discrete_size(self) -> int:
+        return int(np.size(self.initial_discrete()))
+
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(0)
+
+    def initial_discrete(self) -> np.ndarray:
+        """The discrete state at the first hit (rule 8); none by default."""
+        return np.zeros(0)
+
+    def update(self, t, x, u) -> np.ndarray:
+        """The next discrete state at a hit (rule 8), x's shape."""
+        return x
+
+    def with_rate(self, sample_time, offset=0.0) -> "Block":
+        """A copy of this block that runs at `sample_time` from `offset` (rule 8)."""
+        period, start = _seconds("sample_time", sample_time), _seconds("offset", offset, zero=True)
+        if start >= period:
+            raise ParameterError("offset", f"offset must be less than sample_time "
+                                           f"({start:g} >= {period:g})",
+                                 hint="an offset delays the first hit within one period")
+        block = copy.copy(self)
+        block.sample_time, block.offset = period, start
+        return block
+
+    def shapes(self, inputs: dict[str, tuple[int, ...]]) -> dict[str, tuple[int, ...]]:
+        raise NotImplementedError
+
+    def output(self, t, x, u) -> dict[str, np.ndarray]:
+        raise NotImplementedError
+
+    def derivative(self, t, x, u) -> np.ndarray:
+        return np.zeros_like(x)
+
+    def fused(self, e, x, u) -> dict[str, list[str]] | None:
+        """This block's outputs as scalar expressions (rule 12), or None."""
+        return None
+
+    def fused_derivative(self, e, x, u) -> list[str] | None:
+        """dx/dt as scalar expressions (rule 12) of a block with state, or None."""
+        return None
+
+    def fused_update(self, e, x, u) -> list[str] | None:
+        """The next discrete state as scalar expressions (rule 12), or None."""
+        return None
+
+    def label(self) -> str:
+        """What the block computes, in a few characters of matplotlib mathtext, for pictures
+        (e.g. '$J^{-1}(q)$')."""
+        return self.type_name
+
+    def batched(self, variants: list["Block"], batch: tuple[int, ...]) -> "Block | None":
+        """One block computing every variant of this one at once (rule 11), or None."""
+        return None
+
+
+def wants_sig(method) -> bool:
+    """Whether a block method takes the resolved Signature (rule 4)."""
+    try:
+        return "sig" in inspect.signature(method).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def bound(method, sig: Signature):
+    """`method` with the block's Signature passed in when it asks for it (rule 4)."""
+    return functools.partial(method, sig=sig) if wants_sig(method) else method
+
+
+def _seconds(name: str, value, zero: bool = False) -> float:
+    """A sample time or offset as a float; ParameterError when it is not one."""
+    value = np.asarray(value, dtype=float)
+    if value.ndim or not math.isfinite(float(value)) or float(value) < 0 or (
+            not zero and float(value) == 0):
+        shown = value.tolist() if value.ndim else f"{float(value):g}"
+        raise ParameterError(name, f"{name} must be a number {'>= 0' if zero else '> 0'}, "
+                                   f"not {shown}", hint="in seconds, e.g. sample_time: 0.01")
+    return float(value)
+
+
+def numbered_ports(prefix: str, count: int, **kwargs) -> tuple[Port, ...]:
+    """`in1 ... inN` (or `out1 ...`): the ports of blocks with a variable number of them."""
+    if count > MAX_PORTS:  # a diagram file is untrusted: 10**7 ports would take minutes
+        raise ParameterError(None, f"{count} ports '{prefix}1 ...' are too many "
+                                   f"(at most {MAX_PORTS})")
+    return tuple(Port(f"{prefix}{i}", **kwargs) for i in range(1, count + 1))

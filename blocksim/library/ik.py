@@ -1,0 +1,142 @@
+"""InverseKinematics: q with k(q) = mu, in closed form for the planar 2R, by Levenberg-Marquardt otherwise."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ParameterError, ShapeError, SimulationError
+from ..framework.block import Block, Param, Port
+from ..robotics.robots import Planar
+from ..robotics.rotations import rotation_error, rotation_matrix
+from .robot import ROBOT, TASK, check_task, too_few_joints
+
+BRANCHES = ("down", "up")
+
+
+def _dot(a, b):
+    return np.einsum("...i,...i->...", a, b)
+
+
+class InverseKinematics(Block):
+    """q = k^-1(mu): joint positions that put the end effector at mu (position or pose).
+
+    Ports: mu -> q.
+
+    - Planar 2R, task position: closed form, cos q2 = (x² + y² - l1² - l2²) / (2 l1 l2),
+      q2 = ±acos, q1 = atan2(y, x) - atan2(l2 sin q2, l1 + l2 cos q2) in [-pi, pi); down: q2 >= 0,
+      up: q2 <= 0 (the elbow on the left of the line from the base to mu, looking along it).
+    - Otherwise: Levenberg-Marquardt, (Jᵀ J + lambda I) dq = Jᵀ e, with e = mu - k(q) (for a
+      spatial pose e = [p_d - p; theta r of R_d Rᵀ] and J the geometric Jacobian); lambda / 10
+      after a step that lowers |e|, x 10 (the step refused) otherwise; done at |e| < tol.
+
+    The block is a pure function of mu: every call starts from the same guess q0 (default:
+    zeros), since a block keeps no state between calls, and its answer is the solution that
+    the iteration finds from q0. Its cost is per call, and a solver calls it at every stage
+    (4 per rk4 step): one iteration is one pass over the chain (pose and Jacobian together),
+    one n x n solve and, for a pose, one rotation error, about 60-80 us for a 6-joint arm;
+    from a guess within about 0.5 rad it takes 4-8 iterations, about 0.3-0.7 ms per call
+    (tests/test_robot_blocks.py measures the iterations). The closed form costs about 10 us.
+    """
+
+    roles = frozenset({"task_space"})
+
+    params = (ROBOT, TASK,
+              Param("branch", "planar 2R: down (q2 >= 0, default) or up (q2 <= 0)", None,
+                    kind="choice", choices=BRANCHES),
+              Param("q0", "initial guess of the numerical solution (default zeros)", None),
+              Param("tol", "numerical: stop at |mu - k(q)| < tol", 1e-12),
+              Param("iterations", "numerical: at most this many steps", 100))
+    equation = "q = k^-1(mu)"
+
+    def __init__(self, robot, task=None, branch=None, q0=None, tol=1e-12, iterations=100):
+        self.robot = robot
+        self.task, self.m = check_task(robot, task)
+        n = robot.n
+        if self.m > n:
+            raise too_few_joints(robot, self.task, self.m, "task", "by inverse kinematics")
+        self.closed_form = isinstance(robot, Planar) and n == 2 and self.task == "position"
+        if branch is not None and not self.closed_form:
+            raise ParameterError("branch", f"branch is for the planar 2R arm's closed form; robot "
+                                           f"'{robot.name}' ({n} joints, task '{self.task}') is "
+                                           f"solved numerically",
+                                 hint="give an initial guess q0 near the solution you want")
+        self.sign = -1.0 if branch == "up" else 1.0
+        self.q0 = np.zeros(n) if q0 is None else np.asarray(q0, dtype=float)
+        if self.q0.shape != (n,):
+            raise ParameterError("q0", f"q0 has {self.q0.size} values; the robot has {n} joints",
+                                 hint=f"give q0 as a list of {n} numbers")
+        self.tol = float(tol)
+        self.iterations = int(iterations)
+        if self.tol <= 0 or self.iterations < 1 or self.iterations != iterations:
+            raise ParameterError("tol" if self.tol <= 0 else "iterations",
+                                 "tol must be > 0 and iterations a whole number >= 1")
+        self.spatial_pose = self.m == 6
+        self.inputs = (Port("mu"),)
+        self.outputs = (Port("q"),)
+
+    def shapes(self, inputs):
+        if inputs["mu"] != (self.m,):
+            raise ShapeError("mu", f"mu must have shape ({self.m},) for task '{self.task}', got "
+                                   f"{inputs['mu']}")
+        return {"q": (self.robot.n,)}
+
+    def output(self, t, x, u):
+        if self.closed_form:
+            return {"q": self._planar_2r(u["mu"])}
+        return {"q": self._levenberg_marquardt(u["mu"])}
+
+    def _planar_2r(self, mu):
+        l1, l2 = self.robot.links
+        x, y = mu[..., 0], mu[..., 1]
+        c2 = (x * x + y * y - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+        if np.any(np.abs(c2) > 1 + 1e-12):
+            reach = float(np.max(np.hypot(x, y)[np.abs(c2) > 1 + 1e-12]))
+            raise SimulationError(f"mu is out of reach: |mu| = {reach:.6g} is outside "
+                                  f"[{abs(l1 - l2):g}, {l1 + l2:g}]", port="q",
+                                  hint="keep the desired path inside the workspace")
+        c2 = np.clip(c2, -1.0, 1.0)
+        s2 = self.sign * np.sqrt(1.0 - c2 * c2)
+        q2 = np.arctan2(s2, c2)
+        q1 = np.arctan2(y, x) - np.arctan2(l2 * s2, l1 + l2 * c2)
+        return np.stack((np.remainder(q1 + np.pi, 2 * np.pi) - np.pi, q2), axis=-1)
+
+    def _errors(self, mu, R_desired, q):
+        """e = mu - k(q) (for a spatial pose [p_d - p; theta r of R_d Rᵀ]) and J(q)."""
+        if isinstance(self.robot, Planar):
+            return mu - self.robot.task_value(q, self.task), self.robot.jacobian(q, self.task)
+        T, J = self.robot.fkine_jacobian(q, self.task)
+        if not self.spatial_pose:
+            return mu - T[..., :3, 3], J
+        return np.concatenate((mu[..., :3] - T[..., :3, 3],
+                               rotation_error(R_desired, T[..., :3, :3])), axis=-1), J
+
+    def _levenberg_marquardt(self, mu):
+        R_desired = rotation_matrix(mu[..., 3:]) if self.spatial_pose else None
+        q = np.broadcast_to(self.q0, mu.shape[:-1] + self.q0.shape)
+        e, J = self._errors(mu, R_desired, q)
+        E = _dot(e, e)
+        lam = np.full(E.shape, 1e-3)
+        identity = np.eye(self.robot.n)
+        for _ in range(self.iterations):
+            if np.all(E < self.tol * self.tol):
+                return q
+            JT = np.swapaxes(J, -1, -2)
+            step = np.linalg.solve(JT @ J + lam[..., None, None] * identity, JT @ e[..., None])
+            trial = q + step[..., 0]
+            e_trial, J_trial = self._errors(mu, R_desired, trial)
+            E_trial = _dot(e_trial, e_trial)
+            better = E_trial < E
+            q = np.where(better[..., None], trial, q)
+            e = np.where(better[..., None], e_trial, e)
+            J = np.where(better[..., None, None], J_trial, J)
+            E = np.where(better, E_trial, E)
+            lam = np.where(better, np.maximum(lam * 0.1, 1e-12), lam * 10.0)
+        if np.all(E < self.tol * self.tol):
+            return q
+        raise SimulationError(f"inverse kinematics did not converge: |mu - k(q)| = "
+                              f"{np.sqrt(np.max(E)):.3g} after {self.iterations} iterations from q0",
+                              port="q", hint="mu may be out of reach; give a q0 nearer a solution, "
+                                             "or a larger tol")
+
+    def label(self):
+        return "IK\n$k^{-1}(\\mu)$"

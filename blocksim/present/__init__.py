@@ -1,0 +1,1 @@
+"""What a person sees: notation, layout and drawing of diagrams, plots, report, animation, catalogue."""

@@ -1,0 +1,298 @@
+"""`blocksim draw`: a diagram drawn as the lecture draws it, into SVG or PNG (matplotlib only).
+
+Blocks are boxes showing what they compute (a Sum is a circle with each input's sign beside
+it), wires are arrows labelled with their signal in the lecture's notation (see
+`blocksim.notation`), feedback runs back under the forward path (see `blocksim.layout`).
+A block's YAML `layout: {column: C, row: R}` puts it in a given cell of the grid instead.
+
+The SVG is meant to be read by programs too: every block, wire, label and sign is a `<g>`
+with an id, a class (`block`, `block-text`, `name`, `wire`, `label`, `sign`, `junction`,
+`title`), `data-` attributes naming what it stands for, `data-bbox="x0 y0 x1 y1"` in SVG
+units, and a `<title>` shown as a tooltip.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+import xml.etree.ElementTree as ET
+from contextlib import contextmanager
+from pathlib import Path
+
+from ..atomic import atomic_path
+from ..errors import DiagramError
+from .layout import Layout, Link, Node
+from .notation import Notation
+from .placement import place_labels
+
+STYLE = {"font.family": "serif", "font.serif": ["DejaVu Serif"], "mathtext.fontset": "cm",
+         "svg.fonttype": "path", "svg.hashsalt": "blocksim", "path.simplify": False}
+SIZES = {"box": 12.5, "label": 12.5, "name": 7.5, "sign": 11, "title": 11}
+INK, NAME_INK = "#1b2437", "#6b7280"
+FILL = {"source": "#eaf4ea", "sink": "#f1f1f1", "feedback": "#fbefe2", "forward": "#e9f0fb"}
+SUM_DIAMETER = 0.36
+LAYOUT_KEYS = ("column", "row")
+SVG_NS = "http://www.w3.org/2000/svg"
+FORMATS = ("svg", "png")
+
+
+@contextmanager
+def _style():
+    import matplotlib
+    with matplotlib.rc_context(STYLE):
+        yield
+
+
+class _Measure:
+    """Text sizes in inches, from an Agg renderer at 72 dpi (1 px = 1 pt)."""
+
+    def __init__(self):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+        self.figure = Figure(dpi=72)
+        FigureCanvasAgg(self.figure)
+        self.renderer = self.figure.canvas.get_renderer()
+
+    def __call__(self, text: str, size: float) -> tuple[float, float]:
+        artist = self.figure.text(0, 0, text, fontsize=size)
+        box = artist.get_window_extent(self.renderer)
+        artist.remove()
+        return box.width / 72, box.height / 72
+
+
+def _hints(diagram) -> dict[str, dict]:
+    """Each block's `layout:` hint, checked: {column: C, row: R}, whole numbers, C >= 0."""
+    hints, cells = {}, {}
+    for name, spec in diagram.spec.blocks.items():
+        raw = spec.params.get("layout")
+        if raw is None:
+            continue
+        line = spec.params.line_of("layout")
+        where = dict(file=diagram.file, line=line, block=name)
+        if not isinstance(raw, dict) or not raw:
+            raise DiagramError(f"block '{name}': layout must be a mapping", **where,
+                               hint="e.g. layout: {column: 3, row: 1}")
+        for key, value in raw.items():
+            if key not in LAYOUT_KEYS:
+                raise DiagramError(f"block '{name}': layout has no key '{key}'", **where,
+                                   hint="layout takes column and row, e.g. {column: 3, row: 1}")
+            if isinstance(value, bool) or not isinstance(value, int) or (key == "column" and value < 0):
+                raise DiagramError(f"block '{name}': layout {key} must be a whole number"
+                                   f"{' >= 0' if key == 'column' else ''}, not {value!r}", **where)
+        hints[name] = dict(raw)
+        if "column" in raw and "row" in raw:
+            cell = (raw["column"], raw["row"])
+            if cell in cells:
+                raise DiagramError(f"blocks '{cells[cell]}' and '{name}' are both at layout "
+                                   f"column {cell[0]}, row {cell[1]}", **where,
+                                   hint="give each block a cell of its own")
+            cells[cell] = name
+    return hints
+
+
+def _kind(block) -> str:
+    return "source" if not block.inputs else "sink" if not block.outputs else "forward"
+
+
+class Picture:
+    """A diagram laid out and labelled: what `render` draws and the SVG's metadata."""
+
+    def __init__(self, diagram):
+        measure = _Measure()
+        self.diagram = diagram
+        self.notation = Notation(diagram)
+        hints = _hints(diagram)
+        self.texts, nodes = {}, {}
+        for name, block in diagram.blocks.items():
+            is_sum = block.type_name == "Sum"
+            text = "" if is_sum else self.notation.box(name)
+            self.texts[name] = text
+            w, h = measure(text, SIZES["box"]) if text else (0.0, 0.0)
+            d = SUM_DIAMETER + 0.1 * max(0, len(block.inputs) - 2)
+            size = (d, d) if is_sum else (max(0.78, w + 0.4), max(0.58, h + 0.3))
+            nodes[name] = Node(name, *size, [p.name for p in block.inputs],
+                               [p.name for p in block.outputs], block.feedthrough, is_sum,
+                               hints.get(name, {}).get("column"), hints.get(name, {}).get("row"))
+        self.labels = [self.notation.wire(wire) for wire in diagram.wires]
+        links = []
+        for i, (wire, label) in enumerate(zip(diagram.wires, self.labels)):
+            w, h = measure(label, SIZES["label"])
+            links.append(Link(i, wire.source, wire.source_port, wire.target, wire.target_port,
+                              w + 0.06, h + 0.04))
+        self.layout = Layout(nodes, links)
+        signs = self._signs(measure)
+        extra = []
+        for name, node in nodes.items():
+            w, h = measure(name, SIZES["name"])
+            x0, y0, x1, y1 = node.rect()
+            spots = [(node.x, y1 + h / 2 + 0.05), (node.x, y0 - h / 2 - 0.05),
+                     (x0 + w / 2, y1 + h / 2 + 0.05), (x1 - w / 2, y1 + h / 2 + 0.05),
+                     (x0 + w / 2, y0 - h / 2 - 0.05), (x1 - w / 2, y0 - h / 2 - 0.05),
+                     (x0 - w / 2 - 0.06, node.y), (x1 + w / 2 + 0.06, node.y)]
+            extra.append((("name", name), w, h, spots))
+        self.places = place_labels(self.layout, signs, extra)
+        self.sizes = {key: (w, h) for key, w, h, _ in extra}
+        self.signs = []
+        for key, w, h, _ in signs:
+            cx, cy = self.places[key]
+            self.signs.append((key[1], key[2], "$+$" if key[3] == "+" else "$-$",
+                               (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)))
+
+    def _signs(self, measure) -> list:
+        """(key, w, h, candidates) for the sign beside each input of every Sum: by default
+        above a side input and left of a top or bottom one, else around the port."""
+        signs = []
+        for name, block in self.diagram.blocks.items():
+            if block.type_name != "Sum":
+                continue
+            node = self.layout.nodes[name]
+            for port, sign in zip(block.inputs, block.signs):
+                if (port.name, "in") not in node.ports:
+                    continue
+                px, py, side = node.ports[(port.name, "in")]
+                w, h = measure("$+$" if sign == "+" else "$-$", SIZES["sign"])
+                around = {"left": [(-0.11, 0.12), (-0.11, -0.12), (-0.2, 0.0)],
+                          "right": [(0.11, 0.12), (0.11, -0.12), (0.2, 0.0)],
+                          "top": [(-0.13, 0.1), (0.13, 0.1), (0.0, 0.22)],
+                          "bottom": [(-0.13, -0.1), (0.13, -0.1), (0.0, -0.22)]}[side]
+                if (py < node.y - 1e-6) if side in ("left", "right") else (px > node.x + 1e-6):
+                    around[:2] = around[1::-1]
+                around += [(1.6 * dx, 1.6 * dy) for dx, dy in around]
+                signs.append((("sign", name, port.name, sign), w, h,
+                              [(px + dx, py + dy) for dx, dy in around]))
+        return signs
+
+    def render(self):
+        """The matplotlib Figure (1 data unit = 1 inch) and the metadata of each element id."""
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+        from matplotlib.patches import ArrowStyle, Circle, FancyArrowPatch, Rectangle
+        from matplotlib.path import Path as MplPath
+
+        layout, diagram = self.layout, self.diagram
+        boxes = [n.rect() for n in layout.nodes.values()] + [s[3] for s in self.signs]
+        for link in layout.links:
+            cx, cy = self.places[link.index]
+            boxes.append((cx - link.label_w / 2, cy - link.label_h / 2,
+                          cx + link.label_w / 2, cy + link.label_h / 2))
+            boxes += [(x, y, x, y) for x, y in link.points]
+        for key, (w, h) in self.sizes.items():
+            cx, cy = self.places[key]
+            boxes.append((cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2))
+        x0, y0 = min(b[0] for b in boxes) - 0.2, min(b[1] for b in boxes) - 0.2
+        x1, y1 = max(b[2] for b in boxes) + 0.2, max(b[3] for b in boxes) + 0.2
+        title = diagram.title or Path(diagram.file).stem
+        y1 += 0.45
+        figure = Figure(figsize=(x1 - x0, y1 - y0), dpi=72)
+        FigureCanvasAgg(figure)
+        ax = figure.add_axes((0, 0, 1, 1))
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+        ax.set_axis_off()
+        meta, texts = {}, []
+
+        def tag(artist, gid, cls, tooltip, **data):
+            artist.set_gid(gid)
+            meta[gid] = {"class": cls, "title": tooltip, **{f"data-{k}": str(v) for k, v in data.items()}}
+            return artist
+
+        def bbox(gid, rect):
+            meta[gid]["data-bbox"] = " ".join(f"{v:.2f}" for v in (
+                (rect[0] - x0) * 72, (y1 - rect[3]) * 72, (rect[2] - x0) * 72, (y1 - rect[1]) * 72))
+
+        for name, node in layout.nodes.items():
+            block = diagram.blocks[name]
+            fill = FILL["feedback" if node.feedback else _kind(block)]
+            shape = (Circle((node.x, node.y), node.w / 2) if node.circle else
+                     Rectangle((node.x - node.w / 2, node.y - node.h / 2), node.w, node.h))
+            shape.set(facecolor=fill, edgecolor=INK, linewidth=1.3, zorder=2)
+            ax.add_patch(tag(shape, f"block-{name}", "block", f"{name} ({block.type_name}): "
+                             f"{block.equation}", block=name, type=block.type_name))
+            bbox(f"block-{name}", node.rect())
+            if self.texts[name]:
+                text = ax.text(node.x, node.y, self.texts[name], ha="center", va="center",
+                               fontsize=SIZES["box"], color=INK, zorder=3, linespacing=1.25)
+                texts.append(tag(text, f"block-text-{name}", "block-text", self.texts[name],
+                                 block=name, text=self.texts[name]))
+            cx, cy = self.places[("name", name)]
+            text = ax.text(cx, cy, name, ha="center", va="center", fontsize=SIZES["name"],
+                           color=NAME_INK, style="italic", zorder=3)
+            texts.append(tag(text, f"name-{name}", "name", f"block '{name}'", block=name, text=name))
+        style = ArrowStyle("-|>", head_length=0.55, head_width=0.22)
+        for link, wire, label in zip(layout.links, diagram.wires, self.labels):
+            arrow = FancyArrowPatch(path=MplPath(link.points), arrowstyle=style, mutation_scale=13,
+                                    color=INK, linewidth=1.15, shrinkA=0, shrinkB=0, zorder=1,
+                                    joinstyle="miter", capstyle="butt")
+            ax.add_patch(tag(arrow, f"wire-{link.index}", "wire", str(wire),
+                             source=wire.source_signal, target=wire.target_signal, kind=link.kind))
+            xs, ys = [p[0] for p in link.points], [p[1] for p in link.points]
+            bbox(f"wire-{link.index}", (min(xs), min(ys), max(xs), max(ys)))
+            cx, cy = self.places[link.index]
+            text = ax.text(cx, cy, label, ha="center", va="center", fontsize=SIZES["label"],
+                           color=INK, zorder=3)
+            texts.append(tag(text, f"label-{link.index}", "label", f"{wire.source_signal}",
+                             wire=link.index, signal=wire.source_signal, text=label))
+        for name, port, sign, rect in self.signs:
+            text = ax.text((rect[0] + rect[2]) / 2, (rect[1] + rect[3]) / 2, sign, ha="center",
+                           va="center", fontsize=SIZES["sign"], color=INK, zorder=3)
+            texts.append(tag(text, f"sign-{name}-{port}", "sign", f"{name}.{port}: {sign[1]}",
+                             block=name, port=port, text=sign[1]))
+        for k, (x, y) in enumerate(layout.junctions()):
+            dot = Circle((x, y), 0.035, facecolor=INK, edgecolor=INK, zorder=2)
+            ax.add_patch(tag(dot, f"junction-{k}", "junction", "branch point"))
+            bbox(f"junction-{k}", (x - 0.035, y - 0.035, x + 0.035, y + 0.035))
+        text = ax.text(x0 + 0.2, y1 - 0.25, title, ha="left", va="center", fontsize=SIZES["title"],
+                       color=INK, weight="bold")
+        texts.append(tag(text, "title", "title", title, text=title))
+        renderer = figure.canvas.get_renderer()
+        for text in texts:
+            box = text.get_window_extent(renderer)
+            meta[text.get_gid()]["data-bbox"] = " ".join(f"{v:.2f}" for v in (
+                box.x0, (y1 - y0) * 72 - box.y1, box.x1, (y1 - y0) * 72 - box.y0))
+        return figure, meta
+
+
+def _annotate(svg: str, meta: dict) -> str:
+    """The SVG with each tagged group's class, data- attributes and <title> added."""
+    ET.register_namespace("", SVG_NS)
+    ET.register_namespace("xlink", "http://www.w3.org/1999/xlink")
+    root = ET.fromstring(re.sub(r"<!DOCTYPE[^>]*>", "", svg, count=1))
+    for group in root.iter(f"{{{SVG_NS}}}g"):
+        info = meta.get(group.get("id"))
+        if info is None:
+            continue
+        for key, value in info.items():
+            if key != "title":
+                group.set(key, value)
+        title = ET.Element(f"{{{SVG_NS}}}title")
+        title.text = info["title"]
+        group.insert(0, title)
+    return ET.tostring(root, encoding="unicode")
+
+
+def svg(diagram) -> str:
+    """The diagram's picture as annotated SVG text (no XML declaration, ready to inline)."""
+    with _style():
+        figure, meta = Picture(diagram).render()
+        buffer = io.StringIO()
+        figure.savefig(buffer, format="svg", metadata={"Date": None})
+    return _annotate(buffer.getvalue(), meta)
+
+
+def draw(diagram, out) -> Path:
+    """Write the diagram's picture to `out`, an .svg or .png file (written atomically)."""
+    out = Path(out)
+    kind = out.suffix.lower().lstrip(".")
+    if kind not in FORMATS:
+        raise DiagramError(f"cannot draw into '{out.name}': unknown picture format "
+                           f"'{out.suffix or '(none)'}'", hint="name a .svg or .png file, e.g. -o diagram.svg")
+    if kind == "svg":
+        text = '<?xml version="1.0" encoding="utf-8" standalone="no"?>\n' + svg(diagram) + "\n"
+        with atomic_path(out) as temporary:
+            temporary.write_text(text, encoding="utf-8")
+        return out
+    with _style():
+        figure, _ = Picture(diagram).render()
+        with atomic_path(out) as temporary:
+            figure.savefig(temporary, format="png", dpi=160, facecolor="white")
+    return out

@@ -1,0 +1,203 @@
+"""Plots of a run: one PNG per signal, desired against actual for each Scope, the x-y path of
+planar arms in task space, the error norm against its law, and an overview grid."""
+
+from __future__ import annotations
+
+import math
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from ..analysis.laws import comparisons, recognise
+from ..atomic import atomic_path
+from ..simulation.traces import column_names
+
+STYLE = {"axes.spines.top": False, "axes.spines.right": False, "axes.grid": True,
+         "grid.alpha": 0.3, "axes.titlesize": 10, "axes.labelsize": 9, "legend.fontsize": 7.5,
+         "xtick.labelsize": 8, "ytick.labelsize": 8, "mathtext.fontset": "cm",
+         "legend.frameon": False}
+DESIRED = dict(color="#111827", linestyle="--", linewidth=1.2, zorder=3)
+ACTUAL = dict(color="#2563eb", linewidth=1.6)
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+@contextmanager
+def _style():
+    import matplotlib
+    with matplotlib.rc_context(STYLE):
+        yield
+
+
+def _draw(axes, result, name, label_prefix=""):
+    trace = result[name].reshape(len(result.t), -1)
+    for column, label in zip(trace.T, column_names(name, result.shapes[name])):
+        axes.plot(result.t, column, label=label_prefix + label, linewidth=1.4)
+    axes.set_xlabel("t [s]")
+    if trace.shape[1] <= 8:
+        axes.legend(loc="best")
+
+
+def _save(plt, fig, path):
+    fig.tight_layout()
+    with atomic_path(path) as temporary:
+        fig.savefig(temporary, format="png", dpi=110)
+    plt.close(fig)
+
+
+def _title(notation, name) -> str:
+    block, port = name.split(".", 1)
+    return f"{name}   ${notation.signal(block, port)}$"
+
+
+def plot(result, names=None, out=None):
+    """One figure of the named signals (all by default), or, with `out`, every PNG into it:
+    `block.port.png` per signal, `<scope>.png` per Scope, `<fk>.xy.png` per planar arm's
+    task-space path, `<error>.norm.png` per error, and `overview.png`."""
+    from .notation import Notation
+    plt = _pyplot()
+    names = list(names or result.names)
+    notation = Notation(result.diagram)
+    with _style():
+        if out is None:
+            fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.2 * len(names)), squeeze=False)
+            for ax, name in zip(axes[:, 0], names):
+                _draw(ax, result, name)
+                ax.set_title(_title(notation, name))
+            fig.tight_layout()
+            return fig
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        for name in names:
+            fig, ax = plt.subplots(figsize=(7, 3.2))
+            _draw(ax, result, name)
+            ax.set_title(_title(notation, name))
+            _save(plt, fig, out / f"{name}.png")
+        paths = {}
+        for block, desired, actual in comparisons(result.diagram):
+            if result.diagram.blocks[block].type_name == "Scope":
+                _scope(plt, result, notation, block, out / f"{block}.png")
+            if _planar_path(result, actual):
+                paths.setdefault(actual, desired)
+        for actual, desired in paths.items():
+            _path(plt, result, notation, desired, actual, out / f"{actual.split('.')[0]}.xy.png")
+        laws = {law.error: law for law in recognise(result.diagram)}
+        for block, desired, actual in comparisons(result.diagram):
+            if result.diagram.blocks[block].type_name == "Sum":
+                _norm(plt, result, notation, f"{block}.out", laws.get(f"{block}.out"),
+                      out / f"{block}.norm.png")
+        _overview(plt, result, notation, names, out / "overview.png")
+    return out
+
+
+def _scope(plt, result, notation, scope, path):
+    """Desired (in1, dashed) against actual (in2, ...), one panel per component."""
+    signals = result.scopes[scope]
+    shape = result.shapes[signals[0]]
+    comps = int(np.prod(shape)) if all(result.shapes[s] == shape for s in signals) else 0
+    if not comps:
+        fig, ax = plt.subplots(figsize=(7, 3.6))
+        for signal in signals:
+            _draw(ax, result, signal)
+        ax.set_title(f"{scope}: {', '.join(signals)}")
+        _save(plt, fig, path)
+        return
+    fig, axes = plt.subplots(comps, 1, figsize=(7, 1.2 + 1.9 * comps), sharex=True, squeeze=False)
+    for k, ax in enumerate(axes[:, 0]):
+        for i, signal in enumerate(signals):
+            symbol = notation.signal(*signal.split(".", 1))
+            style = DESIRED if i == 0 else ACTUAL if i == 1 else {}
+            column = result[signal].reshape(len(result.t), -1)[:, k]
+            label = column_names(signal, shape)[k]
+            ax.plot(result.t, column, label=f"{label}  ${symbol}$", **style)
+        ax.legend(loc="best")
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(f"{scope}: desired {signals[0]} against actual {', '.join(signals[1:])}", fontsize=10)
+    _save(plt, fig, path)
+
+
+def _planar_path(result, actual) -> bool:
+    """`actual` is a ForwardKinematics output of a planar arm, at least x and y."""
+    from ..robotics.robots import Planar
+    block = result.diagram.blocks[actual.split(".")[0]]
+    return (block.type_name == "ForwardKinematics" and isinstance(block.robot, Planar)
+            and result.shapes[actual][0] >= 2)
+
+
+def arm_points(robot, q) -> np.ndarray:
+    """The base, each joint and the end effector of a planar arm: (..., n + 1, 2)."""
+    angles = np.cumsum(q, axis=-1)
+    steps = np.stack([robot.links * np.cos(angles), robot.links * np.sin(angles)], axis=-1)
+    points = np.cumsum(steps, axis=-2)
+    return np.concatenate([np.zeros(points.shape[:-2] + (1, 2)), points], axis=-2)
+
+
+def _path(plt, result, notation, desired, actual, path):
+    """The x-y path, desired and actual, with the arm drawn at the start and at the end."""
+    fk = result.diagram.blocks[actual.split(".")[0]]
+    feeds = {(w.target, w.target_port): w.source_signal for w in result.diagram.wires}
+    q = result[feeds[(actual.split(".")[0], "q")]]
+    fig, ax = plt.subplots(figsize=(5.6, 5.2))
+    d, a = result[desired], result[actual]
+    ax.plot(d[:, 0], d[:, 1], label=f"desired {desired}  ${notation.signal(*desired.split('.'))}$",
+            **DESIRED)
+    ax.plot(a[:, 0], a[:, 1], label=f"actual {actual}  ${notation.signal(*actual.split('.'))}$",
+            **ACTUAL)
+    for index, alpha, when in ((0, 0.35, "start"), (-1, 0.9, "end")):
+        arm = arm_points(fk.robot, q[index])
+        ax.plot(arm[:, 0], arm[:, 1], "-o", color="#9a3412", alpha=alpha, markersize=4,
+                linewidth=2.2, label=f"arm at the {when} (t = {result.t[index]:g} s)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.legend(loc="best")
+    ax.set_title(f"{result.diagram.title or 'path'}: the x-y path")
+    _save(plt, fig, path)
+
+
+def _norm(plt, result, notation, error, law, path):
+    """|e(t)| on a log scale, and the law's |expm(-K t) e(0)| beside it when it is known."""
+    e = result[error].reshape(len(result.t), -1)
+    norm = np.linalg.norm(e, axis=1)
+    fig, ax = plt.subplots(figsize=(7, 3.4))
+    symbol = notation.signal(*error.split("."))
+    floor = np.finfo(float).tiny
+    ax.semilogy(result.t, np.maximum(norm, floor), label=f"$\\|{symbol}\\|$ simulated ({error})",
+                **ACTUAL)
+    if law is not None and norm[0] > 0:
+        expected = np.linalg.norm(law.expected(result.t, result[error][0]).reshape(len(result.t), -1),
+                                  axis=1)
+        gain = notation.box(law.gain_block).strip("$") if law.gain_block else "0"
+        value = (f"{float(law.gain):g}" if np.ndim(law.gain) == 0 else
+                 np.array2string(np.asarray(law.gain), precision=4, separator=", "))
+        ax.semilogy(result.t, np.maximum(expected, floor), label=f"expected $\\|e^{{-{gain}\\,t}}"
+                    f"\\,{symbol}(0)\\|$, ${gain}$ = {value}", **DESIRED)
+        deviation = np.max(np.abs(norm - expected))
+        ax.set_title(f"error norm |{error}| against its law: largest difference {deviation:.2e}")
+    else:
+        ax.set_title(f"error norm |{error}|" + ("" if law is None else " (zero at t = 0)"))
+    positive = norm[norm > 0]
+    if positive.size:
+        ax.set_ylim(bottom=max(positive.min() / 3, 1e-16 * positive.max()))
+    ax.set_xlabel("t [s]")
+    ax.legend(loc="best")
+    _save(plt, fig, path)
+
+
+def _overview(plt, result, notation, names, path):
+    columns = min(3, len(names)) or 1
+    rows = math.ceil(len(names) / columns) or 1
+    fig, axes = plt.subplots(rows, columns, figsize=(4.5 * columns, 2.6 * rows), squeeze=False)
+    for ax in axes.flat[len(names):]:
+        ax.set_visible(False)
+    for ax, name in zip(axes.flat, names):
+        _draw(ax, result, name)
+        ax.set_title(_title(notation, name), fontsize=9)
+    fig.suptitle(result.diagram.title or Path(result.diagram.file).stem)
+    _save(plt, fig, path)

@@ -1,0 +1,1 @@
+"""Robot models (planar, DH, presets), rotations and trajectories, usable without blocks."""

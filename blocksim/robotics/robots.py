@@ -1,0 +1,580 @@
+"""Robot kinematic models: forward kinematics and Jacobians on (..., n) joint arrays.
+
+A model maps joint positions q, shape (*batch, n), to the end-effector pose T(q), shape
+(*batch, 4, 4), and to the task vector mu of a task, with its Jacobian J, shape (*batch, m, n).
+Batch axes come first; every function broadcasts over them.
+
+- `Planar`: n revolute joints in the x-y plane. "position": mu = [x, y]; "pose": [x, y, phi],
+  phi = q_1 + ... + q_n; J = d mu / dq exactly.
+- `DH`: a serial chain from a Denavit-Hartenberg table, standard or modified convention.
+  "position": mu = [x, y, z], J = dp/dq. "pose": mu = [x, y, z, rx, ry, rz], where
+  (rx, ry, rz) = theta r is the rotation vector (angle times axis) of the end-effector rotation,
+  and J is the geometric Jacobian [v; omega] = J qdot in the base frame. Its angular rows give
+  omega, not d(theta r)/dt, so close an orientation loop on an orientation error
+  (`blocksim.rotations`, the PoseError and OrientationError blocks), not on a difference of
+  rotation vectors.
+- Presets (`PRESETS`: puma560, stanford, scara, ur5, panda): published DH tables, the same as
+  roboticstoolbox-python's `models.DH` classes of that robot.
+
+Each model has `task` (the default task, from the `task:` key) and `configurations`, its named
+joint configurations (`qz`, `qr`, ...), also readable as attributes: `robot.qr`.
+`jacobian_hessian(q)` adds dJ/dq, in closed form (for gradients such as manipulability's).
+"""
+
+from __future__ import annotations
+
+import difflib
+
+import numpy as np
+
+from ..errors import BlocksimError, ParameterError
+from .rotations import cross, rotation_vector, transform
+
+__all__ = ["Robot", "Planar", "DH", "PRESETS", "preset", "make_robot"]
+
+TASKS = ("position", "pose")
+DEG = np.pi / 180
+INCH = 0.0254
+
+
+class Robot:
+    """A kinematic model: fkine(q) -> (..., 4, 4); task_value, jacobian for a task."""
+
+    name: str
+    n: int
+    joint_types: str
+    qlim: np.ndarray | None = None
+    tasks: tuple[str, ...] = TASKS
+    task: str = "position"
+    configurations: dict[str, np.ndarray] = {}
+    _sizes: dict[str, int]
+    _rows: dict[str, object]
+
+    has_fused_kinematics = False  # True where `fused_kinematics` gives code (some tasks)
+
+    def fused_kinematics(self, e, q, task: str | None = None):
+        """(mu, J rows) as scalar expressions for the fused mode (block rule 9), or None."""
+        return None
+
+    def task_size(self, task: str | None = None) -> int:
+        """m, the length of mu for `task` (default: `self.task`)."""
+        return self._sizes[self._check_task(task)]
+
+    def _check_task(self, task: str | None) -> str:
+        task = self.task if task is None else task
+        if task not in self._sizes:
+            raise ParameterError("task", f"unknown task '{task}' for robot '{self.name}'",
+                                 hint=_choice_hint(task, self.tasks))
+        return task
+
+    def fkine(self, q) -> np.ndarray:
+        """T(q), the end-effector pose in the base frame, shape (..., 4, 4)."""
+        raise NotImplementedError
+
+    def geometric_jacobian(self, q) -> np.ndarray:
+        """J(q), shape (..., 6, n): [v; omega] = J qdot, in the base frame."""
+        raise NotImplementedError
+
+    def task_value(self, q, task: str | None = None) -> np.ndarray:
+        """mu(q), shape (..., m)."""
+        raise NotImplementedError
+
+    def jacobian(self, q, task: str | None = None) -> np.ndarray:
+        """J(q) of `task`, shape (..., m, n)."""
+        raise NotImplementedError
+
+    def fkine_jacobian(self, q, task: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """T(q) and J(q) of `task` together (a DH chain makes both from one pass over its links)."""
+        return self.fkine(q), self.jacobian(q, task)
+
+    def jacobian_hessian(self, q, task: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """J (..., m, n) and H = dJ/dq (..., n, m, n), H[..., i, :, j] = dJ_j/dq_i, in closed form.
+
+        From the geometric Jacobian's columns [v_j; omega_j]: joint i turns (or shifts)
+        everything after it, so with a = min(i, j), b = max(i, j), d omega_j/dq_i =
+        omega_i x omega_j for i < j (else 0) and d v_j/dq_i = omega_a x v_b (Haviland and Corke,
+        "Manipulator differential kinematics", part I, 2023); a prismatic joint has omega = 0,
+        which makes the same formula hold for it. One Jacobian evaluation and n² cross products.
+        """
+        geometric = self.geometric_jacobian(q)
+        rows = self._rows[self._check_task(task)]
+        J = np.swapaxes(geometric, -1, -2)                             # (..., n, 6) columns
+        v, w = J[..., :3], J[..., 3:]
+        index = np.arange(self.n)
+        low, high = np.minimum.outer(index, index), np.maximum.outer(index, index)
+        linear = cross(w[..., low, :], v[..., high, :])
+        angular = cross(w[..., :, None, :], w[..., None, :, :]) * (index[:, None] < index)[..., None]
+        H = np.swapaxes(np.concatenate((linear, angular), axis=-1), -1, -2)   # (..., i, 6, j)
+        return geometric[..., rows, :], H[..., rows, :]
+
+    def __getattr__(self, key):
+        configurations = self.__dict__.get("configurations", {})
+        if key in configurations:
+            return configurations[key]
+        raise AttributeError(f"{type(self).__name__} has no attribute or configuration '{key}'")
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r}, joints={self.joint_types!r})"
+
+
+_COS_SIN = np.array([[0.0], [np.pi / 2]])          # cos(c - _COS_SIN) = [cos c; sin c]
+_MINUS_SIN_COS = np.array([[-np.pi / 2], [0.0]])   # cos(c - _MINUS_SIN_COS) = [-sin c; cos c]
+
+
+class Planar(Robot):
+    """n revolute joints in one plane: [x, y] = sum_i l_i [cos c_i, sin c_i], c = cumsum(q).
+
+    Closed form, a few numpy calls per evaluation: it runs in the simulator's inner loop.
+    """
+
+    _sizes = {"position": 2, "pose": 3}
+    _rows = {"position": [0, 1], "pose": [0, 1, 5]}                  # of the geometric Jacobian
+
+    def __init__(self, links, qlim=None, name: str = "planar", task: str = "position"):
+        self.links = np.asarray(links, dtype=float)
+        self.n = self.links.size
+        self.name = name
+        self.joint_types = "R" * self.n
+        self.qlim = None if qlim is None else np.asarray(qlim, dtype=float)
+        self.task = task
+        self.configurations = {"qz": np.zeros(self.n)}
+        self._cumsum = np.triu(np.ones((self.n, self.n)))            # c = q @ _cumsum
+        self._tails = np.tril(np.ones((self.n, self.n))) * self.links[:, None]  # l_j for j >= i
+
+    def task_value(self, q, task: str | None = None) -> np.ndarray:
+        """[x, y] = [cos c; sin c] l, c = cumsum(q); "pose" appends phi = c_n."""
+        c = q @ self._cumsum
+        if c.ndim == 1:
+            position = np.cos(c[..., None, :] - _COS_SIN) @ self.links
+        else:  # batch axes (a sweep, a trace's samples): cos and sin apart, each product written
+            position = np.empty(c.shape[:-1] + (2,))  # into its place (fewer, longer numpy loops)
+            np.matmul(np.cos(c), self.links, out=position[..., 0])
+            np.matmul(np.sin(c), self.links, out=position[..., 1])
+        if (task or self.task) == "position":
+            return position
+        self._check_task(task)
+        return np.concatenate((position, c[..., -1:]), axis=-1)
+
+    def jacobian(self, q, task: str | None = None) -> np.ndarray:
+        """dx/dq_i = -sum_{j>=i} l_j sin c_j, dy/dq_i = sum_{j>=i} l_j cos c_j; dphi/dq_i = 1."""
+        c = q @ self._cumsum
+        if c.ndim == 1:
+            jac = np.cos(c[..., None, :] - _MINUS_SIN_COS) @ self._tails
+        else:  # batch axes: as in task_value
+            jac = np.empty(c.shape[:-1] + (2, self.n))
+            np.matmul(np.sin(c), -self._tails, out=jac[..., 0, :])
+            np.matmul(np.cos(c), self._tails, out=jac[..., 1, :])
+        if (task or self.task) == "position":
+            return jac
+        self._check_task(task)
+        return np.concatenate((jac, np.ones_like(jac[..., :1, :])), axis=-2)
+
+    has_fused_kinematics = True
+
+    def fused_kinematics(self, e, q, task: str | None = None):
+        """mu and the rows of J as `task_value` and `jacobian` compute them, on scalars; the
+        angles' cosines and sines are named once for both."""
+        links = e.param(self.links, self.links.shape)
+        c = [q[0]]
+        for angle in q[1:]:
+            c.append(e.let(f"{c[-1]} + {angle}"))
+        cos = [e.let(f"math.cos({a})") for a in c]
+        sin = [e.let(f"math.sin({a})") for a in c]
+        x = e.let(" + ".join(f"{cos_i} * {l}" for cos_i, l in zip(cos, links)))
+        y = e.let(" + ".join(f"{sin_i} * {l}" for sin_i, l in zip(sin, links)))
+        rows = [[e.let("-(" + " + ".join(f"{sin[j]} * {links[j]}" for j in range(i, self.n)) + ")")
+                 for i in range(self.n)],
+                [e.let(" + ".join(f"{cos[j]} * {links[j]}" for j in range(i, self.n)))
+                 for i in range(self.n)]]
+        if (task or self.task) == "position":
+            return [x, y], rows
+        return [x, y, c[-1]], rows + [["1.0"] * self.n]
+
+    def fkine(self, q) -> np.ndarray:
+        """T = [[Rz(phi), (x, y, 0)], [0, 1]]."""
+        x, y, phi = np.moveaxis(self.task_value(q, "pose"), -1, 0)
+        T = np.zeros(phi.shape + (4, 4))
+        T[..., 0, 0] = T[..., 1, 1] = np.cos(phi)
+        T[..., 1, 0] = np.sin(phi)
+        T[..., 0, 1] = -T[..., 1, 0]
+        T[..., 0, 3], T[..., 1, 3] = x, y
+        T[..., 2, 2] = T[..., 3, 3] = 1.0
+        return T
+
+    def geometric_jacobian(self, q) -> np.ndarray:
+        """Rows vx, vy of `jacobian`; vz = wx = wy = 0; wz = 1."""
+        planar = self.jacobian(q, "position")
+        full = np.zeros(planar.shape[:-2] + (6, self.n))
+        full[..., :2, :] = planar
+        full[..., 5, :] = 1.0
+        return full
+
+
+class DH(Robot):
+    """A serial chain, T(q) = base A_1(q_1) ... A_n(q_n) tool, from a DH table.
+
+    standard: A_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)
+    modified (Craig): A_i = Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i)
+    Row i is [d_i, a, alpha] (for modified: the a and alpha before joint i). Joint i moves
+    theta_i = theta0_i + q_i + offset_i (R) or d_i = d0_i + q_i + offset_i (P).
+    """
+
+    _sizes = {"position": 3, "pose": 6}
+    _rows = {"position": slice(0, 3), "pose": slice(0, 6)}
+
+    def __init__(self, rows, joints: str | None = None, *, offsets=None, theta=None,
+                 convention: str = "standard", base=None, tool=None, qlim=None,
+                 name: str = "dh", task: str = "position", configurations=None):
+        rows = np.asarray(rows, dtype=float).reshape(-1, 3)
+        self.n = len(rows)
+        self.name = name
+        self.joint_types = (joints or "R" * self.n).upper()
+        self.d, self.a, self.alpha = rows.T.copy()
+        self.theta = np.zeros(self.n) if theta is None else np.asarray(theta, dtype=float)
+        self.offsets = np.zeros(self.n) if offsets is None else np.asarray(offsets, dtype=float)
+        self.prismatic = np.array([kind == "P" for kind in self.joint_types])
+        self.modified = convention == "modified"
+        self.convention = convention
+        self.base = np.eye(4) if base is None else np.asarray(base, dtype=float)
+        self.tool = np.eye(4) if tool is None else np.asarray(tool, dtype=float)
+        self.qlim = None if qlim is None else np.asarray(qlim, dtype=float)
+        self.task = task
+        self.configurations = {"qz": np.zeros(self.n), **(configurations or {})}
+        self._ca, self._sa = np.cos(self.alpha), np.sin(self.alpha)
+        self._C = self._coefficients()
+
+    def _coefficients(self) -> np.ndarray:
+        """C (4, n, 16): vec A_i = cos(theta_i) C_0 + sin(theta_i) C_1 + d_i C_2 + C_3."""
+        C = np.zeros((4, self.n, 4, 4))
+        ca, sa, a, one = self._ca, self._sa, self.a, 1.0
+        if self.modified:
+            entries = {0: {(0, 0): one, (1, 1): ca, (2, 1): sa}, 1: {(0, 1): -one, (1, 0): ca, (2, 0): sa},
+                       2: {(1, 3): -sa, (2, 3): ca}, 3: {(0, 3): a, (1, 2): -sa, (2, 2): ca, (3, 3): one}}
+        else:
+            entries = {0: {(0, 0): one, (1, 1): ca, (1, 2): -sa, (0, 3): a},
+                       1: {(0, 1): -ca, (0, 2): sa, (1, 0): one, (1, 3): a},
+                       2: {(2, 3): one}, 3: {(2, 1): sa, (2, 2): ca, (3, 3): one}}
+        for k, cells in entries.items():
+            for (row, column), value in cells.items():
+                C[k, :, row, column] = value
+        return C.reshape(4, self.n, 16)
+
+    def link_transforms(self, q) -> np.ndarray:
+        """A_i(q_i) for every joint, shape (..., n, 4, 4); affine in cos theta, sin theta and d."""
+        move = np.asarray(q, dtype=float) + self.offsets
+        theta = self.theta + np.where(self.prismatic, 0.0, move)
+        d = self.d + np.where(self.prismatic, move, 0.0)
+        C = self._C
+        A = np.cos(theta)[..., None] * C[0] + np.sin(theta)[..., None] * C[1] + d[..., None] * C[2] + C[3]
+        return A.reshape(theta.shape + (4, 4))
+
+    def frames(self, q) -> np.ndarray:
+        """T_0 = base, T_i = T_{i-1} A_i: shape (..., n + 1, 4, 4) (without the tool)."""
+        A = self.link_transforms(q)
+        T = np.empty(A.shape[:-3] + (self.n + 1, 4, 4))
+        T[..., 0, :, :] = self.base
+        for i in range(self.n):
+            np.matmul(T[..., i, :, :], A[..., i, :, :], out=T[..., i + 1, :, :])
+        return T
+
+    def fkine(self, q) -> np.ndarray:
+        """T(q) = T_n tool, shape (..., 4, 4)."""
+        return self.frames(q)[..., -1, :, :] @ self.tool
+
+    def _jacobian_from(self, frames) -> np.ndarray:
+        """J columns: [z_i x (p_e - p_i); z_i] (R) or [z_i; 0] (P), z_i, p_i of joint i's axis."""
+        axes = frames[..., 1:, :, :] if self.modified else frames[..., :-1, :, :]
+        z, p = axes[..., :3, 2], axes[..., :3, 3]
+        p_end = (frames[..., -1, :, :] @ self.tool)[..., None, :3, 3]
+        linear = np.where(self.prismatic[:, None], z, cross(z, p_end - p))
+        angular = np.where(self.prismatic[:, None], 0.0, z)
+        return np.swapaxes(np.concatenate((linear, angular), axis=-1), -1, -2)
+
+    def geometric_jacobian(self, q) -> np.ndarray:
+        """J(q), shape (..., 6, n): [v; omega] = J qdot, in the base frame."""
+        return self._jacobian_from(self.frames(q))
+
+    def fkine_jacobian(self, q, task: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """T(q) and J(q) of `task` from one evaluation of the frames."""
+        frames = self.frames(q)
+        return (frames[..., -1, :, :] @ self.tool,
+                self._jacobian_from(frames)[..., :self.task_size(task), :])
+
+    def task_value(self, q, task: str | None = None) -> np.ndarray:
+        """[x, y, z], or for "pose" [x, y, z, theta r] (rotation vector of R)."""
+        T = self.fkine(q)
+        if self._check_task(task) == "position":
+            return T[..., :3, 3]
+        return np.concatenate((T[..., :3, 3], rotation_vector(T[..., :3, :3])), axis=-1)
+
+    def jacobian(self, q, task: str | None = None) -> np.ndarray:
+        """Geometric Jacobian rows [v] ("position") or [v; omega] ("pose"), shape (..., m, n)."""
+        return self.geometric_jacobian(q)[..., :self.task_size(task), :]
+
+    has_fused_kinematics = True
+
+    def fused_kinematics(self, e, q, task: str | None = None):
+        """p_e and the position rows of J as `task_value` and `jacobian` compute them, on
+        scalars; None for "pose" (its rotation vector branches). A frame is its columns x, y,
+        z, p, rows 0-2 (no position reads row 3), and A_i is applied as the turns and shifts it
+        is made of: the zeros of its form cost nothing, and a link takes 48 operations instead
+        of the matrix product's 68. cos and sin of alpha are the model's own, as numpy's."""
+        if (task or self.task) != "position":
+            return None
+        d, a, theta, offsets, ca, sa = (e.param(v, v.shape) for v in (
+            self.d, self.a, self.theta, self.offsets, self._ca, self._sa))
+        base, tool = (e.param(T, T.shape) for T in (self.base, self.tool))
+
+        def mix(c, u, s, v, sign="+"):  # c u + s v (or c u - s v) for 3-vectors u, v
+            return [e.let(f"{c} * {ui} {sign} {s} * {vi}") for ui, vi in zip(u, v)]
+
+        frames = [[base[k::4][:3] for k in range(4)]]                     # T_0 = base
+        for i in range(self.n):
+            x, y, z, p = frames[-1]
+            move = e.let(f"{q[i]} + {offsets[i]}")                        # as link_transforms
+            if self.prismatic[i]:
+                angle, length = theta[i], e.let(f"{d[i]} + {move}")
+            else:
+                angle, length = e.let(f"{theta[i]} + {move}"), d[i]
+            c, s = e.let(f"math.cos({angle})"), e.let(f"math.sin({angle})")
+            if self.modified:  # Rx(alpha) Tx(a) Rz(theta) Tz(d)
+                y, z = mix(ca[i], y, sa[i], z), mix(ca[i], z, sa[i], y, "-")
+                x, y = mix(c, x, s, y), mix(c, y, s, x, "-")
+                p = [e.let(f"{pk} + {a[i]} * {xk} + {length} * {zk}")
+                     for pk, xk, zk in zip(p, frames[-1][0], z)]
+            else:              # Rz(theta) Tz(d) Tx(a) Rx(alpha)
+                x, y = mix(c, x, s, y), mix(c, y, s, x, "-")
+                p = [e.let(f"{pk} + {length} * {zk} + {a[i]} * {xk}")
+                     for pk, zk, xk in zip(p, z, x)]
+                y, z = mix(ca[i], y, sa[i], z), mix(ca[i], z, sa[i], y, "-")
+            frames.append([x, y, z, p])
+        end = [e.let(" + ".join(f"{column[k]} * {tool[4 * m + 3]}"
+                                for m, column in enumerate(frames[-1]))) for k in range(3)]
+        columns = []                                                      # as _jacobian_from
+        for i, (_, _, z, p) in enumerate(frames[1:] if self.modified else frames[:-1]):
+            if self.prismatic[i]:
+                columns.append(z)
+                continue
+            r = [e.let(f"{ek} - {pk}") for ek, pk in zip(end, p)]        # p_e - p_i
+            columns.append([e.let(f"{z[(k + 1) % 3]} * {r[(k + 2) % 3]} - {z[(k + 2) % 3]} * "
+                                  f"{r[(k + 1) % 3]}") for k in range(3)])  # z_i x r, as cross
+        return end, [list(row) for row in zip(*columns)]
+
+
+PRESETS = {
+    "puma560": dict(
+        doc="Unimation Puma 560, standard DH: Corke, Robotics, Vision and Control (RVC), and "
+            "roboticstoolbox-python models.DH.Puma560 (Paul's alpha signs, d3 = 150.05 mm).",
+        rows=[[26.45 * INCH, 0, np.pi / 2], [0, 0.4318, 0], [0.15005, 0.0203, -np.pi / 2],
+              [0.4318, 0, np.pi / 2], [0, 0, -np.pi / 2], [0, 0, 0]],
+        joints="RRRRRR",
+        qlim=np.array([[-160, 160], [-45, 225], [-225, 45], [-110, 170], [-100, 100], [-266, 266]]) * DEG,
+        configurations={"qr": [0, np.pi / 2, -np.pi / 2, 0, 0, 0],     # ready: arm straight up
+                        "qs": [0, 0, -np.pi / 2, 0, 0, 0],              # stretched out along x
+                        "qn": [0, np.pi / 4, -np.pi, 0, np.pi / 4, 0]}),  # nominal, non-singular
+    "stanford": dict(
+        doc="Stanford arm (Scheinman), standard DH, prismatic joint 3 at theta = -90 deg: "
+            "Stanford AIM-177 fig. 2.3, as in roboticstoolbox-python models.DH.Stanford.",
+        rows=[[0.412, 0, -np.pi / 2], [0.154, 0, np.pi / 2], [0, 0.0203, 0],
+              [0, 0, -np.pi / 2], [0, 0, np.pi / 2], [0, 0, 0]],
+        joints="RRPRRR", theta=[0, 0, -np.pi / 2, 0, 0, 0],
+        qlim=np.array([[-170 * DEG, 170 * DEG], [-170 * DEG, 170 * DEG], [12 * INCH, 50 * INCH],
+                       [-170 * DEG, 170 * DEG], [-90 * DEG, 90 * DEG], [-170 * DEG, 170 * DEG]]),
+        configurations={"qr": [0, 0, 0, 0, 0, 0]}),
+    "scara": dict(
+        doc="Adept (Omron) Cobra 600 SCARA, standard DH, prismatic joint 3: "
+            "roboticstoolbox-python models.DH.Cobra600.",
+        rows=[[0.387, 0.325, 0], [0, 0.275, np.pi], [0, 0, 0], [0, 0, 0]],
+        joints="RRPR",
+        qlim=np.array([[-50 * DEG, 50 * DEG], [-88 * DEG, 88 * DEG], [0, 0.210], [-np.pi, np.pi]]),
+        configurations={"qr": [0, 0, 0, 0]}),
+    "ur5": dict(
+        doc="Universal Robots UR5, standard DH: Universal Robots, 'Parameters for calculations "
+            "of kinematics and dynamics', as in roboticstoolbox-python models.DH.UR5; qlim "
+            "+-360 deg from the UR5 data sheet.",
+        rows=[[0.089459, 0, np.pi / 2], [0, -0.42500, 0], [0, -0.39225, 0],
+              [0.10915, 0, np.pi / 2], [0.09465, 0, -np.pi / 2], [0.0823, 0, 0]],
+        joints="RRRRRR", qlim=np.tile([-2 * np.pi, 2 * np.pi], (6, 1)),
+        configurations={"qr": [np.pi, 0, 0, 0, np.pi / 2, 0]}),
+    "panda": dict(
+        doc="Franka Emika Panda, modified DH: Franka control parameters documentation, as in "
+            "roboticstoolbox-python models.DH.Panda: flange d7 = 0.107 m, tool = Tz(0.103) Rz(-pi/4).",
+        rows=[[0.333, 0, 0], [0, 0, -np.pi / 2], [0.316, 0, np.pi / 2], [0, 0.0825, np.pi / 2],
+              [0.384, -0.0825, -np.pi / 2], [0, 0, np.pi / 2], [0.107, 0.088, np.pi / 2]],
+        joints="RRRRRRR", convention="modified",
+        tool=transform(xyz=[0, 0, 0.103], rpy=[0, 0, -np.pi / 4]),
+        qlim=np.array([[-2.8973, 2.8973], [-1.7628, 1.7628], [-2.8973, 2.8973], [-3.0718, -0.0698],
+                       [-2.8973, 2.8973], [-0.0175, 3.7525], [-2.8973, 2.8973]]),
+        configurations={"qr": [0, -0.3, 0, -2.2, 0, 2.0, np.pi / 4]}),
+}
+
+
+def preset(name: str, **overrides) -> DH:
+    """The preset robot `name` of PRESETS, with `overrides` (base, tool, qlim, task)."""
+    table = {key: value for key, value in PRESETS[name].items() if key != "doc"}
+    configurations = {key: np.asarray(q, dtype=float) for key, q in table.pop("configurations").items()}
+    return DH(name=name, configurations=configurations, **{**table, **overrides})
+
+
+def _choice_hint(value, choices, otherwise: str = "") -> str:
+    """'did you mean ...?' for a near miss (difflib ratio >= 0.7), else `otherwise` or the choices."""
+    close = difflib.get_close_matches(str(value), list(choices), n=1, cutoff=0.7)
+    return f"did you mean '{close[0]}'?" if close else otherwise or f"use one of: {', '.join(choices)}"
+
+
+def _numbers(spec: dict, key: str, evaluate, shape=None, what: str = "", param: str = "") -> np.ndarray:
+    """evaluate(spec[key]) as a finite float array of `shape` (None: any length); errors name `param`."""
+    param, name = param or key, f"{param}.{key}" if param else key
+    try:
+        value = np.asarray(evaluate(spec[key]), dtype=float)
+    except (TypeError, ValueError) as error:
+        if isinstance(error, ParameterError) and error.param is None:
+            error.param = param                  # the evaluator's error, now naming the key
+        if isinstance(error, BlocksimError):
+            raise
+        raise ParameterError(param, f"{name} must be numbers, got {spec[key]!r}") from None
+    if shape is not None and (value.ndim != len(shape) or
+                              any(s is not None and s != v for s, v in zip(shape, value.shape))):
+        raise ParameterError(param, f"{name} must be {what}, got shape {value.shape}")
+    if not np.all(np.isfinite(value)):
+        raise ParameterError(param, f"{name} must be finite, got {value.tolist()}")
+    return value
+
+
+def _check_keys(spec: dict, model: str, allowed: tuple[str, ...]) -> None:
+    """Every key of spec is 'model' or one of `allowed`."""
+    for key in spec:
+        if key != "model" and key not in allowed:
+            hint = _choice_hint(key, allowed, f"robot model '{model}' takes: {', '.join(allowed)}")
+            raise ParameterError(key, f"unknown parameter '{key}' for robot model '{model}'", hint=hint)
+
+
+def _options(spec: dict, evaluate, n: int) -> dict:
+    """The keys every model may take: qlim, task; and base, tool (not for planar)."""
+    options = {}
+    if spec.get("qlim") is not None:
+        qlim = _numbers(spec, "qlim", evaluate, (n, 2), f"{n} rows of [lower, upper]")
+        for i, (lower, upper) in enumerate(qlim):
+            if lower > upper:
+                raise ParameterError("qlim", f"qlim[{i}] has lower {lower:g} > upper {upper:g}")
+        options["qlim"] = qlim
+    if "task" in spec:
+        if spec["task"] not in TASKS:
+            raise ParameterError("task", f"unknown task '{spec['task']}'",
+                                 hint=_choice_hint(spec["task"], TASKS))
+        options["task"] = spec["task"]
+    for key in ("base", "tool"):
+        if spec.get(key) is not None:
+            options[key] = _transform(spec, key, evaluate)
+    return options
+
+
+def _transform(spec: dict, key: str, evaluate) -> np.ndarray:
+    """A 4x4 homogeneous transform, given as a matrix or as {xyz: [x, y, z], rpy: [r, p, y]}."""
+    value = spec[key]
+    if isinstance(value, dict):
+        for part in value:
+            if part not in ("xyz", "rpy"):
+                raise ParameterError(key, f"{key} has unknown key '{part}'", hint="use xyz and rpy (radians)")
+        xyz, rpy = (_numbers(value, part, evaluate, (3,), "3 values", key) if part in value
+                    else np.zeros(3) for part in ("xyz", "rpy"))
+        return transform(xyz, rpy)
+    T = _numbers(spec, key, evaluate, (4, 4), "a 4x4 matrix or {xyz: [x, y, z], rpy: [roll, pitch, yaw]}")
+    if not np.allclose(T[3], [0, 0, 0, 1]):
+        raise ParameterError(key, f"{key} must have last row [0, 0, 0, 1], got {T[3].tolist()}")
+    if not np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-6) or np.linalg.det(T[:3, :3]) < 0:
+        raise ParameterError(key, f"{key} rotation (its top-left 3x3) is not a rotation matrix",
+                             hint="its columns must be orthonormal with determinant +1")
+    return T
+
+
+def _make_planar(spec: dict, evaluate) -> Planar:
+    _check_keys(spec, "planar", ("links", "qlim", "task"))
+    if spec.get("links") is None:
+        raise ParameterError("links", "robot model 'planar' needs 'links'",
+                             hint="give the link lengths, e.g. links: [1.0, 0.8]")
+    links = _numbers(spec, "links", evaluate, (None,), "a list of link lengths")
+    if links.size == 0:
+        raise ParameterError("links", "links must have at least one length")
+    if links.size > 1000:  # Planar keeps n x n matrices: 10**5 links would need 80 GB
+        raise ParameterError("links", f"{links.size} links are too many (at most 1000)")
+    for i, length in enumerate(links):
+        if length <= 0:
+            raise ParameterError("links", f"links[{i}] is {length:g}; link lengths must be positive")
+    return Planar(links, **_options(spec, evaluate, links.size))
+
+
+def _rows(spec: dict, evaluate) -> np.ndarray:
+    """The (n, 3) DH table of rows [d, a, alpha]."""
+    if spec.get("rows") is None:
+        raise ParameterError("rows", "robot model 'dh' needs 'rows'",
+                             hint="one row [d, a, alpha] per joint, e.g. rows: [[0.3, 0, pi/2], [0, 0.5, 0]]")
+    raw = spec["rows"]
+    rows = [evaluate(row) for row in raw] if isinstance(raw, list) else list(np.asarray(evaluate(raw), float))
+    if not rows:
+        raise ParameterError("rows", "rows must have at least one row [d, a, alpha]")
+    for i, row in enumerate(rows):
+        row = np.asarray(row, dtype=float)
+        if row.shape != (3,):
+            raise ParameterError("rows", f"rows[{i}] must be [d, a, alpha], got {row.size} values",
+                                 hint="the joint variable is theta (R) or d (P); "
+                                      "give fixed angles in 'theta'")
+        if not np.all(np.isfinite(row)):
+            raise ParameterError("rows", f"rows[{i}] must be finite, got {row.tolist()}")
+    return np.array(rows, dtype=float)
+
+
+def _joints(spec: dict, n: int) -> str:
+    """The joint types, one letter R or P per row (default all R)."""
+    joints = spec.get("joints", "R" * n)
+    if not isinstance(joints, str):
+        raise ParameterError("joints", f"joints must be a string of R and P, e.g. 'RRP', got {joints!r}")
+    for i, letter in enumerate(joints):
+        if letter.upper() not in "RP":
+            raise ParameterError("joints",
+                                 f"joints[{i}] is '{letter}'; a joint is R (revolute) or P (prismatic)")
+    if len(joints) != n:
+        raise ParameterError("joints", f"joints has {len(joints)} letters but rows has {n} rows",
+                             hint="one letter R or P per row")
+    return joints.upper()
+
+
+def _make_dh(spec: dict, evaluate) -> DH:
+    _check_keys(spec, "dh", ("rows", "joints", "offsets", "theta", "convention",
+                             "base", "tool", "qlim", "task"))
+    rows = _rows(spec, evaluate)
+    n = len(rows)
+    joints = _joints(spec, n)
+    convention = spec.get("convention", "standard")
+    if convention not in ("standard", "modified"):
+        raise ParameterError("convention", f"unknown DH convention '{convention}'",
+                             hint=_choice_hint(convention, ("standard", "modified")))
+    vectors = {key: _numbers(spec, key, evaluate, (n,), f"one value per joint ({n})")
+               for key in ("offsets", "theta") if spec.get(key) is not None}
+    return DH(rows, joints, convention=convention, **vectors, **_options(spec, evaluate, n))
+
+
+def _preset_maker(name: str):
+    def make(spec: dict, evaluate) -> DH:
+        _check_keys(spec, name, ("base", "tool", "qlim", "task"))
+        return preset(name, **_options(spec, evaluate, len(PRESETS[name]["rows"])))
+    make.__doc__ = PRESETS[name]["doc"]
+    return make
+
+
+_BUILDERS = {"planar": _make_planar, "dh": _make_dh, **{name: _preset_maker(name) for name in PRESETS}}
+
+
+def make_robot(spec: dict, evaluate) -> Robot:
+    """The model of one `robots:` entry, e.g. {"model": "planar", "links": [1.0, 0.8]}.
+
+    `evaluate(value)` turns a numeric YAML value into a float or float array; every numeric
+    field goes through it. Raises ParameterError naming the offending key.
+    """
+    models = sorted(_BUILDERS)
+    if not isinstance(spec, dict) or "model" not in spec:
+        raise ParameterError("model", "robot entry needs a 'model'", hint=f"use one of: {', '.join(models)}")
+    model = spec["model"]
+    if not isinstance(model, str) or model not in _BUILDERS:
+        raise ParameterError("model", f"unknown robot model '{model}'", hint=_choice_hint(model, models))
+    return _BUILDERS[model](spec, evaluate)

@@ -1,0 +1,127 @@
+"""The Result users get back: `t`, `result["block.port"]`, save(), plot()."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import platform
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import atomic_paths
+from ..errors import Interrupted, suggest
+from .traces import column_names
+
+CSV_ROWS = 10_000          # rows of traces.csv formatted at a time
+
+
+def _jsonable(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    return value
+
+
+class Result:
+    """The traces of one run: `t`, `result["block.port"]` of shape (samples, *signal shape);
+    of a batched run (a sweep, `batch` the shape of its variants), (samples, *batch, *shape)."""
+
+    def __init__(self, diagram, settings, traces, wall_time: float, error=None,
+                 fused: bool = False):
+        self.diagram = diagram
+        self.fused = fused  # computed by the fused mode's compiled loop
+        self.settings = settings
+        self.t = traces.times[:traces.count]
+        self.traces = traces.as_dict()
+        self.shapes = {s.name: s.shape for s in diagram.signals}
+        self.scopes = diagram.scopes
+        self.batch = diagram.batch
+        self.wall_time = wall_time
+        self.error = error
+        self.status = ("done" if error is None else
+                       "interrupted" if isinstance(error, Interrupted) else "failed")
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in self.traces:
+            hint = suggest(name, self.traces)
+            raise KeyError(f"no signal '{name}'" + (f"; {hint}" if hint else ""))
+        return self.traces[name]
+
+    def __contains__(self, name) -> bool:
+        return name in self.traces
+
+    def __iter__(self):
+        return iter(self.traces)
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.traces)
+
+    def info(self) -> dict:
+        """What run.json holds: the diagram and its sha256, parameters, solver, steps, timing."""
+        from ..version import __version__
+        spec = self.diagram.spec
+        text = spec.text if spec.text is not None else ""
+        settings = self.settings
+        return {
+            "diagram": spec.file,
+            "sha256": hashlib.sha256(text.encode("utf-8")).hexdigest(),
+            "title": self.diagram.title,
+            "parameters": {k: _jsonable(v) for k, v in self.diagram.parameters_used.items()},
+            "solver": settings.solver,
+            "dt": settings.dt,
+            "t_final": settings.t_final,
+            "rtol": settings.rtol,
+            "atol": settings.atol,
+            "log_every": settings.log_every,
+            "steps": len(settings.grid()) - 1,
+            "samples": int(len(self.t)),
+            **({"batch": list(self.batch)} if self.batch else {}),
+            **({"fused": True} if self.fused else {}),
+            "signals": {name: list(shape) for name, shape in self.shapes.items()},
+            "status": self.status,
+            "error": None if self.error is None else str(self.error),
+            "wall_time": round(self.wall_time, 6),
+            "blocksim_version": __version__,
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+        }
+
+    def table(self, rows=slice(None)) -> tuple[list[str], np.ndarray]:
+        """Column names and a (samples, columns) array: t, then every signal component (of the
+        samples `rows`, all by default)."""
+        t = self.t[rows]
+        names, columns = ["t"], [t[:, None]]
+        for name, trace in self.traces.items():
+            names += column_names(name, self.shapes[name])
+            columns.append(trace[rows].reshape(len(t), int(np.prod(self.shapes[name]))))
+        return names, np.hstack(columns)
+
+    def save(self, out) -> Path:
+        """traces.csv, traces.npz and run.json into `out` (a batched run: traces.npz and
+        run.json; its rows would not fit a table). All are written under temporary names, then
+        renamed into place, run.json last: a failure on the way leaves the files there were."""
+        out = Path(out)
+        names = ["traces.npz", "run.json"] if self.batch else [
+            "traces.csv", "traces.npz", "run.json"]
+        info = json.dumps(self.info(), indent=2) + "\n"
+        with atomic_paths(*(out / name for name in names)) as paths:
+            files = dict(zip(names, paths))
+            if "traces.csv" in files:
+                with open(files["traces.csv"], "w", newline="") as handle:
+                    csv.writer(handle).writerow(self.table(slice(0))[0])
+                    for start in range(0, len(self.t), CSV_ROWS):  # a copy of CSV_ROWS at a time
+                        rows = self.table(slice(start, start + CSV_ROWS))[1]
+                        np.savetxt(handle, rows, fmt="%.17g", delimiter=",")
+            with open(files["traces.npz"], "wb") as handle:
+                np.savez(handle, t=self.t, **self.traces)
+            files["run.json"].write_text(info, encoding="utf-8")
+        return out
+
+    def plot(self, names=None, out=None):
+        """Plot the named signals (all by default); into `out` as PNGs, else return the figure."""
+        from ..present import plotting
+        return plotting.plot(self, names, out)
