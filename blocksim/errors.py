@@ -66,6 +66,11 @@ class SimulationError(BlocksimError, RuntimeError):
         return f"{text}; {self.hint}" if self.hint else text
 
 
+class BlockFailure(SimulationError):
+    """A block's code raised an exception of its own (a bug in the block, not in the diagram):
+    the message names the block, the exception and the time, but no cause a user can act on."""
+
+
 class Interrupted(SimulationError):
     """The run was stopped by the user (SIGINT/SIGTERM); `partial` holds what was computed."""
 

@@ -25,7 +25,7 @@ import blocksim
 from blocksim.files import spec
 from blocksim.cli import main
 from blocksim.files.batch import single_run
-from blocksim.errors import DiagramError, DiagramErrors, SimulationError
+from blocksim.errors import BlockFailure, DiagramError, DiagramErrors, SimulationError
 from conftest import LECTURE
 
 FILES = {path.name: path.read_text(encoding="utf-8") for path in sorted(LECTURE.glob("*.yaml"))}
@@ -247,6 +247,7 @@ def short_run(diagram):
         result = diagram.run(t_final=min(diagram.settings.t_final, 10 * dt))
     except SimulationError as error:
         assert error.message.strip()
+        assert not isinstance(error, BlockFailure), f"no cause a user can act on: {error}"
         partial = error.partial
         assert partial is not None and finite(partial.traces)
         if error.time is not None and len(partial.t):
@@ -293,6 +294,11 @@ def test_generated_diagrams_load_or_raise_a_diagram_error(diagram):
           "blocks": {"a": {"type": "Integrator", "x0": 1.5},
                      "b": {"type": "RobotKinematics", "robot": "arm", "q0": [0.0, 0.0]}},
           "wires": ["a -> a.in", "b -> b.qdot"]})                # states (1,) and (2,) broadcast
+@example({"blocks": {"a": {"type": "Integrator", "x0": [1, 2]}, "b": {"type": "Integrator",
+                                                                     "x0": 3.0},
+                     "m": {"type": "Mux", "n": 2}, "v": {"type": "Constant", "value": [0, 0]},
+                     "s": {"type": "Constant", "value": 1}},
+          "wires": ["v -> a", "s -> b", "a -> m.in1", "b -> m.in2"]})  # Mux broadcast its axis
 def test_generated_diagrams_run_to_a_result_or_a_simulation_error(diagram):
     model = load(diagram)
     if model is not None:

@@ -46,8 +46,8 @@ def comparisons(diagram) -> list[tuple[str, str, str]]:
     feeds = {(w.target, w.target_port): w.source_signal for w in diagram.wires}
     found = []
     for name, block in diagram.blocks.items():
-        if (block.type_name == "Sum" and block.signs == "+-") or (
-                block.type_name == "Scope" and len(block.inputs) >= 2):
+        if ("sum" in block.roles and block.signs == "+-") or (
+                "scope" in block.roles and len(block.inputs) >= 2):
             found.append((name, feeds[(name, "in1")], feeds[(name, "in2")]))
     return found
 
@@ -61,26 +61,26 @@ def recognise(diagram) -> list[Law]:
     def consumers(name, port="out"):
         return [w for w in wires if w.source == name and w.source_port == port]
 
-    def kind(name):
-        return blocks[name].type_name
+    def has(name, role):
+        return role in blocks[name].roles
 
     laws = []
     for name, block in blocks.items():
-        if kind(name) != "Sum" or block.signs != "+-":
+        if not has(name, "sum") or block.signs != "+-":
             continue
         desired, actual = feeds[(name, "in1")], feeds[(name, "in2")]
-        if kind(desired.source) != "TrajectoryPlanner" or desired.source_port != "pos":
+        if not has(desired.source, "planner") or desired.source_port != "pos":
             continue
         space = _closes(blocks, feeds, consumers(desired.source, "vel"), actual)
         if space:   # feed-forward alone: e_dot = 0
             laws.append(Law(f"{name}.out", np.zeros(()), None, space))
         for to_gain in consumers(name):
             gain = to_gain.target
-            if kind(gain) != "Gain":
+            if not has(gain, "gain"):
                 continue
             for to_command in consumers(gain):
                 command = to_command.target
-                if kind(command) != "Sum" or blocks[command].signs != "++":
+                if not has(command, "sum") or blocks[command].signs != "++":
                     continue
                 other = feeds[(command, "in1" if to_command.target_port == "in2" else "in2")]
                 if (other.source, other.source_port) != (desired.source, "vel"):
@@ -95,16 +95,16 @@ def _closes(blocks, feeds, commands, actual) -> str | None:
     """'joint' or 'task' when the command drives the robot whose q (or FK of q) is `actual`."""
     for wire in commands:
         target = blocks[wire.target]
-        if target.type_name == "RobotKinematics" and (actual.source, actual.source_port) == (
+        if "robot" in target.roles and (actual.source, actual.source_port) == (
                 wire.target, "q"):
             return "joint"
-        if (target.type_name != "JacobianInverse" or wire.target_port != "v"
-                or target.method not in ("inverse", "pinv")):
+        if ("inverse_jacobian" not in target.roles or wire.target_port != "v"
+                or getattr(target, "method", None) not in ("inverse", "pinv")):
             continue
         robot = next((w.target for w in _from(feeds, wire.target, "qdot")
-                      if blocks[w.target].type_name == "RobotKinematics"), None)
+                      if "robot" in blocks[w.target].roles), None)
         fk = blocks[actual.source]
-        if (robot is None or fk.type_name != "ForwardKinematics"
+        if (robot is None or "forward_kinematics" not in fk.roles
                 or _source(feeds, wire.target, "q") != (robot, "q")
                 or _source(feeds, actual.source, "q") != (robot, "q")):
             continue

@@ -114,9 +114,9 @@ def error_signal(diagram: Diagram, name: str | None = None) -> str:
                                file=diagram.file,
                                hint=suggest(name, known) or f"signals: {', '.join(sorted(known))}")
         return name
-    planners = {n for n, b in diagram.blocks.items() if b.type_name == "TrajectoryPlanner"}
-    for block in diagram.spec.blocks:
-        if diagram.blocks[block].type_name == "Sum" and any(
+    planners = {n for n, b in diagram.blocks.items() if "planner" in b.roles}
+    for block in diagram.blocks:
+        if "sum" in diagram.blocks[block].roles and any(
                 w.target == block and w.source in planners and w.source_port == "pos"
                 for w in diagram.wires):
             return f"{block}.out"
@@ -127,7 +127,7 @@ def error_signal(diagram: Diagram, name: str | None = None) -> str:
 def speed_signal(diagram: Diagram) -> str | None:
     """The joint velocity command: the signal into the first RobotKinematics' qdot, if any."""
     for w in diagram.wires:
-        if diagram.blocks[w.target].type_name == "RobotKinematics" and w.target_port == "qdot":
+        if "robot" in diagram.blocks[w.target].roles and w.target_port == "qdot":
             return w.source_signal
     return None
 

@@ -40,7 +40,8 @@ Rules every block follows (the simulator relies on each):
    `math.` functions and numbers the block's own code writes go into an expression. None (the
    default): the block has no fused form.
 13. `roles` names what the block is, for the analysis and the pictures (laws, metrics,
-   notation, drawing), which ask for a role, never for a type name: see ROLES.
+   notation, drawing), which ask for a role, never for a type name: see ROLES. `symbols`
+   names outputs in the lecture's notation, for the wire labels of a drawn diagram.
 """
 
 from __future__ import annotations
@@ -65,7 +66,8 @@ ROLES = {
     "integrator": "out = x0 + integral of in (continuous, or discrete at its sample time)",
     "robot": "the robot at kinematic level: qdot -> q; has `robot`",
     "forward_kinematics": "mu = k(q): q -> mu; has `robot`",
-    "inverse_jacobian": "joint speeds from a task-space command: q, v -> qdot; has `robot`",
+    "inverse_jacobian": "joint speeds from a task-space command: q, v -> qdot; has `robot`, and "
+                        "`method` 'inverse' or 'pinv' where J qdot = v exactly",
     "task_space": "reads task-space signals (mu, mu_dot) on its inputs",
     "scope": "draws its inputs together (desired against actual)",
     "hold": "a held copy of its input at its sample hits",
@@ -117,6 +119,7 @@ class Block:
     params: ClassVar[tuple[Param, ...]] = ()
     equation: ClassVar[str] = ""
     roles: ClassVar[frozenset[str]] = frozenset()
+    symbols: ClassVar[dict[str, str]] = {}  # output -> its mathtext symbol in pictures ("\\mu")
     origin: ClassVar[str] = "blocksim"   # where the type comes from: a plugin's name, "register"
     sample_time: float | None = None     # rule 8; set by with_rate
     offset: float = 0.0

@@ -23,7 +23,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .. import solvers
-from ..errors import DiagramError, Interrupted, SimulationError, suggest
+from ..errors import BlockFailure, DiagramError, Interrupted, SimulationError, suggest
 from ..simulation.result import Result
 from ..simulation.traces import Traces, check_memory
 from ..solvers import Settings
@@ -319,8 +319,8 @@ class Diagram:
             exc.message = f"{where}: {exc.message}"
             exc.block, exc.time = step.name, float(np.max(t))
             return exc
-        return SimulationError(f"{where} failed: {type(exc).__name__}: {exc}", block=step.name,
-                               time=float(np.max(t)))
+        return BlockFailure(f"{where} failed: {type(exc).__name__}: {exc}", block=step.name,
+                            time=float(np.max(t)))
 
     def _blame_state(self, error: SimulationError) -> SimulationError:
         """Name the block whose state a solver step made non-finite (no block output was)."""

@@ -70,6 +70,7 @@ class RobotKinematics(Block):
     """
 
     roles = frozenset({"robot"})
+    symbols = {"q": "q"}
 
     params = (Param("robot", "name of a model in robots:", kind="robot"),
               Param("q0", "initial joint positions (default zeros)", None))

@@ -39,6 +39,7 @@ class InverseKinematics(Block):
     """
 
     roles = frozenset({"task_space"})
+    symbols = {"q": "q"}
 
     params = (ROBOT, TASK,
               Param("branch", "planar 2R: down (q2 >= 0, default) or up (q2 <= 0)", None,

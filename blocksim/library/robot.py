@@ -44,6 +44,7 @@ class ForwardKinematics(Block):
     """
 
     roles = frozenset({"forward_kinematics"})
+    symbols = {"mu": "\\mu"}
 
     params = (ROBOT, TASK)
     equation = "mu = k(q)"
@@ -74,6 +75,8 @@ class Jacobian(Block):
 
     Ports: q -> J.
     """
+
+    symbols = {"J": "J"}
 
     params = (ROBOT, TASK)
     equation = "J = ∂k/∂q (q)"
@@ -164,6 +167,7 @@ class JacobianInverse(Block):
     """
 
     roles = frozenset({"inverse_jacobian", "task_space"})
+    symbols = {"qdot": "\\dot{q}"}
 
     METHODS = ("inverse", "pinv", "dls", "transpose")
     params = (ROBOT,

@@ -128,6 +128,8 @@ class Clock(Block):
     Ports: (none) -> out, a scalar.
     """
 
+    symbols = {"out": "t"}
+
     equation = "out = t"
     inputs = ()
     outputs = (Port("out"),)

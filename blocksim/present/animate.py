@@ -24,7 +24,7 @@ def arms(diagram) -> list[str]:
     """The RobotKinematics blocks of planar arms; DiagramError when there are none."""
     from ..robotics.robots import Planar
     found = [name for name, block in diagram.blocks.items()
-             if block.type_name == "RobotKinematics" and isinstance(block.robot, Planar)]
+             if "robot" in block.roles and isinstance(block.robot, Planar)]
     if not found:
         raise DiagramError("--animate: the diagram has no planar arm to animate",
                            file=diagram.file, hint="--animate draws RobotKinematics blocks whose "
@@ -41,7 +41,7 @@ def _desired_path(result, name):
         block, port = actual.split(".", 1)
         if actual == f"{name}.q":
             return arm_points(robot, result[desired])[:, -1]
-        if (result.diagram.blocks[block].type_name == "ForwardKinematics"
+        if ("forward_kinematics" in result.diagram.blocks[block].roles
                 and feeds.get((block, "q")) == f"{name}.q"):
             return result[desired][:, :2]
     return None

@@ -19,8 +19,7 @@ GREEK = ("alpha beta gamma delta epsilon zeta eta theta iota kappa lambda mu nu 
          "sigma tau upsilon phi chi psi omega Gamma Delta Theta Lambda Xi Pi Sigma Upsilon "
          "Phi Psi Omega").split()
 ALIASES = {"lam": "lambda", "Lam": "Lambda", "gam": "gamma", "eps": "epsilon", "om": "omega"}
-TASK_BLOCKS = ("ForwardKinematics", "JacobianInverse", "InverseKinematics")
-PASS_THROUGH = ("Sum", "Gain", "Integrator", "Saturation")
+TASK = {"forward_kinematics", "task_space"}  # roles whose input shows a planner works in task space
 SHORT = 16  # a Sum of longer terms is called by its block name instead
 
 
@@ -49,12 +48,12 @@ class Notation:
         self.feeds = {(w.target, w.target_port): w for w in diagram.wires}
         self.hints = {name: self._hint(name) for name in diagram.blocks}
         self.space = {name: self._space(name) for name, block in diagram.blocks.items()
-                      if block.type_name == "TrajectoryPlanner"}
+                      if "planner" in block.roles}
         self._cache: dict[tuple[str, str], str] = {}
 
     def _hint(self, name: str) -> dict:
-        spec = self.diagram.spec.blocks[name]
-        raw = spec.params.get("label")
+        spec = self.diagram.spec.blocks.get(name)
+        raw = spec.params.get("label") if spec is not None else None
         block = self.diagram.blocks[name]
         if raw is None:
             return {}
@@ -84,11 +83,11 @@ class Notation:
                 if wire.source != name or wire.target in seen:
                     continue
                 target = blocks[wire.target]
-                if target.type_name in TASK_BLOCKS:
+                if target.roles & TASK:
                     return "task"
-                if target.type_name in PASS_THROUGH:
-                    if target.type_name == "Sum" and any(
-                            blocks[w.source].type_name == "ForwardKinematics"
+                if "keeps_space" in target.roles:
+                    if "sum" in target.roles and any(
+                            "forward_kinematics" in blocks[w.source].roles
                             for w in self.diagram.wires if w.target == wire.target):
                         return "task"
                     seen.add(wire.target)
@@ -100,8 +99,9 @@ class Notation:
         if "box" in self.hints[name]:
             return _math(self.hints[name]["box"])
         block = self.diagram.blocks[name]
-        raw = self.diagram.spec.blocks[name].params.get("gain")
-        if block.type_name == "Gain" and isinstance(raw, str) and re.fullmatch(r"\w+", raw):
+        spec = self.diagram.spec.blocks.get(name)
+        raw = spec.params.get("gain") if spec is not None else None
+        if "gain" in block.roles and isinstance(raw, str) and re.fullmatch(r"\w+", raw):
             return f"${symbol(raw)}$"
         return block.label()
 
@@ -116,8 +116,8 @@ class Notation:
     def wire(self, wire) -> str:
         """The label of a wire, as `$...$` mathtext."""
         target = self.diagram.blocks[wire.target]
-        if (target.type_name == "RobotKinematics" and wire.source_port not in self.hints[wire.source]
-                and self.diagram.blocks[wire.source].type_name != "RobotKinematics"):
+        if ("robot" in target.roles and wire.source_port not in self.hints[wire.source]
+                and "robot" not in self.diagram.blocks[wire.source].roles):
             return "$\\dot{q}$"
         return f"${self.signal(wire.source, wire.source_port)}$"
 
@@ -129,20 +129,18 @@ class Notation:
         if port in self.hints[name]:
             return _math(self.hints[name][port])[1:-1]
         block = self.diagram.blocks[name]
-        kind = block.type_name
-        if kind == "TrajectoryPlanner":
+        roles = block.roles
+        if "planner" in roles and port in ("pos", "vel", "acc"):
             base = "\\mu" if self.space[name] == "task" else "q"
             return {"pos": f"{base}_d", "vel": f"\\dot{{{base}}}_d", "acc": f"\\ddot{{{base}}}_d"}[port]
-        fixed = {"ForwardKinematics": "\\mu", "RobotKinematics": "q", "JacobianInverse": "\\dot{q}",
-                 "Jacobian": "J", "Clock": "t", "InverseKinematics": "q"}
-        if kind in fixed:
-            return fixed[kind]
-        if kind == "Gain":
+        if port in block.symbols:
+            return block.symbols[port]
+        if "gain" in roles:
             gain = self.box(name).strip("$")
             return f"{gain}{_group(self._input(name, 'in'))}"
-        if kind == "Integrator":
+        if "integrator" in roles:
             return f"\\int{_group(self._input(name, 'in'))}\\,dt"
-        if kind == "Sum":
+        if "sum" in roles:
             terms = [self._input(name, p.name) for p in block.inputs]
             if block.signs == "+-" and terms[0] == f"{terms[1]}_d":
                 return f"\\tilde{{{terms[1]}}}"

@@ -81,7 +81,7 @@ def plot(result, names=None, out=None):
             _save(plt, fig, out / f"{name}.png")
         paths = {}
         for block, desired, actual in comparisons(result.diagram):
-            if result.diagram.blocks[block].type_name == "Scope":
+            if "scope" in result.diagram.blocks[block].roles:
                 _scope(plt, result, notation, block, out / f"{block}.png")
             if _planar_path(result, actual):
                 paths.setdefault(actual, desired)
@@ -89,7 +89,7 @@ def plot(result, names=None, out=None):
             _path(plt, result, notation, desired, actual, out / f"{actual.split('.')[0]}.xy.png")
         laws = {law.error: law for law in recognise(result.diagram)}
         for block, desired, actual in comparisons(result.diagram):
-            if result.diagram.blocks[block].type_name == "Sum":
+            if "sum" in result.diagram.blocks[block].roles:
                 _norm(plt, result, notation, f"{block}.out", laws.get(f"{block}.out"),
                       out / f"{block}.norm.png")
         _overview(plt, result, notation, names, out / "overview.png")
@@ -126,7 +126,7 @@ def _planar_path(result, actual) -> bool:
     """`actual` is a ForwardKinematics output of a planar arm, at least x and y."""
     from ..robotics.robots import Planar
     block = result.diagram.blocks[actual.split(".")[0]]
-    return (block.type_name == "ForwardKinematics" and isinstance(block.robot, Planar)
+    return ("forward_kinematics" in block.roles and isinstance(block.robot, Planar)
             and result.shapes[actual][0] >= 2)
 
 
