@@ -4,6 +4,9 @@ planar arms in task space, the error norm against its law, and an overview grid.
 from __future__ import annotations
 
 import math
+import multiprocessing
+import os
+import threading
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -19,6 +22,11 @@ STYLE = {"axes.spines.top": False, "axes.spines.right": False, "axes.grid": True
          "legend.frameon": False}
 DESIRED = dict(color="#111827", linestyle="--", linewidth=1.2, zorder=3)
 ACTUAL = dict(color="#2563eb", linewidth=1.6)
+MARGINS = dict(left=0.8, right=0.2, bottom=0.55, top=0.4)  # inches around the axes: room
+                                                        # for tick labels, axis labels, a title
+BUCKETS = 1000  # a trace of more samples is drawn as each bucket's min and max: the same
+                # picture at 770 pixels wide, and legend placement ("best") costs far less
+_JOBS: list = []  # the figures of one plot(out=...) call, for the worker processes to draw
 
 
 def _pyplot():
@@ -35,17 +43,39 @@ def _style():
         yield
 
 
+def _thinned(t, y):
+    """(t, y) down to the first and last sample and each bucket's min and max, in order."""
+    if len(t) <= 2 * BUCKETS:
+        return t, y
+    size = math.ceil(len(t) / BUCKETS)
+    rows = len(t) // size
+    block = y[:rows * size].reshape(rows, size)
+    starts = np.arange(rows) * size
+    keep = np.concatenate(([0, len(t) - 1], starts + block.argmin(axis=1),
+                           starts + block.argmax(axis=1), np.arange(rows * size, len(t))))
+    keep = np.unique(keep)
+    return t[keep], y[keep]
+
+
 def _draw(axes, result, name, label_prefix=""):
     trace = result[name].reshape(len(result.t), -1)
     for column, label in zip(trace.T, column_names(name, result.shapes[name])):
-        axes.plot(result.t, column, label=label_prefix + label, linewidth=1.4)
+        axes.plot(*_thinned(result.t, column), label=label_prefix + label, linewidth=1.4)
     axes.set_xlabel("t [s]")
     if trace.shape[1] <= 8:
         axes.legend(loc="best")
 
 
+def _fit(fig, top=MARGINS["top"], hspace=0.0, wspace=0.0):
+    """Fixed margins in inches, as tight_layout would leave them for our labels (it costs a
+    whole extra drawing of the figure, a third of the time of a run's plots)."""
+    width, height = fig.get_size_inches()
+    fig.subplots_adjust(left=MARGINS["left"] / width, right=1 - MARGINS["right"] / width,
+                        bottom=MARGINS["bottom"] / height, top=1 - top / height,
+                        hspace=hspace, wspace=wspace)
+
+
 def _save(plt, fig, path):
-    fig.tight_layout()
     with atomic_path(path) as temporary:
         fig.savefig(temporary, format="png", dpi=110)
     plt.close(fig)
@@ -70,30 +100,57 @@ def plot(result, names=None, out=None):
             for ax, name in zip(axes[:, 0], names):
                 _draw(ax, result, name)
                 ax.set_title(_title(notation, name))
-            fig.tight_layout()
+            _fit(fig, hspace=0.75)
             return fig
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        for name in names:
-            fig, ax = plt.subplots(figsize=(7, 3.2))
-            _draw(ax, result, name)
-            ax.set_title(_title(notation, name))
-            _save(plt, fig, out / f"{name}.png")
+        jobs = [(_overview, (names, out / "overview.png"))]  # the longest first
+        jobs += [(_signal, (name, out / f"{name}.png")) for name in names]
         paths = {}
         for block, desired, actual in comparisons(result.diagram):
             if "scope" in result.diagram.blocks[block].roles:
-                _scope(plt, result, notation, block, out / f"{block}.png")
+                jobs.append((_scope, (block, out / f"{block}.png")))
             if _planar_path(result, actual):
                 paths.setdefault(actual, desired)
-        for actual, desired in paths.items():
-            _path(plt, result, notation, desired, actual, out / f"{actual.split('.')[0]}.xy.png")
+        jobs += [(_path, (desired, actual, out / f"{actual.split('.')[0]}.xy.png"))
+                 for actual, desired in paths.items()]
         laws = {law.error: law for law in recognise(result.diagram)}
-        for block, desired, actual in comparisons(result.diagram):
-            if "sum" in result.diagram.blocks[block].roles:
-                _norm(plt, result, notation, f"{block}.out", laws.get(f"{block}.out"),
-                      out / f"{block}.norm.png")
-        _overview(plt, result, notation, names, out / "overview.png")
+        jobs += [(_norm, (f"{block}.out", laws.get(f"{block}.out"), out / f"{block}.norm.png"))
+                 for block, _, _ in comparisons(result.diagram)
+                 if "sum" in result.diagram.blocks[block].roles]
+        _render([(draw, (plt, result, notation, *args)) for draw, args in jobs])
     return out
+
+
+def _render(jobs) -> None:
+    """Draw every figure, in two processes where the machine has the cores (forked, so they
+    share the traces); else one after the other."""
+    global _JOBS
+    workers = min(len(jobs), os.cpu_count() or 1, 4)
+    if workers < 2 or "fork" not in multiprocessing.get_all_start_methods() \
+            or threading.active_count() > 1:  # forking a process with threads may deadlock
+        for draw, args in jobs:
+            draw(*args)
+        return
+    _JOBS = jobs
+    try:
+        with multiprocessing.get_context("fork").Pool(workers) as pool:
+            pool.map(_draw_job, range(len(jobs)), chunksize=1)
+    finally:
+        _JOBS = []
+
+
+def _draw_job(index: int) -> None:
+    draw, args = _JOBS[index]
+    draw(*args)
+
+
+def _signal(plt, result, notation, name, path):
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    _draw(ax, result, name)
+    ax.set_title(_title(notation, name))
+    _fit(fig)
+    _save(plt, fig, path)
 
 
 def _scope(plt, result, notation, scope, path):
@@ -106,6 +163,7 @@ def _scope(plt, result, notation, scope, path):
         for signal in signals:
             _draw(ax, result, signal)
         ax.set_title(f"{scope}: {', '.join(signals)}")
+        _fit(fig)
         _save(plt, fig, path)
         return
     fig, axes = plt.subplots(comps, 1, figsize=(7, 1.2 + 1.9 * comps), sharex=True, squeeze=False)
@@ -115,10 +173,11 @@ def _scope(plt, result, notation, scope, path):
             style = DESIRED if i == 0 else ACTUAL if i == 1 else {}
             column = result[signal].reshape(len(result.t), -1)[:, k]
             label = column_names(signal, shape)[k]
-            ax.plot(result.t, column, label=f"{label}  ${symbol}$", **style)
+            ax.plot(*_thinned(result.t, column), label=f"{label}  ${symbol}$", **style)
         ax.legend(loc="best")
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(f"{scope}: desired {signals[0]} against actual {', '.join(signals[1:])}", fontsize=10)
+    _fit(fig, top=0.45, hspace=0.12)
     _save(plt, fig, path)
 
 
@@ -144,7 +203,8 @@ def _path(plt, result, notation, desired, actual, path):
     feeds = {(w.target, w.target_port): w.source_signal for w in result.diagram.wires}
     q = result[feeds[(actual.split(".")[0], "q")]]
     fig, ax = plt.subplots(figsize=(5.6, 5.2))
-    d, a = result[desired], result[actual]
+    every = max(1, len(result.t) // (4 * BUCKETS))  # a smooth path: every few samples, and the last
+    d, a = (np.concatenate([result[s][::every], result[s][-1:]]) for s in (desired, actual))
     ax.plot(d[:, 0], d[:, 1], label=f"desired {desired}  ${notation.signal(*desired.split('.'))}$",
             **DESIRED)
     ax.plot(a[:, 0], a[:, 1], label=f"actual {actual}  ${notation.signal(*actual.split('.'))}$",
@@ -158,6 +218,7 @@ def _path(plt, result, notation, desired, actual, path):
     ax.set_ylabel("y")
     ax.legend(loc="best")
     ax.set_title(f"{result.diagram.title or 'path'}: the x-y path")
+    _fit(fig)
     _save(plt, fig, path)
 
 
@@ -168,7 +229,7 @@ def _norm(plt, result, notation, error, law, path):
     fig, ax = plt.subplots(figsize=(7, 3.4))
     symbol = notation.signal(*error.split("."))
     floor = np.finfo(float).tiny
-    ax.semilogy(result.t, np.maximum(norm, floor), label=f"$\\|{symbol}\\|$ simulated ({error})",
+    ax.semilogy(*_thinned(result.t, np.maximum(norm, floor)), label=f"$\\|{symbol}\\|$ simulated ({error})",
                 **ACTUAL)
     if law is not None and norm[0] > 0:
         expected = np.linalg.norm(law.expected(result.t, result[error][0]).reshape(len(result.t), -1),
@@ -176,7 +237,7 @@ def _norm(plt, result, notation, error, law, path):
         gain = notation.box(law.gain_block).strip("$") if law.gain_block else "0"
         value = (f"{float(law.gain):g}" if np.ndim(law.gain) == 0 else
                  np.array2string(np.asarray(law.gain), precision=4, separator=", "))
-        ax.semilogy(result.t, np.maximum(expected, floor), label=f"expected $\\|e^{{-{gain}\\,t}}"
+        ax.semilogy(*_thinned(result.t, np.maximum(expected, floor)), label=f"expected $\\|e^{{-{gain}\\,t}}"
                     f"\\,{symbol}(0)\\|$, ${gain}$ = {value}", **DESIRED)
         deviation = np.max(np.abs(norm - expected))
         ax.set_title(f"error norm |{error}| against its law: largest difference {deviation:.2e}")
@@ -187,6 +248,7 @@ def _norm(plt, result, notation, error, law, path):
         ax.set_ylim(bottom=max(positive.min() / 3, 1e-16 * positive.max()))
     ax.set_xlabel("t [s]")
     ax.legend(loc="best")
+    _fit(fig)
     _save(plt, fig, path)
 
 
@@ -200,4 +262,5 @@ def _overview(plt, result, notation, names, path):
         _draw(ax, result, name)
         ax.set_title(_title(notation, name), fontsize=9)
     fig.suptitle(result.diagram.title or Path(result.diagram.file).stem)
+    _fit(fig, top=0.75, hspace=0.6, wspace=0.3)
     _save(plt, fig, path)
