@@ -41,7 +41,7 @@ def _load(path, overrides=None):
 
 
 def _progress(total_hint: int):
-    """A tqdm bar on a terminal for runs longer than about 2 s; None otherwise."""
+    """A tqdm bar for runs longer than about 2 s (see _bar)."""
     bar = _bar(total_hint, "sample")
     if bar is None:
         return None, None
@@ -256,9 +256,32 @@ def sweep(diagram, grids, out, sets, t_final, dt, solver, metric_signal, keep_tr
                f"{out}/sweep.csv")
 
 
+DELAY = 2.0          # seconds of work before a progress bar shows
+LOG_INTERVAL = 20.0  # seconds between the progress lines written where stderr is no terminal
+
+
+class _Lines:
+    """A stream for tqdm where stderr is not a terminal (a log, CI): each refresh on a line of
+    its own instead of redrawn with carriage returns."""
+
+    def __init__(self, stream):
+        self.stream = stream
+
+    def write(self, text: str) -> None:
+        text = text.replace("\r", "").strip()
+        if text:
+            self.stream.write(f"{text}\n")
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+
 def _bar(total: int, unit: str):
-    """A tqdm bar on a terminal, shown once the work has run for 2 s; None otherwise."""
-    if not sys.stderr.isatty():
-        return None
+    """A tqdm bar with the time left, shown once the work has run for DELAY s: redrawn on a
+    terminal, else one line every LOG_INTERVAL s."""
     from tqdm import tqdm
-    return tqdm(total=total, delay=2.0, unit=unit, unit_scale=True, leave=False)
+    if sys.stderr.isatty():
+        return tqdm(total=total, delay=DELAY, unit=unit, unit_scale=True, leave=False)
+    return tqdm(total=total, delay=DELAY, unit=unit, unit_scale=True, leave=False, ascii=True,
+                file=_Lines(sys.stderr), mininterval=LOG_INTERVAL, maxinterval=LOG_INTERVAL,
+                ncols=80)

@@ -1,6 +1,7 @@
 """The command line: validate, blocks, run's options."""
 
 import json
+import re
 
 import numpy as np
 from click.testing import CliRunner
@@ -63,3 +64,19 @@ def test_default_output_folder_is_runs_slash_stem(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert cli("run", TASK, "--t-final", "0.01", "--no-plots").exit_code == 0
     assert (tmp_path / "runs" / "task_space_control" / "traces.csv").exists()
+
+
+def test_progress_where_stderr_is_no_terminal_is_lines_with_the_time_left(tmp_path, monkeypatch):
+    """A log (CI, a file) gets whole lines, with the samples done, the rate and the time left."""
+    from blocksim import cli
+    monkeypatch.setattr(cli, "DELAY", 0.0)
+    monkeypatch.setattr(cli, "LOG_INTERVAL", 0.0)
+    result = CliRunner().invoke(main, ["run", str(LECTURE / "joint_space_control.yaml"), "-o",
+                                       str(tmp_path / "out"), "--no-plots"])
+    assert result.exit_code == 0, result.output
+    lines = [line for line in result.stderr.splitlines() if "sample/s" in line]
+    assert "\r" not in result.stderr and lines[-1].startswith("100%")
+    timed = [line for line in lines if "?" not in line]  # an estimate once a rate is known
+    assert len(timed) >= 2 and all(
+        re.search(r"\| [\d.]+k/5\.00k \[\d\d:\d\d<\d\d:\d\d, [\d.]+ksample/s\]$", line)
+        for line in timed)
