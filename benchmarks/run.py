@@ -7,8 +7,8 @@ figures are medians over the rounds. The cases: the lecture's task-space and joi
 diagrams (every wire logged) against benchmarks/reference.py's numpy and scalar loops of the
 same equations; rk45 on the task-space diagram against its closed form; a sweep of 1000
 gains of the task-space diagram in one batched run (the signals its metrics need), each
-variant checked against its own single run; and `blocksim run --no-plots` as a command,
-against the same run in process. Peak memory is traced (tracemalloc) in a separate pass.
+variant checked against its own single run; `blocksim run --no-plots` as a command,
+against the same run in process, and `blocksim run` with its plots against it. Peak memory is traced (tracemalloc) in a separate pass.
 With numba installed (`blocksim[fast]`), the same runs and the sweep in the fused mode too
 (the sweep on every core and on one), and the fused command's start-up, compiling afresh
 and with numba's cache.
@@ -92,10 +92,10 @@ def cases():
     }, **fused_cases(task, joint, gains)}
 
 
-def command_time(*flags, env=None) -> float:
-    """Wall time of `blocksim run DIAGRAM --no-plots [flags]` as a command."""
-    command = [str(Path(sys.executable).with_name("blocksim")), "run", str(TASK), "--no-plots",
-               *flags]
+def command_time(*flags, env=None, plots=False) -> float:
+    """Wall time of `blocksim run DIAGRAM --no-plots [flags]` (or with its plots) as a command."""
+    command = [str(Path(sys.executable).with_name("blocksim")), "run", str(TASK),
+               *([] if plots else ["--no-plots"]), *flags]
     with tempfile.TemporaryDirectory() as out:
         started = time.perf_counter()
         subprocess.run(command + ["-o", out], check=True, capture_output=True,
@@ -119,6 +119,15 @@ def command_overhead(rounds: int) -> tuple[float, float]:
         blocksim.load(TASK).run()
         runs.append(time.perf_counter() - started)
     return statistics.median(walls), statistics.median(runs)
+
+
+def plots_cost(rounds: int) -> tuple[float, float]:
+    """Median wall times of `blocksim run` with its plots and with --no-plots, taking turns."""
+    with_plots, without = [], []
+    for _ in range(rounds):
+        with_plots.append(command_time(plots=True))
+        without.append(command_time())
+    return statistics.median(with_plots), statistics.median(without)
 
 
 def checks(outputs) -> list[str]:
@@ -178,6 +187,7 @@ def main(argv=None) -> None:
     median = {name: statistics.median(values) for name, values in times.items()}
     memory = {name: peak_memory(run) for name, run in runs.items()}
     wall, in_process = command_overhead(rounds)
+    plotted, unplotted = plots_cost(rounds)
 
     print(f"blocksim {blocksim.__version__}, numpy {np.__version__}, Python "
           f"{sys.version.split()[0]}: medians of {rounds} interleaved rounds")
@@ -195,6 +205,8 @@ def main(argv=None) -> None:
           f"one run (target <= 3x)")
     print(f"  `blocksim run --no-plots`: {wall:.3f} s as a command, {in_process:.3f} s in process: "
           f"+{wall - in_process:.3f} s (target <= 0.5 s)")
+    print(f"  `blocksim run` with its plots: {plotted:.2f} s, {plotted / unplotted:.2f}x its "
+          f"--no-plots {unplotted:.2f} s (target <= 2x)")
     if "task fused" in median:
         for kind in ("task", "joint"):
             print(f"  {kind} fused: {median[f'{kind} fused'] / median[f'{kind} scalar loop']:.2f}x "
