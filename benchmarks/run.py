@@ -8,7 +8,8 @@ diagrams (every wire logged) against benchmarks/reference.py's numpy and scalar 
 same equations; rk45 on the task-space diagram against its closed form; a sweep of 1000
 gains of the task-space diagram in one batched run (the signals its metrics need), each
 variant checked against its own single run; `blocksim run --no-plots` as a command,
-against the same run in process, and `blocksim run` with its plots against it. Peak memory is traced (tracemalloc) in a separate pass.
+against the same run in process, and `blocksim run` with its plots against it. Peak memory
+is traced (tracemalloc) in a separate pass.
 With numba installed (`blocksim[fast]`), the same runs and the sweep in the fused mode too
 (the sweep on every core and on one), and the fused command's start-up, compiling afresh
 and with numba's cache.

@@ -71,7 +71,7 @@ ROLES = {
     "task_space": "reads task-space signals (mu, mu_dot) on its inputs",
     "scope": "draws its inputs together (desired against actual)",
     "hold": "a held copy of its input at its sample hits",
-    "keeps_space": "its output lives where its input does (a joint-space input, a joint-space output)",
+    "keeps_space": "its output lives where its input does (joint space in, joint space out)",
 }
 
 
@@ -98,7 +98,10 @@ class Param:
 
     kind: "number" (a number, list, matrix or expression, passed as a float ndarray),
     "text" (a string), "choice" (one of `choices`), "robot" (a name in `robots:`, passed as
-    the model), "flag" (true or false), "any" (a number or a string, e.g. a list of points).
+    the model), "flag" (true or false), "any" (passed as the file gives it, e.g. a list of
+    names), "expression" (an expression over the block's signals and the parameters, or a
+    mapping of names to such expressions, passed as a blocksim.files.expr.Formula that the
+    block compiles: the file layer reads the text, the block never imports it).
     """
 
     name: str

@@ -82,7 +82,7 @@ def _save(plt, fig, path):
 
 
 def _title(notation, name) -> str:
-    block, port = name.split(".", 1)
+    block, port = name.rsplit(".", 1)
     return f"{name}   ${notation.signal(block, port)}$"
 
 
@@ -112,7 +112,7 @@ def plot(result, names=None, out=None):
                 jobs.append((_scope, (block, out / f"{block}.png")))
             if _planar_path(result, actual):
                 paths.setdefault(actual, desired)
-        jobs += [(_path, (desired, actual, out / f"{actual.split('.')[0]}.xy.png"))
+        jobs += [(_path, (desired, actual, out / f"{actual.rsplit('.', 1)[0]}.xy.png"))
                  for actual, desired in paths.items()]
         laws = {law.error: law for law in recognise(result.diagram)}
         jobs += [(_norm, (f"{block}.out", laws.get(f"{block}.out"), out / f"{block}.norm.png"))
@@ -169,7 +169,7 @@ def _scope(plt, result, notation, scope, path):
     fig, axes = plt.subplots(comps, 1, figsize=(7, 1.2 + 1.9 * comps), sharex=True, squeeze=False)
     for k, ax in enumerate(axes[:, 0]):
         for i, signal in enumerate(signals):
-            symbol = notation.signal(*signal.split(".", 1))
+            symbol = notation.signal(*signal.rsplit(".", 1))
             style = DESIRED if i == 0 else ACTUAL if i == 1 else {}
             column = result[signal].reshape(len(result.t), -1)[:, k]
             label = column_names(signal, shape)[k]
@@ -184,7 +184,7 @@ def _scope(plt, result, notation, scope, path):
 def _planar_path(result, actual) -> bool:
     """`actual` is a ForwardKinematics output of a planar arm, at least x and y."""
     from ..robotics.robots import Planar
-    block = result.diagram.blocks[actual.split(".")[0]]
+    block = result.diagram.blocks[actual.rsplit(".", 1)[0]]
     return ("forward_kinematics" in block.roles and isinstance(block.robot, Planar)
             and result.shapes[actual][0] >= 2)
 
@@ -199,16 +199,15 @@ def arm_points(robot, q) -> np.ndarray:
 
 def _path(plt, result, notation, desired, actual, path):
     """The x-y path, desired and actual, with the arm drawn at the start and at the end."""
-    fk = result.diagram.blocks[actual.split(".")[0]]
+    fk = result.diagram.blocks[actual.rsplit(".", 1)[0]]
     feeds = {(w.target, w.target_port): w.source_signal for w in result.diagram.wires}
-    q = result[feeds[(actual.split(".")[0], "q")]]
+    q = result[feeds[(actual.rsplit(".", 1)[0], "q")]]
     fig, ax = plt.subplots(figsize=(5.6, 5.2))
     every = max(1, len(result.t) // (4 * BUCKETS))  # a smooth path: every few samples, and the last
     d, a = (np.concatenate([result[s][::every], result[s][-1:]]) for s in (desired, actual))
-    ax.plot(d[:, 0], d[:, 1], label=f"desired {desired}  ${notation.signal(*desired.split('.'))}$",
-            **DESIRED)
-    ax.plot(a[:, 0], a[:, 1], label=f"actual {actual}  ${notation.signal(*actual.split('.'))}$",
-            **ACTUAL)
+    for name, values, kind, style in ((desired, d, "desired", DESIRED), (actual, a, "actual", ACTUAL)):
+        ax.plot(values[:, 0], values[:, 1], **style,
+                label=f"{kind} {name}  ${notation.signal(*name.rsplit('.', 1))}$")
     for index, alpha, when in ((0, 0.35, "start"), (-1, 0.9, "end")):
         arm = arm_points(fk.robot, q[index])
         ax.plot(arm[:, 0], arm[:, 1], "-o", color="#9a3412", alpha=alpha, markersize=4,
@@ -227,7 +226,7 @@ def _norm(plt, result, notation, error, law, path):
     e = result[error].reshape(len(result.t), -1)
     norm = np.linalg.norm(e, axis=1)
     fig, ax = plt.subplots(figsize=(7, 3.4))
-    symbol = notation.signal(*error.split("."))
+    symbol = notation.signal(*error.rsplit(".", 1))
     floor = np.finfo(float).tiny
     ax.semilogy(*_thinned(result.t, np.maximum(norm, floor)), label=f"$\\|{symbol}\\|$ simulated ({error})",
                 **ACTUAL)
