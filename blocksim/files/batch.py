@@ -18,11 +18,12 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import DiagramError, DiagramErrors, suggest
-from ..framework.block import Block, bound
+from ..framework.block import Block, Signature, bound
 from ..framework.diagram import Diagram
 from ..library import CATALOGUE
-from .build import Built, build, number, rebuild
-from .spec import DiagramSpec
+from .build import Built, build, inport_errors, locate, rebuild
+from .parts import RATE_KEYS, number
+from .spec import SUBSYSTEM, DiagramSpec, inside
 
 
 def prepare(spec: DiagramSpec, overrides: Mapping[str, Any]) -> Diagram:
@@ -66,30 +67,48 @@ def prepare(spec: DiagramSpec, overrides: Mapping[str, Any]) -> Diagram:
 
 
 def single_run(spec: DiagramSpec, overrides: Mapping[str, Any] | None = None) -> Diagram:
-    """The diagram of `spec` with `overrides` (no batch axes); it remakes itself for `set=`."""
-    return Diagram(build(spec, overrides), overrides, lambda given: prepare(spec, given))
+    """The diagram of `spec` with `overrides` (no batch axes); it remakes itself for `set=`.
+    It keeps its subsystems and the wires as its file has them, for pictures and sweeps."""
+    built = build(spec, overrides)
+    try:
+        diagram = Diagram(built, overrides, lambda given: prepare(spec, given))
+    except DiagramError as error:
+        raise locate(error, built) from None
+    errors = inport_errors(built, lambda block, port: diagram.signatures[block].inputs[port])
+    if errors:
+        raise DiagramErrors(errors)
+    diagram.subsystems, diagram.outline = built.subsystems, built.outline
+    return diagram
 
 
-def own_shape(spec: DiagramSpec, base: Diagram, name: str) -> tuple[int, ...]:
-    """The shape of the value `name` sets in one run; DiagramError when there is no such value."""
+def own_shape(spec: DiagramSpec, base, name: str, full: str | None = None) -> tuple[int, ...]:
+    """The shape of the value `name` sets in one run of `base` (a Diagram, or a subsystem's
+    Built, `full` naming it from outside); DiagramError when there is no such value."""
+    full = full or name
     head, dot, key = name.partition(".")
     if not dot:
         if head not in spec.parameters:
-            raise DiagramError(f"sweep '{name}': the diagram has no parameter '{head}'",
+            raise DiagramError(f"sweep '{full}': the diagram has no parameter '{head}'",
                                file=spec.file, hint=suggest(head, spec.parameters) or
                                f"parameters: {', '.join(spec.parameters) or '(none)'}")
         return np.shape(base.parameters[head])
+    if head in spec.blocks and spec.blocks[head].type == SUBSYSTEM:
+        sub = base.subsystems[head]
+        try:
+            return own_shape(sub.spec.inner, sub.built, key, full)
+        except DiagramError as error:
+            raise inside(error, sub.spec, spec.file) from None
     if head in spec.blocks:
         block = base.blocks[head]
         params = {p.name: p for p in CATALOGUE[spec.blocks[head].type].params}
         if key not in params:
-            raise DiagramError(f"sweep '{name}': block '{head}' ({block.type_name}) has no "
+            raise DiagramError(f"sweep '{full}': block '{head}' ({block.type_name}) has no "
                                f"parameter '{key}'", file=spec.file,
                                line=spec.blocks[head].line, block=head,
                                hint=suggest(key, params)
                                or f"its parameters: {', '.join(params) or '(none)'}")
         if params[key].kind != "number":
-            raise DiagramError(f"sweep '{name}': parameter '{key}' of block '{head}' is not a "
+            raise DiagramError(f"sweep '{full}': parameter '{key}' of block '{head}' is not a "
                                "number; only numbers can be swept", file=spec.file,
                                line=spec.blocks[head].params.line_of(key), block=head)
         given = {**spec.blocks[head].params, **_block_overrides(base, head)}
@@ -99,16 +118,16 @@ def own_shape(spec: DiagramSpec, base: Diagram, name: str) -> tuple[int, ...]:
             return np.shape(getattr(block, key))
         if params[key].default is not None:
             return np.shape(params[key].default)
-        raise DiagramError(f"sweep '{name}': give '{key}' of block '{head}' a value in the file "
+        raise DiagramError(f"sweep '{full}': give '{key}' of block '{head}' a value in the file "
                            "to sweep it", file=spec.file, line=spec.blocks[head].line, block=head)
     if head in spec.robots:
         entry = spec.robots[head]
         if not isinstance(entry, dict) or key not in entry:
-            raise DiagramError(f"sweep '{name}': robot '{head}' has no '{key}' in the file",
+            raise DiagramError(f"sweep '{full}': robot '{head}' has no '{key}' in the file",
                                file=spec.file, line=spec.robots.line_of(head),
                                hint=suggest(key, entry) if isinstance(entry, dict) else None)
         return np.shape(number(entry[key], base.parameters))
-    raise DiagramError(f"sweep '{name}': the diagram has no parameter, block or robot '{head}'",
+    raise DiagramError(f"sweep '{full}': the diagram has no parameter, block or robot '{head}'",
                        file=spec.file, hint=suggest(head, [*spec.parameters, *spec.blocks,
                                                            *spec.robots]))
 
@@ -129,8 +148,9 @@ def _mentions(raw, names) -> bool:
     return False
 
 
-def _affected(spec: DiagramSpec, single, swept) -> tuple[list[str], list[str]]:
-    """The blocks and robots whose values depend on the swept ones."""
+def _affected(spec: DiagramSpec, base, single, swept) -> tuple[list[str], list[str]]:
+    """The blocks and robots whose values depend on the swept names (`sub.x` inside the
+    subsystem `sub`, through its `set:` values or a swept `sub.NAME`)."""
     names = {n for n in swept if "." not in n}
     for name, raw in spec.parameters.items():
         if name not in names and _mentions(single.get(name, raw), names):
@@ -139,10 +159,26 @@ def _affected(spec: DiagramSpec, single, swept) -> tuple[list[str], list[str]]:
     robots = [r for r, entry in spec.robots.items() if r in heads or _mentions(entry, names)]
     blocks = []
     for name, block_spec in spec.blocks.items():
-        kinds = {p.name: p.kind for p in CATALOGUE[block_spec.type].params}
         given = {**block_spec.params, **{k.partition(".")[2]: v for k, v in single.items()
                                          if k.startswith(f"{name}.")}}
-        if name in heads or any(kinds.get(k) == "number" and _mentions(v, names)
+        if block_spec.type == SUBSYSTEM:
+            sub = base.subsystems[name]
+            values = given.get("set") if isinstance(given.get("set"), dict) else {}
+            inner = {n.partition(".")[2] for n in swept if n.startswith(f"{name}.")}
+            inner |= {str(k) for k, v in values.items() if _mentions(v, names)}
+            if inner:
+                within = _affected(block_spec.inner, sub.built, sub.built.overrides, inner)
+                blocks += [f"{name}.{b}" for b in within[0]]
+                robots += [f"{name}.{r}" for r in within[1]]
+            continue
+        kinds = {p.name: p.kind for p in CATALOGUE[block_spec.type].params}
+        for key in RATE_KEYS:
+            if key not in kinds and _mentions(given.get(key), names):
+                raise DiagramError(f"sweep: the {key} of block '{name}' depends on what is "
+                                   "swept", file=spec.file, line=block_spec.params.line_of(key),
+                                   block=name, hint="every variant of a sweep runs at the same "
+                                                    "sample times")
+        if name in heads or any(kinds.get(k) in ("number", "expression") and _mentions(v, names)
                                 or kinds.get(k) == "robot" and v in robots
                                 for k, v in given.items()):
             blocks.append(name)
@@ -152,7 +188,8 @@ def _affected(spec: DiagramSpec, single, swept) -> tuple[list[str], list[str]]:
 def _batched_blocks(spec, base: Diagram, single, flat, batch):
     """Each affected block made for every variant (`flat`: name -> (variants, *shape)), then
     batched (rule 8) or looped over; and every variant's own blocks."""
-    blocks, robots = _affected(spec, single, flat)
+    blocks, robots = _affected(spec, base, single, flat)
+    blocks = [name for name in blocks if name in base.blocks]  # not a subsystem's ports
     if not blocks:
         raise DiagramError(f"sweep {', '.join(repr(n) for n in flat)}: no block depends on "
                            f"{'it' if len(flat) == 1 else 'them'}", file=spec.file,
@@ -183,7 +220,7 @@ def _batched_blocks(spec, base: Diagram, single, flat, batch):
 
 def _built(diagram: Diagram):
     return Built(diagram.spec, diagram.parameters, diagram.robots, diagram.blocks,
-                 list(diagram.wires), diagram.parameters_used)
+                 list(diagram.wires), diagram.parameters_used, diagram.subsystems)
 
 
 def shown_value(value) -> str:
@@ -194,8 +231,9 @@ def shown_value(value) -> str:
 class Variants(Block):
     """The variants of one block, one per point of the batch, evaluated one after another.
 
-    The fallback for a block type that cannot batch its parameters (rule 8): correct for any
-    block, at the cost of a Python loop over the variants in each evaluation.
+    The fallback for a block type that cannot batch its parameters (rule 11): correct for any
+    block, at the cost of a Python loop over the variants in each evaluation. It runs at the
+    base block's sample time; when the variants' differ, the diagram runs them one by one.
     """
 
     per_variant = True  # the fused mode cannot run it
@@ -204,40 +242,52 @@ class Variants(Block):
                  inputs: dict[str, tuple], outputs: dict[str, tuple]):
         self.type_name = base.type_name
         self.inputs, self.outputs = base.inputs, base.outputs
+        self.sample_time, self.offset = base.sample_time, base.offset
         self.variants, self.batch = variants, batch
         self._in, self._out = inputs, outputs
-        self._size = base.state_size
+        self._sig = Signature(inputs, outputs)
 
     def initial_state(self):
         return np.stack([v.initial_state() for v in self.variants]).reshape(self.batch + (-1,))
+
+    def initial_discrete(self):
+        return np.stack([v.initial_discrete() for v in self.variants]).reshape(self.batch + (-1,))
 
     def label(self):
         return self.variants[0].label()
 
     def _each(self, method, t, x, u):
-        """method(variant, t, x_j, u_j) for every variant j; t is a float, or an array of the
+        """variant.method(t, x_j, u_j) for every variant j; t is a float, or an array of the
         leading (time) axes followed by one 1 per batch axis."""
         lead = np.shape(t)[:np.ndim(t) - len(self.batch)] if np.ndim(t) else ()
         t = np.reshape(t, lead) if np.ndim(t) else t
         inputs = {name: np.broadcast_to(u[name], lead + self.batch + shape)
                   .reshape(lead + (-1,) + shape)
-                  for name, shape in self._in.items() if name in u}  # none, for rule 4's outputs
+                  for name, shape in self._in.items() if name in u}  # none, for rule 5's outputs
         states = (None if x is None else
                   np.broadcast_to(x, lead + self.batch + x.shape[-1:])
                   .reshape(lead + (-1, x.shape[-1])))
-        results = [method(variant, t, None if states is None else states[..., j, :],
-                          {name: value[(Ellipsis, j) + (slice(None),) * len(self._in[name])]
-                           for name, value in inputs.items()})
+        results = [bound(getattr(variant, method), self._sig)(
+                       t, None if states is None else states[..., j, :],
+                       {name: value[(Ellipsis, j) + (slice(None),) * len(self._in[name])]
+                        for name, value in inputs.items()})
                    for j, variant in enumerate(self.variants)]
         return lead, results
 
     def output(self, t, x, u):
-        lead, results = self._each(lambda v, t, x, u: v.output(t, x, u), t, x, u)
-        return {name: np.stack([np.broadcast_to(r[name], lead + shape) for r in results],
-                               axis=len(lead)).reshape(lead + self.batch + shape)
+        lead, results = self._each("output", t, x, u)
+        return {name: self._stacked([r[name] for r in results], lead, shape)
                 for name, shape in self._out.items()}
 
     def derivative(self, t, x, u):
-        lead, results = self._each(lambda v, t, x, u: v.derivative(t, x, u), t, x, u)
-        return np.stack([np.broadcast_to(r, lead + (self._size,)) for r in results],
-                        axis=len(lead)).reshape(lead + self.batch + (self._size,))
+        lead, results = self._each("derivative", t, x, u)
+        return self._stacked(results, lead, x.shape[-1:])
+
+    def update(self, t, x, u):
+        lead, results = self._each("update", t, x, u)
+        return self._stacked(results, lead, x.shape[-1:])
+
+    def _stacked(self, results, lead, shape):
+        """The variants' results, (*lead, *shape) each, as one (*lead, *batch, *shape)."""
+        return np.stack([np.broadcast_to(r, lead + shape) for r in results],
+                        axis=len(lead)).reshape(lead + self.batch + shape)

@@ -4,11 +4,14 @@ Blocks are boxes showing what they compute (a Sum is a circle with each input's 
 it), wires are arrows labelled with their signal in the lecture's notation (see
 `blocksim.notation`), feedback runs back under the forward path (see `blocksim.layout`).
 A block's YAML `layout: {column: C, row: R}` puts it in a given cell of the grid instead.
+A subsystem is one box, its name inside and its ports named at its edges, wired as the file
+wires it; `expand` draws the flattened diagram instead, each subsystem's blocks in a dashed
+frame named after it.
 
 The SVG is meant to be read by programs too: every block, wire, label and sign is a `<g>`
-with an id, a class (`block`, `block-text`, `name`, `wire`, `label`, `sign`, `junction`,
-`title`), `data-` attributes naming what it stands for, `data-bbox="x0 y0 x1 y1"` in SVG
-units, and a `<title>` shown as a tooltip.
+with an id, a class (`block`, `block-text`, `name`, `port`, `wire`, `label`, `sign`,
+`junction`, `subsystem`, `subsystem-name`, `title`), `data-` attributes naming what it stands
+for, `data-bbox="x0 y0 x1 y1"` in SVG units, and a `<title>` shown as a tooltip.
 """
 
 from __future__ import annotations
@@ -17,20 +20,27 @@ import io
 import re
 import xml.etree.ElementTree as ET
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
+
+import networkx as nx
 
 from ..atomic import atomic_path
 from ..errors import DiagramError
+from ..framework.block import Block, Port
 from .layout import Layout, Link, Node
 from .notation import Notation
-from .placement import place_labels
+from .placement import overlap, place_labels
 
 STYLE = {"font.family": "serif", "font.serif": ["DejaVu Serif"], "mathtext.fontset": "cm",
          "svg.fonttype": "path", "svg.hashsalt": "blocksim", "path.simplify": False}
-SIZES = {"box": 12.5, "label": 12.5, "name": 7.5, "sign": 11, "title": 11}
+SIZES = {"box": 12.5, "label": 12.5, "name": 7.5, "port": 7.5, "sign": 11, "title": 11}
 INK, NAME_INK = "#1b2437", "#6b7280"
 FILL = {"source": "#eaf4ea", "sink": "#f1f1f1", "feedback": "#fbefe2", "forward": "#e9f0fb"}
 SUM_DIAMETER = 0.36
+FRAME_PAD = 0.26    # from a subsystem's blocks (and the frames inside it) to its frame
+OUTLINE_PAD = 0.05  # from a block and its name to its own frame, where one would take in others
 LAYOUT_KEYS = ("column", "row")
 SVG_NS = "http://www.w3.org/2000/svg"
 FORMATS = ("svg", "png")
@@ -60,12 +70,73 @@ class _Measure:
         return box.width / 72, box.height / 72
 
 
+@dataclass
+class _View:
+    """What a picture shows of a diagram: its blocks and wires, and the subsystems framed."""
+
+    spec: Any
+    file: str
+    title: str
+    blocks: dict
+    wires: list
+    frames: dict        # name ("plant", "plant.inner") -> its build.Subsystem
+
+
+class _Box(Block):
+    """A subsystem drawn as one block: its name in the box, its Inports and Outports as ports;
+    an output's symbol and feedthrough are those of the inner signal it is."""
+
+    def __init__(self, name: str, sub, diagram, notation: Notation):
+        self.type_name = "Subsystem"
+        self.name = name
+        where = sub.spec.params.get("file")
+        self.equation = f"the diagram of {where}" if where else "the diagram written inline"
+        starts = [(f"{name}.{block}", port, "in") for feeds in sub.feeds.values()
+                  for block, port in feeds]
+        outputs, self.symbols = [], {}
+        for port in sub.outputs:
+            block, out = sub.sources[port.name]
+            if block in sub.feeds:   # an input wired straight through
+                outputs.append(Port(port.name))
+                continue
+            end = (f"{name}.{block}", out)
+            self.symbols[port.name] = notation.signal(*end)
+            outputs.append(Port(port.name, feedthrough=any(
+                nx.has_path(diagram.graph, start, (*end, "out")) for start in starts)))
+        self.inputs, self.outputs = sub.inputs, tuple(outputs)
+
+    def label(self) -> str:
+        return self.name
+
+
+def _frames(subsystems, prefix: str = "") -> dict:
+    """Every subsystem, nested ones too, by its name in the flattened diagram."""
+    found = {}
+    for name, sub in subsystems.items():
+        found[f"{prefix}{name}"] = sub
+        found.update(_frames(sub.built.subsystems, f"{prefix}{name}."))
+    return found
+
+
+def _view(diagram, expand: bool) -> _View:
+    """The diagram as its file wires it, each subsystem one box; or, with `expand`, flattened."""
+    subsystems = getattr(diagram, "subsystems", {})
+    if expand or not subsystems:
+        return _View(diagram.spec, diagram.file, diagram.title, diagram.blocks,
+                     list(diagram.wires), _frames(subsystems) if expand else {})
+    notation = Notation(diagram)
+    blocks = {name: _Box(name, subsystems[name], diagram, notation) if name in subsystems
+              else diagram.blocks[name] for name in diagram.spec.blocks
+              if name in subsystems or name in diagram.blocks}
+    return _View(diagram.spec, diagram.file, diagram.title, blocks, list(diagram.outline), {})
+
+
 def _hints(diagram) -> dict[str, dict]:
     """Each block's `layout:` hint, checked: {column: C, row: R}, whole numbers, C >= 0."""
     hints, cells = {}, {}
     for name, spec in diagram.spec.blocks.items():
         raw = spec.params.get("layout")
-        if raw is None:
+        if raw is None or name not in diagram.blocks:
             continue
         line = spec.params.line_of("layout")
         where = dict(file=diagram.file, line=line, block=name)
@@ -95,19 +166,23 @@ def _kind(block) -> str:
 
 
 class Picture:
-    """A diagram laid out and labelled: what `render` draws and the SVG's metadata."""
+    """A diagram laid out and labelled: what `render` draws and the SVG's metadata; with
+    `expand`, its subsystems drawn flattened, in frames."""
 
-    def __init__(self, diagram):
+    def __init__(self, diagram, expand: bool = False):
         measure = _Measure()
-        self.diagram = diagram
+        diagram = self.diagram = _view(diagram, expand)
         self.notation = Notation(diagram)
         hints = _hints(diagram)
         self.texts, nodes = {}, {}
         for name, block in diagram.blocks.items():
-            is_sum = block.type_name == "Sum"
+            is_sum = "sum" in block.roles
             text = "" if is_sum else self.notation.box(name)
             self.texts[name] = text
             w, h = measure(text, SIZES["box"]) if text else (0.0, 0.0)
+            if isinstance(block, _Box):   # room for the port names at both sides
+                w += sum(max((measure(p.name, SIZES["port"])[0] + 0.1 for p in ports), default=0)
+                         for ports in (block.inputs, block.outputs))
             d = SUM_DIAMETER + 0.1 * max(0, len(block.inputs) - 2)
             size = (d, d) if is_sum else (max(0.78, w + 0.4), max(0.58, h + 0.3))
             nodes[name] = Node(name, *size, [p.name for p in block.inputs],
@@ -121,6 +196,7 @@ class Picture:
                               w + 0.06, h + 0.04))
         self.layout = Layout(nodes, links)
         signs = self._signs(measure)
+        groups = self._groups()
         extra = []
         for name, node in nodes.items():
             w, h = measure(name, SIZES["name"])
@@ -130,20 +206,81 @@ class Picture:
                      (x0 + w / 2, y0 - h / 2 - 0.05), (x1 - w / 2, y0 - h / 2 - 0.05),
                      (x0 - w / 2 - 0.06, node.y), (x1 + w / 2 + 0.06, node.y)]
             extra.append((("name", name), w, h, spots))
-        self.places = place_labels(self.layout, signs, extra)
+        edges = []
+        for name, rect in groups.items():
+            if rect is not None:
+                x0, y0, x1, y1 = rect
+                w, h = measure(name, SIZES["name"])
+                left, right = x0 + w / 2 + 0.04, x1 - w / 2 - 0.04
+                above, below = y1 + h / 2 + 0.03, y0 - h / 2 - 0.03
+                extra.append((("frame", name), w, h,
+                              [(left, above), (right, above), (left, below), (right, below)]))
+                edges += [(x0, y0, x1, y0), (x0, y1, x1, y1), (x0, y0, x0, y1), (x1, y0, x1, y1)]
+        self.places = place_labels(self.layout, signs, extra, edges)
         self.sizes = {key: (w, h) for key, w, h, _ in extra}
+        self.frames = self._frames(groups)
         self.signs = []
         for key, w, h, _ in signs:
             cx, cy = self.places[key]
             self.signs.append((key[1], key[2], "$+$" if key[3] == "+" else "$-$",
                                (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)))
+        self.ports = self._ports(measure)
+
+    def _ports(self, measure) -> list:
+        """(block, port, rect) of each port name written inside a subsystem's box, by its port."""
+        found = []
+        for name, block in self.diagram.blocks.items():
+            if not isinstance(block, _Box):
+                continue
+            for (port, _), (px, py, side) in self.layout.nodes[name].ports.items():
+                w, h = measure(port, SIZES["port"])
+                cx, cy = {"left": (px + 0.05 + w / 2, py), "right": (px - 0.05 - w / 2, py),
+                          "top": (px, py - 0.04 - h / 2), "bottom": (px, py + 0.04 + h / 2)}[side]
+                found.append((name, port, (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)))
+        return found
+
+    def _groups(self) -> dict:
+        """The frame round each subsystem drawn expanded: round its blocks and the frames
+        inside it; None where that frame would take in other blocks."""
+        nodes, rects = self.layout.nodes, {}
+        for name in sorted(self.diagram.frames, key=lambda n: -n.count(".")):  # innermost first
+            parts = [node.rect() for block, node in nodes.items() if block.startswith(f"{name}.")]
+            if not parts:
+                continue
+            parts += [r for other, r in rects.items() if other.startswith(f"{name}.")
+                      and r is not None]
+            rect = (min(r[0] for r in parts) - FRAME_PAD, min(r[1] for r in parts) - FRAME_PAD,
+                    max(r[2] for r in parts) + FRAME_PAD, max(r[3] for r in parts) + FRAME_PAD)
+            alone = any(overlap(rect, node.rect()) for block, node in nodes.items()
+                        if not block.startswith(f"{name}."))
+            rects[name] = None if alone else rect
+        return rects
+
+    def _frames(self, groups: dict) -> list:
+        """(name, subsystem, rects, grouped) of each framed subsystem: its one frame, or one
+        round each of its blocks with its name (a group of None)."""
+        found = []
+        for name, rect in groups.items():
+            if rect is not None:
+                found.append((name, self.diagram.frames[name], [rect], True))
+                continue
+            rects = []
+            for block, node in self.layout.nodes.items():
+                if block.startswith(f"{name}."):
+                    (cx, cy), (w, h) = self.places[("name", block)], self.sizes[("name", block)]
+                    x0, y0, x1, y1 = node.rect()
+                    pad = OUTLINE_PAD
+                    rects.append((min(x0, cx - w / 2) - pad, min(y0, cy - h / 2) - pad,
+                                  max(x1, cx + w / 2) + pad, max(y1, cy + h / 2) + pad))
+            found.append((name, self.diagram.frames[name], rects, False))
+        return found
 
     def _signs(self, measure) -> list:
         """(key, w, h, candidates) for the sign beside each input of every Sum: by default
         above a side input and left of a top or bottom one, else around the port."""
         signs = []
         for name, block in self.diagram.blocks.items():
-            if block.type_name != "Sum":
+            if "sum" not in block.roles:
                 continue
             node = self.layout.nodes[name]
             for port, sign in zip(block.inputs, block.signs):
@@ -171,6 +308,7 @@ class Picture:
 
         layout, diagram = self.layout, self.diagram
         boxes = [n.rect() for n in layout.nodes.values()] + [s[3] for s in self.signs]
+        boxes += [rect for *_, rects, _ in self.frames for rect in rects]
         for link in layout.links:
             cx, cy = self.places[link.index]
             boxes.append((cx - link.label_w / 2, cy - link.label_h / 2,
@@ -218,6 +356,27 @@ class Picture:
             text = ax.text(cx, cy, name, ha="center", va="center", fontsize=SIZES["name"],
                            color=NAME_INK, style="italic", zorder=3)
             texts.append(tag(text, f"name-{name}", "name", f"block '{name}'", block=name, text=name))
+        for name, port, rect in self.ports:
+            text = ax.text((rect[0] + rect[2]) / 2, (rect[1] + rect[3]) / 2, port, ha="center",
+                           va="center", fontsize=SIZES["port"], color=INK, zorder=3)
+            texts.append(tag(text, f"port-{name}-{port}", "port", f"{name}.{port}", block=name,
+                             port=port, text=port))
+        for name, sub, rects, grouped in self.frames:
+            where = sub.spec.params.get("file") or "written inline"
+            for k, rect in enumerate(rects):
+                gid = f"subsystem-{name}" + (f"-{k}" if k else "")
+                frame = Rectangle(rect[:2], rect[2] - rect[0], rect[3] - rect[1], facecolor="none",
+                                  edgecolor=NAME_INK, linewidth=0.9, linestyle=(0, (4, 3)),
+                                  zorder=0.5)
+                ax.add_patch(tag(frame, gid, "subsystem", f"subsystem {name} ({where})",
+                                 subsystem=name, grouped=grouped))
+                bbox(gid, rect)
+            if grouped:
+                cx, cy = self.places[("frame", name)]
+                text = ax.text(cx, cy, name, ha="center", va="center", fontsize=SIZES["name"],
+                               color=NAME_INK, style="italic", zorder=3)
+                texts.append(tag(text, f"subsystem-name-{name}", "subsystem-name",
+                                 f"subsystem {name} ({where})", subsystem=name, text=name))
         style = ArrowStyle("-|>", head_length=0.55, head_width=0.22)
         for link, wire, label in zip(layout.links, diagram.wires, self.labels):
             arrow = FancyArrowPatch(path=MplPath(link.points), arrowstyle=style, mutation_scale=13,
@@ -270,29 +429,32 @@ def _annotate(svg: str, meta: dict) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def svg(diagram) -> str:
-    """The diagram's picture as annotated SVG text (no XML declaration, ready to inline)."""
+def svg(diagram, expand: bool = False) -> str:
+    """The diagram's picture as annotated SVG text (no XML declaration, ready to inline);
+    `expand`: its subsystems drawn flattened."""
     with _style():
-        figure, meta = Picture(diagram).render()
+        figure, meta = Picture(diagram, expand).render()
         buffer = io.StringIO()
         figure.savefig(buffer, format="svg", metadata={"Date": None})
     return _annotate(buffer.getvalue(), meta)
 
 
-def draw(diagram, out) -> Path:
-    """Write the diagram's picture to `out`, an .svg or .png file (written atomically)."""
+def draw(diagram, out, expand: bool = False) -> Path:
+    """Write the diagram's picture to `out`, an .svg or .png file (written atomically);
+    `expand`: its subsystems drawn flattened."""
     out = Path(out)
     kind = out.suffix.lower().lstrip(".")
     if kind not in FORMATS:
         raise DiagramError(f"cannot draw into '{out.name}': unknown picture format "
                            f"'{out.suffix or '(none)'}'", hint="name a .svg or .png file, e.g. -o diagram.svg")
     if kind == "svg":
-        text = '<?xml version="1.0" encoding="utf-8" standalone="no"?>\n' + svg(diagram) + "\n"
+        text = ('<?xml version="1.0" encoding="utf-8" standalone="no"?>\n' + svg(diagram, expand)
+                + "\n")
         with atomic_path(out) as temporary:
             temporary.write_text(text, encoding="utf-8")
         return out
     with _style():
-        figure, _ = Picture(diagram).render()
+        figure, _ = Picture(diagram, expand).render()
         with atomic_path(out) as temporary:
             figure.savefig(temporary, format="png", dpi=160, facecolor="white")
     return out

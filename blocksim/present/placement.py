@@ -5,23 +5,25 @@ from __future__ import annotations
 from .layout import Layout, Link
 
 
-def _overlap(a, b, pad=0.0) -> bool:
+def overlap(a, b, pad=0.0) -> bool:
+    """Rectangles (x0, y0, x1, y1) a and b overlap, or come nearer than `pad`."""
     return a[0] < b[2] + pad and b[0] < a[2] + pad and a[1] < b[3] + pad and b[1] < a[3] + pad
 
 
-def place_labels(layout: Layout, first: list, extra: list) -> dict:
+def place_labels(layout: Layout, first: list, extra: list, lines=()) -> dict:
     """A centre for each of `first` (key, w, h, candidates), each wire's label, then each of
-    `extra`: the first candidate that overlaps no box or placed label, and as few wires as can be."""
+    `extra`: the first candidate that overlaps no box or placed label, and as few wires (and
+    other `lines`, (x0, y0, x1, y1) each) as can be."""
     hard = [n.rect() for n in layout.nodes.values()]
-    wires = [seg for _, seg in layout.segments()]
+    wires = [seg for _, seg in layout.segments()] + list(lines)
     placed, result = [], {}
 
     def best(candidates, w, h):
         def score(item):
             rank, (cx, cy, short) = item
             box = (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)
-            bad = sum(_overlap(box, r, 0.03) for r in hard + placed)
-            touch = sum(_overlap(box, s, 0.02) for s in wires)
+            bad = sum(overlap(box, r, 0.03) for r in hard + placed)
+            touch = sum(overlap(box, s, 0.02) for s in wires)
             return 1000 * bad + 10 * touch + 5 * short + 0.01 * rank
         cx, cy, _ = min(enumerate(candidates), key=score)[1]
         placed.append((cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2))
