@@ -1,4 +1,4 @@
-"""The restricted evaluator for parameter expressions in diagram files.
+"""The restricted evaluator for parameter expressions, and block expressions, in diagram files.
 
 Diagram files are untrusted input, so an expression never reaches `eval`: `ast.parse(text,
 mode="eval")` gives a tree that a small interpreter walks over float64 values, knowing only the
@@ -21,6 +21,8 @@ FUNCTIONS:
     eye(n), eye(n, m); zeros(n), zeros(n, m), zeros((n, m)); ones likewise
     diag(v): the matrix with diagonal v; diag(M): the diagonal of M
     linspace(start, stop, n): n evenly spaced numbers
+
+Block expressions (blocksim.files.formula) are this language over signals too.
 """
 
 from __future__ import annotations
@@ -206,6 +208,9 @@ def _dunder(name: str) -> None:
 class _Evaluator:
     """Walks a syntax tree over float64 values, rejecting unknown nodes and bounding size and work."""
 
+    finite = True    # every value must be finite (not when shapes are found on zeros)
+    slices = False   # indices may be slices q[1:3] (in block expressions)
+
     def __init__(self, names: Mapping):
         self.names, self.work = names, 0
 
@@ -216,9 +221,11 @@ class _Evaluator:
         result = self.compute(node, depth + 1)
         _check_size(node, np.size(result))
         self.spend(np.size(result))
-        finite = np.isfinite(result)
-        if not np.all(finite):
-            raise _Reject(f"{_what(node)} is not finite ({np.asarray(result)[~finite].flat[0]})", _NOT_FINITE)
+        if self.finite:
+            finite = np.isfinite(result)
+            if not np.all(finite):
+                raise _Reject(f"{_what(node)} is not finite ({np.asarray(result)[~finite].flat[0]})",
+                              _NOT_FINITE)
         return result
 
     def spend(self, count) -> None:
@@ -263,27 +270,7 @@ class _Evaluator:
 
     def call(self, node: ast.Call, depth: int):
         """A call of FUNCTIONS, checked (name, keywords, arity) before its arguments are evaluated."""
-        if not isinstance(node.func, ast.Name):
-            if isinstance(node.func, ast.Attribute):
-                _forbid(node.func)
-            raise _Reject("only the functions in blocksim.files.expr.FUNCTIONS can be called", _ALLOWED)
-        name, args = node.func.id, node.args
-        if name not in FUNCTIONS:
-            if name in self.names or name in CONSTANTS:
-                raise _Reject(f"'{name}' is not a function")
-            _dunder(name)
-            raise _Reject(f"unknown function '{name}'",
-                          _suggest(name, FUNCTIONS) or f"the functions are {', '.join(FUNCTIONS)}")
-        if node.keywords:
-            raise _Reject("keyword arguments are not allowed", "pass arguments by position, e.g. zeros(2, 3)")
-        if any(isinstance(arg, ast.Starred) for arg in args):
-            _forbid(ast.Starred())
-        least, most = _ARITY[name]
-        if not least <= len(args) <= (len(args) if most is None else most):
-            count = (f"{least}" if least == most else f"at least {least}" if most is None
-                     else f"{least} or {most}")
-            plural = "" if (least if most is None else most) == 1 else "s"
-            raise _Reject(f"{name}() takes {count} argument{plural}, got {len(args)}")
+        name, args = _callee(node, self.names), node.args
         values = [_stack([self.value(item, depth) for item in arg.elts], arg) if isinstance(arg, ast.Tuple)
                   else self.value(arg, depth) for arg in args]
         if len(values) > 1:
@@ -310,20 +297,72 @@ class _Evaluator:
             self.spend(np.size(left) * (b[-1] if len(b) == 2 else 1))
         else:
             self.broadcast(node, [left, right])
-            if op in (ast.Div, ast.FloorDiv, ast.Mod) and np.any(right == 0):
+            if self.finite and op in (ast.Div, ast.FloorDiv, ast.Mod) and np.any(right == 0):
                 raise _Reject(f"division by zero in {_what(node)}")
         return _BINARY[op](left, right)
 
     def index(self, node: ast.Subscript, depth: int):
-        """`value[i]` or `value[i, j]` with whole-number literals, bound-checked."""
-        items = node.slice.elts if isinstance(node.slice, ast.Tuple) else [node.slice]
-        if not all(isinstance(i, ast.Constant) and type(i.value) is int for i in items):
-            raise _Reject("an index must be a whole-number literal from 0, e.g. q0[1] or M[0, 1]")
-        value, index = self.value(node.value, depth), tuple(i.value for i in items)
-        if len(index) > np.ndim(value) or any(i >= n for i, n in zip(index, np.shape(value))):
-            raise _Reject(f"index [{', '.join(map(str, index))}] is out of range for "
-                          f"{_what(node.value)} of shape {np.shape(value)}")
+        """`value[i]` or `value[i, j]` with whole-number literals (or slices), bound-checked."""
+        index, value = _indices(node, self.slices), self.value(node.value, depth)
+        shape = np.shape(value)
+        if not _in_range(index, shape):
+            raise _Reject(f"index [{', '.join(map(_shown_index, index))}] is out of range for "
+                          f"{_what(node.value)} of shape {shape}")
         return value[index]
+
+
+def _callee(node: ast.Call, names: Mapping) -> str:
+    """The name of the function a call names, after checking its form (name, keywords, arity)."""
+    if not isinstance(node.func, ast.Name):
+        if isinstance(node.func, ast.Attribute):
+            _forbid(node.func)
+        raise _Reject("only the functions in blocksim.files.expr.FUNCTIONS can be called", _ALLOWED)
+    name, args = node.func.id, node.args
+    if name not in FUNCTIONS:
+        if name in names or name in CONSTANTS:
+            raise _Reject(f"'{name}' is not a function")
+        _dunder(name)
+        raise _Reject(f"unknown function '{name}'",
+                      _suggest(name, FUNCTIONS) or f"the functions are {', '.join(FUNCTIONS)}")
+    if node.keywords:
+        raise _Reject("keyword arguments are not allowed", "pass arguments by position, e.g. zeros(2, 3)")
+    if any(isinstance(arg, ast.Starred) for arg in args):
+        _forbid(ast.Starred())
+    least, most = _ARITY[name]
+    if not least <= len(args) <= (len(args) if most is None else most):
+        count = (f"{least}" if least == most else f"at least {least}" if most is None
+                 else f"{least} or {most}")
+        plural = "" if (least if most is None else most) == 1 else "s"
+        raise _Reject(f"{name}() takes {count} argument{plural}, got {len(args)}")
+    return name
+
+
+def _indices(node: ast.Subscript, slices: bool) -> tuple:
+    """The literal index of `value[...]`: whole numbers from 0 and, with `slices`, `a:b` of them."""
+    items = node.slice.elts if isinstance(node.slice, ast.Tuple) else [node.slice]
+
+    def whole(i):
+        return isinstance(i, ast.Constant) and type(i.value) is int
+
+    if not all(whole(i) or slices and isinstance(i, ast.Slice) and i.step is None
+               and all(b is None or whole(b) for b in (i.lower, i.upper)) for i in items):
+        raise _Reject("an index must be a whole-number literal from 0, e.g. q[1], M[0, 1] or q[1:3]"
+                      if slices else
+                      "an index must be a whole-number literal from 0, e.g. q0[1] or M[0, 1]")
+    return tuple(slice(*(None if b is None else b.value for b in (i.lower, i.upper)))
+                 if isinstance(i, ast.Slice) else i.value for i in items)
+
+
+def _in_range(index: tuple, shape: tuple) -> bool:
+    """Whether each item of `index` falls inside `shape` (a slice takes at least one element)."""
+    return len(index) <= len(shape) and all(
+        (i.start or 0) < (n if i.stop is None else i.stop) <= n if isinstance(i, slice) else i < n
+        for i, n in zip(index, shape))
+
+
+def _shown_index(i) -> str:
+    return (f"{'' if i.start is None else i.start}:{'' if i.stop is None else i.stop}"
+            if isinstance(i, slice) else str(i))
 
 
 def _spell_keywords(source: str, names: Mapping) -> str:

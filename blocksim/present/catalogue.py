@@ -1,4 +1,5 @@
-"""The block catalogue as text for `blocksim blocks`: ports, parameters and equation of each type."""
+"""The block catalogue as text for `blocksim blocks`: ports, parameters, equation and origin
+(blocksim, `register`, or the plugin's distribution) of each type."""
 
 from __future__ import annotations
 
@@ -6,13 +7,14 @@ import inspect
 import re
 
 from ..errors import DiagramError, suggest
+from ..files.spec import SUBSYSTEM
 from ..framework.block import REQUIRED
 from ..library import CATALOGUE
 
 
 def _ports(cls) -> tuple[str, str]:
     """Inputs and outputs of a type as its docstring's `Ports: inputs -> outputs` line says."""
-    for line in inspect.getdoc(cls).splitlines():
+    for line in (inspect.getdoc(cls) or "").splitlines():
         if line.strip().startswith("Ports:"):
             inputs, _, outputs = line.split(":", 1)[1].partition("->")
             return inputs.strip(), outputs.strip().rstrip(".")
@@ -32,26 +34,45 @@ def _names(ports: str) -> str:
     return ", ".join(names)
 
 
+SUBSYSTEM_ROW = (SUBSYSTEM, "its Inports", "its Outports", "blocksim",
+                 "a diagram used as one block: its blocks named NAME.block")
+SUBSYSTEM_TEXT = f"""{SUBSYSTEM}: another diagram used as one block, flattened when the diagram is built.
+
+  inputs:   the inner diagram's Inport blocks, by their names (NAME.port)
+  outputs:  the inner diagram's Outport blocks, by their names
+  equation: the inner diagram's; its blocks are named NAME.block in traces, --set and errors
+  origin:   blocksim
+
+  parameters:
+    file       the inner diagram's file, relative to this one and inside its folder
+    diagram    the inner diagram inline, instead of file
+    set        overrides inside it, e.g. {{arm.links: [1.0, 0.8]}} (default none)"""
+
+
 def overview() -> str:
-    rows = [("type", "inputs", "outputs", "equation")]
+    rows = [("type", "inputs", "outputs", "origin", "equation")]
     for name, cls in CATALOGUE.items():
         inputs, outputs = _ports(cls)
-        rows.append((name, _names(inputs), _names(outputs), cls.equation))
-    widths = [max(len(row[i]) for row in rows) for i in range(3)]
-    lines = [f"{r[0]:<{widths[0]}}  {r[1]:<{widths[1]}}  {r[2]:<{widths[2]}}  {r[3]}" for r in rows]
+        rows.append((name, _names(inputs), _names(outputs), cls.origin, cls.equation))
+    rows.append(SUBSYSTEM_ROW)
+    widths = [max(len(row[i]) for row in rows) for i in range(4)]
+    lines = ["  ".join(f"{cell:<{width}}" for cell, width in zip(row, widths)) + f"  {row[4]}"
+             for row in rows]
     return "\n".join(lines) + "\n\n`blocksim blocks TYPE` shows one type's parameters."
 
 
 def describe(name: str) -> str:
+    if name == SUBSYSTEM:
+        return SUBSYSTEM_TEXT
     cls = CATALOGUE.get(name)
     if cls is None:
-        raise DiagramError(f"unknown block type '{name}'",
-                           hint=suggest(name, CATALOGUE) or "run `blocksim blocks` for the list")
+        raise DiagramError(f"unknown block type '{name}'", hint=suggest(name, [*CATALOGUE, SUBSYSTEM])
+                           or "run `blocksim blocks` for the list")
     inputs, outputs = _ports(cls)
-    doc = inspect.getdoc(cls).splitlines()
+    doc = (inspect.getdoc(cls) or "").splitlines() or [""]
     lines = [f"{name}: {doc[0]}", "", f"  inputs:   {inputs or '(none)'}",
-             f"  outputs:  {outputs or '(none)'}", f"  equation: {cls.equation}", "",
-             "  parameters:"]
+             f"  outputs:  {outputs or '(none)'}", f"  equation: {cls.equation}",
+             f"  origin:   {cls.origin}", "", "  parameters:"]
     for param in cls.params:
         default = "required" if param.default is REQUIRED else f"default {param.default!r}"
         choices = f" [{', '.join(param.choices)}]" if param.choices else ""
