@@ -1,0 +1,153 @@
+"""Linearisation (blocksim/analysis/linearize.py): the lecture's laws as eigenvalues, a
+StateSpace block's own matrices recovered, the table and JSON, and the errors."""
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import blocksim
+from blocksim.analysis.linearize import linearize, write
+from blocksim.cli import main
+from blocksim.errors import DiagramError
+from blocksim.framework.diagram import Diagram
+from conftest import LECTURE
+
+TASK = {"title": "Task-space control at a setpoint",
+        "parameters": {"Gamma": 5.0}, "robots": {"arm": {"model": "planar", "links": [1.0, 0.8]}},
+        "blocks": {"planner": {"type": "TrajectoryPlanner", "profile": "setpoint",
+                               "value": [1.2, 0.6]},
+                   "fk": {"type": "ForwardKinematics", "robot": "arm"},
+                   "error": {"type": "Sum", "signs": "+-"},
+                   "gamma": {"type": "Gain", "gain": "Gamma"},
+                   "command": {"type": "Sum", "signs": "++"},
+                   "jinv": {"type": "JacobianInverse", "robot": "arm"},
+                   "robot": {"type": "RobotKinematics", "robot": "arm", "q0": [0.3, 1.2]}},
+        "wires": ["planner.pos -> error.in1", "fk -> error.in2", "error -> gamma",
+                  "planner.vel -> command.in1", "gamma -> command.in2", "command -> jinv.v",
+                  "robot -> jinv.q", "jinv -> robot", "robot -> fk"]}
+
+
+@pytest.mark.parametrize("t", [0.0, 1.3, 4.0])
+def test_joint_space_control_has_eigenvalues_minus_lambda(t):
+    """qdot = q_d_dot + lambda (q_d - q): A = -lambda I along any trajectory."""
+    diagram = blocksim.load(LECTURE / "joint_space_control.yaml")
+    result = linearize(diagram, t, inputs=["error.out"], outputs=["robot.q"])
+    np.testing.assert_allclose(result.A, -4.0 * np.eye(2), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(result.eigenvalues, [-4.0, -4.0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(result.B, 4.0 * np.eye(2), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(result.C, np.eye(2), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(result.D, np.zeros((2, 2)), rtol=0, atol=1e-9)
+    run = diagram.run(t_final=t) if t else None
+    if run is not None:
+        np.testing.assert_allclose(result.x, run["robot.q"][-1], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("gain, want", [(5.0, [-5.0, -5.0]),
+                                        ([[5.0, 0.0], [0.0, 8.0]], [-8.0, -5.0])])
+def test_task_space_control_at_rest_has_eigenvalues_minus_gamma(gain, want):
+    """At rest on the setpoint, qdot = J^-1 Gamma (mu_d - k(q)) gives A = -J^-1 Gamma J."""
+    diagram = blocksim.load(TASK, {"Gamma": np.array(gain)})
+    result = linearize(diagram, 6.0)
+    np.testing.assert_allclose(result.eigenvalues, want, rtol=0, atol=1e-10)
+
+
+def test_task_space_control_on_the_lectures_circle_is_minus_gamma_in_task_coordinates():
+    """Along the moving trajectory, in task coordinates z = k(q): A_z = J A J^-1 + J' J^-1,
+    J' = dJ/dt along the motion, equals -Gamma I: the error law of the lecture."""
+    diagram = blocksim.load(LECTURE / "task_space_control.yaml")
+    t = 2.0
+    result = linearize(diagram, t, outputs=["jinv.qdot"])
+    arm, q = diagram.robots["arm"], result.x
+    qdot = diagram.run(t_final=t, solver="dop853", rtol=1e-12, atol=1e-12)["jinv.qdot"][-1]
+    h = 1e-6
+    Jdot = (arm.jacobian(q + h * qdot) - arm.jacobian(q - h * qdot)) / (2 * h)
+    J = arm.jacobian(q)
+    A_task = (J @ result.A + Jdot) @ np.linalg.inv(J)
+    np.testing.assert_allclose(A_task, -5.0 * np.eye(2), rtol=0, atol=1e-9)
+
+
+def test_a_state_space_blocks_own_matrices_come_back():
+    A = [[-1.0, 2.0, 0.0], [-2.0, -1.0, 0.5], [0.0, 0.3, -3.0]]
+    B, C, D = [[1.0, 0.0], [0.0, 1.0], [0.5, 0.2]], [[1.0, 0.0, 1.0], [0.0, 2.0, 0.0]], \
+        [[0.0, 0.1], [0.3, 0.0]]
+    system = {"type": "StateSpace", "A": A, "B": B, "C": C, "D": D}
+    diagram = blocksim.load({"blocks": {"u": {"type": "Constant", "value": [1.0, -2.0]},
+                                        "g": system}, "wires": ["u -> g"]})
+    result = linearize(diagram, 0.7, inputs=["u.out"], outputs=["g.out"])
+    for got, want in ((result.A, A), (result.B, B), (result.C, C), (result.D, D)):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-10)
+    assert result.states == ["g[0]", "g[1]", "g[2]"]
+    assert result.inputs == ["u.out[0]", "u.out[1]"] and result.outputs == ["g.out[0]", "g.out[1]"]
+
+
+def test_a_nonlinear_block_is_linearised_where_the_run_is():
+    """x' = -x^3 through a Product: A = -3 x(T)^2, with x(T) = 1/sqrt(2 T + 1) from x0 = 1."""
+    diagram = blocksim.load({"blocks": {"x": {"type": "Integrator", "x0": 1.0},
+                                        "cube": {"type": "Product", "ops": "***"},
+                                        "minus": {"type": "Gain", "gain": -1.0}},
+                             "wires": ["x -> cube.in1", "x -> cube.in2", "x -> cube.in3",
+                                       "cube -> minus", "minus -> x"]})
+    result = linearize(diagram, 1.5)
+    x = 1 / np.sqrt(2 * 1.5 + 1)
+    np.testing.assert_allclose(result.x, [x], rtol=1e-10)
+    np.testing.assert_allclose(result.A, [[-3 * x ** 2]], rtol=1e-10)
+
+
+def test_the_table_and_the_json(tmp_path):
+    diagram = blocksim.load(LECTURE / "joint_space_control.yaml")
+    result = linearize(diagram, 1.0, inputs=["error.out"], outputs=["robot.q"])
+    text = result.table()
+    assert text.splitlines()[0].startswith("linearised about t = 1 s, x = [")
+    assert "A:\n          robot[0]  robot[1]\nrobot[0]        -4         0" in text
+    assert text.endswith("eigenvalues of A: -4, -4")
+    saved = json.loads(write(result, tmp_path / "out" / "linearize.json").read_text())
+    assert saved["states"] == ["robot[0]", "robot[1]"] and saved["inputs"] == [
+        "error.out[0]", "error.out[1]"]
+    np.testing.assert_allclose(saved["A"], result.A)
+    assert saved["eigenvalues"] == {"real": result.eigenvalues.real.tolist(), "imag": [0.0, 0.0]}
+
+
+def test_complex_eigenvalues_are_shown_as_such():
+    diagram = blocksim.load({"blocks": {"u": {"type": "Constant", "value": 0.0},
+                                        "g": {"type": "TransferFunction", "num": [1.0],
+                                              "den": [1.0, 2.0, 5.0]}}, "wires": ["u -> g"]})
+    result = linearize(diagram, 0.0)
+    np.testing.assert_allclose(result.eigenvalues, [-1 - 2j, -1 + 2j], rtol=0, atol=1e-9)
+    assert result.table().endswith("eigenvalues of A: -1-2j, -1+2j")
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(t=-1.0), "linearize at t = -1.0: the time must be a number >= 0"),
+    (dict(t=1.0, inputs=["error.outt"]), "linearize: no signal 'error.outt'"),
+])
+def test_errors(kwargs, message):
+    diagram = blocksim.load(LECTURE / "joint_space_control.yaml")
+    with pytest.raises(DiagramError) as info:
+        linearize(diagram, **kwargs)
+    assert info.value.message == message
+
+
+def test_a_diagram_with_a_sample_time_is_refused():
+    diagram = blocksim.load({"blocks": {"u": {"type": "Constant", "value": 1.0},
+                                        "h": {"type": "ZeroOrderHold", "sample_time": 0.1},
+                                        "i": {"type": "Integrator"}},
+                             "wires": ["u -> h", "h -> i"]})
+    with pytest.raises(DiagramError, match="linearize takes continuous diagrams: block 'h' "
+                                           r"\(ZeroOrderHold\) has a sample time"):
+        linearize(diagram, 1.0)
+
+
+
+
+def test_the_method_and_the_command(tmp_path):
+    path = LECTURE / "joint_space_control.yaml"
+    result = blocksim.load(path).linearize(t=2.0, inputs=["error.out"], outputs=["robot.q"])
+    np.testing.assert_allclose(result.eigenvalues, [-4.0, -4.0], rtol=0, atol=1e-9)
+    out = tmp_path / "lin.json"
+    run = CliRunner().invoke(main, ["linearize", str(path), "--at", "2",
+                                   "--inputs", "error.out", "--outputs", "robot.q", "-o", str(out)])
+    assert run.exit_code == 0, run.output
+    assert "eigenvalues of A: -4, -4" in run.output
+    assert json.loads(out.read_text())["outputs"] == ["robot.q[0]", "robot.q[1]"]
