@@ -1,4 +1,4 @@
-"""Robot kinematic models: forward kinematics and Jacobians on (..., n) joint arrays.
+"""Robot models: forward kinematics, Jacobians and dynamics on (..., n) joint arrays.
 
 A model maps joint positions q, shape (*batch, n), to the end-effector pose T(q), shape
 (*batch, 4, 4), and to the task vector mu of a task, with its Jacobian J, shape (*batch, m, n).
@@ -14,31 +14,42 @@ Batch axes come first; every function broadcasts over them.
   (`blocksim.rotations`, the PoseError and OrientationError blocks), not on a difference of
   rotation vectors.
 - Presets (`PRESETS`: puma560, stanford, scara, ur5, panda): published DH tables, the same as
-  roboticstoolbox-python's `models.DH` classes of that robot.
+  roboticstoolbox-python's `models.DH` classes of that robot, and the published dynamics of
+  puma560, ur5 and panda.
+- `Chain`: a serial chain of origins and turns (or shifts) about any axis, as a URDF file
+  (blocksim.robotics.urdf) gives it; tasks as DH's.
 
 Each model has `task` (the default task, from the `task:` key) and `configurations`, its named
 joint configurations (`qz`, `qr`, ...), also readable as attributes: `robot.qr`.
 `jacobian_hessian(q)` adds dJ/dq, in closed form (for gradients such as manipulability's).
+A model with `inertials` (masses, dh `dynamics:`, a preset's, a URDF file's) has its dynamics:
+M, C, g, inverse and forward dynamics (blocksim.robotics.dynamics). `make_robot` makes a model
+from a `robots:` entry, `robot` from Python values.
 """
 
 from __future__ import annotations
 
 import difflib
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
 from ..errors import BlocksimError, ParameterError
-from .rotations import cross, rotation_vector, transform
+from . import urdf
+from .dynamics import Dynamics, Inertials, Scalars
+from .rotations import cross, rotation_matrix, rotation_vector, transform
 
-__all__ = ["Robot", "Planar", "DH", "PRESETS", "preset", "make_robot"]
+__all__ = ["Robot", "Planar", "Serial", "DH", "Chain", "PRESETS", "preset", "make_robot", "robot"]
 
 TASKS = ("position", "pose")
 DEG = np.pi / 180
 INCH = 0.0254
 
 
-class Robot:
-    """A kinematic model: fkine(q) -> (..., 4, 4); task_value, jacobian for a task."""
+class Robot(Dynamics):
+    """A kinematic model: fkine(q) -> (..., 4, 4); task_value, jacobian for a task; and, with
+    `inertials`, its dynamics (blocksim.robotics.dynamics.Dynamics)."""
 
     name: str
     n: int
@@ -130,11 +141,14 @@ class Planar(Robot):
     _sizes = {"position": 2, "pose": 3}
     _rows = {"position": [0, 1], "pose": [0, 1, 5]}                  # of the geometric Jacobian
 
-    def __init__(self, links, qlim=None, name: str = "planar", task: str = "position"):
+    def __init__(self, links, qlim=None, name: str = "planar", task: str = "position",
+                 inertials: Inertials | None = None):
         self.links = np.asarray(links, dtype=float)
         self.n = self.links.size
         self.name = name
         self.joint_types = "R" * self.n
+        self.prismatic = np.zeros(self.n, dtype=bool)
+        self.inertials = inertials
         self.qlim = None if qlim is None else np.asarray(qlim, dtype=float)
         self.task = task
         self.configurations = {"qz": np.zeros(self.n)}
@@ -209,64 +223,51 @@ class Planar(Robot):
         full[..., 5, :] = 1.0
         return full
 
+    def fused_geometry(self, e, q):
+        """`_geometry` on scalars: the angles' cosines and sines named once, as in fused_kinematics."""
+        links = e.param(self.links, self.links.shape)
+        c = [q[0]]
+        for angle in q[1:]:
+            c.append(e.let(f"{c[-1]} + {angle}"))
+        cos = [e.let(f"math.cos({a})") for a in c]
+        sin = [e.let(f"math.sin({a})") for a in c]
+        v, p = Scalars(e), [["0.0"] * 3]
+        for i in range(self.n - 1):
+            p.append(v.vector_add(p[-1], [v.times(cos[i], links[i]), v.times(sin[i], links[i]), "0.0"]))
+        R = [[[cos_i, e.let(f"-{sin_i}"), "0.0"], [sin_i, cos_i, "0.0"], ["0.0", "0.0", "1.0"]]
+             for cos_i, sin_i in zip(cos, sin)]
+        return [["0.0", "0.0", "1.0"]] * self.n, p, R, p
 
-class DH(Robot):
-    """A serial chain, T(q) = base A_1(q_1) ... A_n(q_n) tool, from a DH table.
+    def _geometry(self, q):
+        """Joint i turns about z at p_i = sum_(j<i) l_j [cos c_j, sin c_j]; link i's frame is
+        Rz(c_i) at p_i, its x axis along the link."""
+        c = q @ self._cumsum
+        cos, sin = np.cos(c), np.sin(c)
+        steps = np.stack((cos * self.links, sin * self.links, np.zeros_like(c)), axis=-1)
+        p = np.cumsum(steps, axis=-2) - steps
+        R = np.zeros(c.shape + (3, 3))
+        R[..., 0, 0] = R[..., 1, 1] = cos
+        R[..., 1, 0] = sin
+        R[..., 0, 1] = -sin
+        R[..., 2, 2] = 1.0
+        return np.broadcast_to([0.0, 0.0, 1.0], p.shape), p, R, p
 
-    standard: A_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)
-    modified (Craig): A_i = Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i)
-    Row i is [d_i, a, alpha] (for modified: the a and alpha before joint i). Joint i moves
-    theta_i = theta0_i + q_i + offset_i (R) or d_i = d0_i + q_i + offset_i (P).
-    """
+
+class Serial(Robot):
+    """A chain of frames T_0 = base, T_i = T_(i-1) A_i(q_i), and a tool after T_n: what DH and
+    Chain share. A subclass gives `link_transforms(q)` and `_axes(frames)`, joint i's axis z_i
+    and a point p_i on it; link i's own frame (its inertials' frame) is T_i."""
 
     _sizes = {"position": 3, "pose": 6}
     _rows = {"position": slice(0, 3), "pose": slice(0, 6)}
-
-    def __init__(self, rows, joints: str | None = None, *, offsets=None, theta=None,
-                 convention: str = "standard", base=None, tool=None, qlim=None,
-                 name: str = "dh", task: str = "position", configurations=None):
-        rows = np.asarray(rows, dtype=float).reshape(-1, 3)
-        self.n = len(rows)
-        self.name = name
-        self.joint_types = (joints or "R" * self.n).upper()
-        self.d, self.a, self.alpha = rows.T.copy()
-        self.theta = np.zeros(self.n) if theta is None else np.asarray(theta, dtype=float)
-        self.offsets = np.zeros(self.n) if offsets is None else np.asarray(offsets, dtype=float)
-        self.prismatic = np.array([kind == "P" for kind in self.joint_types])
-        self.modified = convention == "modified"
-        self.convention = convention
-        self.base = np.eye(4) if base is None else np.asarray(base, dtype=float)
-        self.tool = np.eye(4) if tool is None else np.asarray(tool, dtype=float)
-        self.qlim = None if qlim is None else np.asarray(qlim, dtype=float)
-        self.task = task
-        self.configurations = {"qz": np.zeros(self.n), **(configurations or {})}
-        self._ca, self._sa = np.cos(self.alpha), np.sin(self.alpha)
-        self._C = self._coefficients()
-
-    def _coefficients(self) -> np.ndarray:
-        """C (4, n, 16): vec A_i = cos(theta_i) C_0 + sin(theta_i) C_1 + d_i C_2 + C_3."""
-        C = np.zeros((4, self.n, 4, 4))
-        ca, sa, a, one = self._ca, self._sa, self.a, 1.0
-        if self.modified:
-            entries = {0: {(0, 0): one, (1, 1): ca, (2, 1): sa}, 1: {(0, 1): -one, (1, 0): ca, (2, 0): sa},
-                       2: {(1, 3): -sa, (2, 3): ca}, 3: {(0, 3): a, (1, 2): -sa, (2, 2): ca, (3, 3): one}}
-        else:
-            entries = {0: {(0, 0): one, (1, 1): ca, (1, 2): -sa, (0, 3): a},
-                       1: {(0, 1): -ca, (0, 2): sa, (1, 0): one, (1, 3): a},
-                       2: {(2, 3): one}, 3: {(2, 1): sa, (2, 2): ca, (3, 3): one}}
-        for k, cells in entries.items():
-            for (row, column), value in cells.items():
-                C[k, :, row, column] = value
-        return C.reshape(4, self.n, 16)
+    base: np.ndarray
+    tool: np.ndarray
 
     def link_transforms(self, q) -> np.ndarray:
-        """A_i(q_i) for every joint, shape (..., n, 4, 4); affine in cos theta, sin theta and d."""
-        move = np.asarray(q, dtype=float) + self.offsets
-        theta = self.theta + np.where(self.prismatic, 0.0, move)
-        d = self.d + np.where(self.prismatic, move, 0.0)
-        C = self._C
-        A = np.cos(theta)[..., None] * C[0] + np.sin(theta)[..., None] * C[1] + d[..., None] * C[2] + C[3]
-        return A.reshape(theta.shape + (4, 4))
+        raise NotImplementedError
+
+    def _axes(self, frames) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
 
     def frames(self, q) -> np.ndarray:
         """T_0 = base, T_i = T_{i-1} A_i: shape (..., n + 1, 4, 4) (without the tool)."""
@@ -283,8 +284,7 @@ class DH(Robot):
 
     def _jacobian_from(self, frames) -> np.ndarray:
         """J columns: [z_i x (p_e - p_i); z_i] (R) or [z_i; 0] (P), z_i, p_i of joint i's axis."""
-        axes = frames[..., 1:, :, :] if self.modified else frames[..., :-1, :, :]
-        z, p = axes[..., :3, 2], axes[..., :3, 3]
+        z, p = self._axes(frames)
         p_end = (frames[..., -1, :, :] @ self.tool)[..., None, :3, 3]
         linear = np.where(self.prismatic[:, None], z, cross(z, p_end - p))
         angular = np.where(self.prismatic[:, None], 0.0, z)
@@ -311,6 +311,76 @@ class DH(Robot):
         """Geometric Jacobian rows [v] ("position") or [v; omega] ("pose"), shape (..., m, n)."""
         return self.geometric_jacobian(q)[..., :self.task_size(task), :]
 
+    def _geometry(self, q):
+        """Joint axes and link frames for the dynamics (blocksim.robotics.dynamics)."""
+        frames = self.frames(q)
+        z, p = self._axes(frames)
+        return z, p, frames[..., 1:, :3, :3], frames[..., 1:, :3, 3]
+
+
+class DH(Serial):
+    """A serial chain, T(q) = base A_1(q_1) ... A_n(q_n) tool, from a DH table.
+
+    standard: A_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)
+    modified (Craig): A_i = Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i)
+    Row i is [d_i, a, alpha] (for modified: the a and alpha before joint i). Joint i moves
+    theta_i = theta0_i + q_i + offset_i (R) or d_i = d0_i + q_i + offset_i (P). Joint i's axis
+    is z_(i-1) (standard) or z_i (modified); link i's inertials are in frame i.
+    """
+
+    def __init__(self, rows, joints: str | None = None, *, offsets=None, theta=None,
+                 convention: str = "standard", base=None, tool=None, qlim=None,
+                 name: str = "dh", task: str = "position", configurations=None,
+                 inertials: Inertials | None = None):
+        rows = np.asarray(rows, dtype=float).reshape(-1, 3)
+        self.n = len(rows)
+        self.name = name
+        self.joint_types = (joints or "R" * self.n).upper()
+        self.d, self.a, self.alpha = rows.T.copy()
+        self.theta = np.zeros(self.n) if theta is None else np.asarray(theta, dtype=float)
+        self.offsets = np.zeros(self.n) if offsets is None else np.asarray(offsets, dtype=float)
+        self.prismatic = np.array([kind == "P" for kind in self.joint_types])
+        self.modified = convention == "modified"
+        self.convention = convention
+        self.base = np.eye(4) if base is None else np.asarray(base, dtype=float)
+        self.tool = np.eye(4) if tool is None else np.asarray(tool, dtype=float)
+        self.qlim = None if qlim is None else np.asarray(qlim, dtype=float)
+        self.task = task
+        self.configurations = {"qz": np.zeros(self.n), **(configurations or {})}
+        self._ca, self._sa = np.cos(self.alpha), np.sin(self.alpha)
+        self._C = self._coefficients()
+        self.inertials = inertials
+
+    def _coefficients(self) -> np.ndarray:
+        """C (4, n, 16): vec A_i = cos(theta_i) C_0 + sin(theta_i) C_1 + d_i C_2 + C_3."""
+        C = np.zeros((4, self.n, 4, 4))
+        ca, sa, a, one = self._ca, self._sa, self.a, 1.0
+        if self.modified:
+            entries = {0: {(0, 0): one, (1, 1): ca, (2, 1): sa}, 1: {(0, 1): -one, (1, 0): ca, (2, 0): sa},
+                       2: {(1, 3): -sa, (2, 3): ca}, 3: {(0, 3): a, (1, 2): -sa, (2, 2): ca, (3, 3): one}}
+        else:
+            entries = {0: {(0, 0): one, (1, 1): ca, (1, 2): -sa, (0, 3): a},
+                       1: {(0, 1): -ca, (0, 2): sa, (1, 0): one, (1, 3): a},
+                       2: {(2, 3): one}, 3: {(2, 1): sa, (2, 2): ca, (3, 3): one}}
+        for k, cells in entries.items():
+            for (row, column), value in cells.items():
+                C[k, :, row, column] = value
+        return C.reshape(4, self.n, 16)
+
+    def link_transforms(self, q) -> np.ndarray:
+        """A_i(q_i) for every joint, shape (..., n, 4, 4); affine in cos theta, sin theta and d."""
+        move = np.asarray(q, dtype=float) + self.offsets
+        theta = self.theta + np.where(self.prismatic, 0.0, move)
+        d = self.d + np.where(self.prismatic, move, 0.0)
+        C = self._C
+        A = np.cos(theta)[..., None] * C[0] + np.sin(theta)[..., None] * C[1] + d[..., None] * C[2] + C[3]
+        return A.reshape(theta.shape + (4, 4))
+
+    def _axes(self, frames) -> tuple[np.ndarray, np.ndarray]:
+        """z_i and p_i of joint i: frame i - 1's (standard) or frame i's (modified) z axis and origin."""
+        axes = frames[..., 1:, :, :] if self.modified else frames[..., :-1, :, :]
+        return axes[..., :3, 2], axes[..., :3, 3]
+
     has_fused_kinematics = True
 
     def fused_kinematics(self, e, q, task: str | None = None):
@@ -321,9 +391,25 @@ class DH(Robot):
         of the matrix product's 68. cos and sin of alpha are the model's own, as numpy's."""
         if (task or self.task) != "position":
             return None
+        frames = self._fused_frames(e, q)
+        tool = e.param(self.tool, self.tool.shape)
+        end = [e.let(" + ".join(f"{column[k]} * {tool[4 * m + 3]}"
+                                for m, column in enumerate(frames[-1]))) for k in range(3)]
+        columns = []                                                      # as _jacobian_from
+        for i, (_, _, z, p) in enumerate(frames[1:] if self.modified else frames[:-1]):
+            if self.prismatic[i]:
+                columns.append(z)
+                continue
+            r = [e.let(f"{ek} - {pk}") for ek, pk in zip(end, p)]        # p_e - p_i
+            columns.append([e.let(f"{z[(k + 1) % 3]} * {r[(k + 2) % 3]} - {z[(k + 2) % 3]} * "
+                                  f"{r[(k + 1) % 3]}") for k in range(3)])  # z_i x r, as cross
+        return end, [list(row) for row in zip(*columns)]
+
+    def _fused_frames(self, e, q) -> list[list[list[str]]]:
+        """T_0 ... T_n on scalars, each as its columns x, y, z, p (rows 0-2)."""
         d, a, theta, offsets, ca, sa = (e.param(v, v.shape) for v in (
             self.d, self.a, self.theta, self.offsets, self._ca, self._sa))
-        base, tool = (e.param(T, T.shape) for T in (self.base, self.tool))
+        base = e.param(self.base, self.base.shape)
 
         def mix(c, u, s, v, sign="+"):  # c u + s v (or c u - s v) for 3-vectors u, v
             return [e.let(f"{c} * {ui} {sign} {s} * {vi}") for ui, vi in zip(u, v)]
@@ -348,17 +434,63 @@ class DH(Robot):
                      for pk, zk, xk in zip(p, z, x)]
                 y, z = mix(ca[i], y, sa[i], z), mix(ca[i], z, sa[i], y, "-")
             frames.append([x, y, z, p])
-        end = [e.let(" + ".join(f"{column[k]} * {tool[4 * m + 3]}"
-                                for m, column in enumerate(frames[-1]))) for k in range(3)]
-        columns = []                                                      # as _jacobian_from
-        for i, (_, _, z, p) in enumerate(frames[1:] if self.modified else frames[:-1]):
-            if self.prismatic[i]:
-                columns.append(z)
-                continue
-            r = [e.let(f"{ek} - {pk}") for ek, pk in zip(end, p)]        # p_e - p_i
-            columns.append([e.let(f"{z[(k + 1) % 3]} * {r[(k + 2) % 3]} - {z[(k + 2) % 3]} * "
-                                  f"{r[(k + 1) % 3]}") for k in range(3)])  # z_i x r, as cross
-        return end, [list(row) for row in zip(*columns)]
+        return frames
+
+    def fused_geometry(self, e, q):
+        """`_geometry` on scalars, from the frames of `fused_kinematics`."""
+        frames = self._fused_frames(e, q)
+        axes = frames[1:] if self.modified else frames[:-1]
+        R = [[[frame[c][r] for c in range(3)] for r in range(3)] for frame in frames[1:]]
+        return ([axis[2] for axis in axes], [axis[3] for axis in axes], R,
+                [frame[3] for frame in frames[1:]])
+
+
+class Chain(Serial):
+    """A serial chain of fixed transforms and joint motions about any axis, as a URDF file
+    has it: A_i(q_i) = X_i M_i(q_i), X_i joint i's origin in the frame before it, M_i a turn
+    about (R) or a shift along (P) the unit axis a_i by q_i. Joint i's axis is T_i's a_i
+    through T_i's origin; link i's inertials are in frame T_i.
+    """
+
+    def __init__(self, origins, axes, joints: str, *, base=None, tool=None, qlim=None,
+                 name: str = "chain", task: str = "position", configurations=None,
+                 inertials: Inertials | None = None):
+        self.origins = np.asarray(origins, dtype=float).reshape(-1, 4, 4)
+        self.axes = np.asarray(axes, dtype=float).reshape(-1, 3)
+        self.n = len(self.origins)
+        self.name = name
+        self.joint_types = joints.upper()
+        self.prismatic = np.array([kind == "P" for kind in self.joint_types])
+        self.base = np.eye(4) if base is None else np.asarray(base, dtype=float)
+        self.tool = np.eye(4) if tool is None else np.asarray(tool, dtype=float)
+        self.qlim = None if qlim is None else np.asarray(qlim, dtype=float)
+        self.task = task
+        self.configurations = {"qz": np.zeros(self.n), **(configurations or {})}
+        self.inertials = inertials
+
+    def link_transforms(self, q) -> np.ndarray:
+        """X_i M_i(q_i) for every joint, shape (..., n, 4, 4)."""
+        q = np.asarray(q, dtype=float)
+        M = np.zeros(q.shape + (4, 4))
+        M[..., :3, :3] = rotation_matrix(self.axes * np.where(self.prismatic, 0.0, q)[..., None])
+        M[..., :3, 3] = self.axes * np.where(self.prismatic, q, 0.0)[..., None]
+        M[..., 3, 3] = 1.0
+        return self.origins @ M
+
+    def _axes(self, frames) -> tuple[np.ndarray, np.ndarray]:
+        """z_i = R_i a_i through p_i, the origin of T_i."""
+        moved = frames[..., 1:, :, :]
+        return (moved[..., :3, :3] @ self.axes[:, :, None])[..., 0], moved[..., :3, 3]
+
+
+def tensor(values) -> np.ndarray:
+    """The 3x3 inertia of [Ixx, Iyy, Izz, Ixy, Iyz, Ixz] (roboticstoolbox-python's order),
+    of [Ixx, Iyy, Izz] (principal axes), or of the matrix itself."""
+    values = np.asarray(values, dtype=float)
+    if values.shape == (3, 3):
+        return values
+    xx, yy, zz, xy, yz, xz = values if values.size == 6 else (*values, 0.0, 0.0, 0.0)
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
 
 
 PRESETS = {
@@ -371,7 +503,19 @@ PRESETS = {
         qlim=np.array([[-160, 160], [-45, 225], [-225, 45], [-110, 170], [-100, 100], [-266, 266]]) * DEG,
         configurations={"qr": [0, np.pi / 2, -np.pi / 2, 0, 0, 0],     # ready: arm straight up
                         "qs": [0, 0, -np.pi / 2, 0, 0, 0],              # stretched out along x
-                        "qn": [0, np.pi / 4, -np.pi, 0, np.pi / 4, 0]}),  # nominal, non-singular
+                        "qn": [0, np.pi / 4, -np.pi, 0, np.pi / 4, 0]},  # nominal, non-singular
+        inertials=Inertials.of(  # Corke and Armstrong-Helouvry, ICRA 1994 (motors, friction too)
+            m=[0, 17.4, 4.8, 0.82, 0.34, 0.09],
+            r=[[0, 0, 0], [-0.3638, 0.006, 0.2275], [-0.0203, -0.0141, 0.070], [0, 0.019, 0],
+               [0, 0, 0], [0, 0, 0.032]],
+            I=[np.diag(I) for I in ([0, 0.35, 0], [0.13, 0.524, 0.539], [0.066, 0.086, 0.0125],
+                                    [1.8e-3, 1.3e-3, 1.8e-3], [0.3e-3, 0.4e-3, 0.3e-3],
+                                    [0.15e-3, 0.15e-3, 0.04e-3])],
+            Jm=[200e-6, 200e-6, 200e-6, 33e-6, 33e-6, 33e-6],
+            G=[-62.6111, 107.815, -53.7063, 76.0364, 71.923, 76.686],
+            B=[1.48e-3, 0.817e-3, 1.38e-3, 71.2e-6, 82.6e-6, 36.7e-6],
+            Tc=[[0.395, -0.435], [0.126, -0.071], [0.132, -0.105], [11.2e-3, -16.9e-3],
+                [9.26e-3, -14.5e-3], [3.96e-3, -10.5e-3]])),
     "stanford": dict(
         doc="Stanford arm (Scheinman), standard DH, prismatic joint 3 at theta = -90 deg: "
             "Stanford AIM-177 fig. 2.3, as in roboticstoolbox-python models.DH.Stanford.",
@@ -395,7 +539,11 @@ PRESETS = {
         rows=[[0.089459, 0, np.pi / 2], [0, -0.42500, 0], [0, -0.39225, 0],
               [0.10915, 0, np.pi / 2], [0.09465, 0, -np.pi / 2], [0.0823, 0, 0]],
         joints="RRRRRR", qlim=np.tile([-2 * np.pi, 2 * np.pi], (6, 1)),
-        configurations={"qr": [np.pi, 0, 0, 0, np.pi / 2, 0]}),
+        configurations={"qr": [np.pi, 0, 0, 0, np.pi / 2, 0]},
+        inertials=Inertials.of(  # the same page: masses and centres of mass (no inertias)
+            m=[3.7, 8.393, 2.33, 1.219, 1.219, 0.1897],
+            r=[[0, -0.02561, 0.00193], [0.2125, 0, 0.11336], [0.15, 0, 0.0265],
+               [0, -0.0018, 0.01634], [0, -0.0018, 0.01634], [0, 0, -0.001159]])),
     "panda": dict(
         doc="Franka Emika Panda, modified DH: Franka control parameters documentation, as in "
             "roboticstoolbox-python models.DH.Panda: flange d7 = 0.107 m, tool = Tz(0.103) Rz(-pi/4).",
@@ -405,12 +553,26 @@ PRESETS = {
         tool=transform(xyz=[0, 0, 0.103], rpy=[0, 0, -np.pi / 4]),
         qlim=np.array([[-2.8973, 2.8973], [-1.7628, 1.7628], [-2.8973, 2.8973], [-3.0718, -0.0698],
                        [-2.8973, 2.8973], [-0.0175, 3.7525], [-2.8973, 2.8973]]),
-        configurations={"qr": [0, -0.3, 0, -2.2, 0, 2.0, np.pi / 4]}),
+        configurations={"qr": [0, -0.3, 0, -2.2, 0, 2.0, np.pi / 4]},
+        inertials=Inertials.of(  # identified: Gaz, Cognetti et al., IEEE RA-L 4(4), 2019
+            m=[4.970684, 0.646926, 3.228604, 3.587895, 1.225946, 1.666555, 0.735522],
+            r=[[3.875e-3, 2.081e-3, 0], [-3.141e-3, -2.872e-2, 3.495e-3],
+               [2.7518e-2, 3.9252e-2, -6.6502e-2], [-5.317e-2, 1.04419e-1, 2.7454e-2],
+               [-1.1953e-2, 4.1065e-2, -3.8437e-2], [6.0149e-2, -1.4117e-2, -1.0517e-2],
+               [1.0517e-2, -4.252e-3, -4.5403e-2]],
+            I=[tensor(I) for I in (  # Ixx, Iyy, Izz, Ixy, Iyz, Ixz
+                [7.0337e-1, 7.0661e-1, 9.117e-3, -1.39e-4, 1.9169e-2, 6.772e-3],
+                [7.962e-3, 2.811e-2, 2.5995e-2, -3.925e-3, 7.04e-4, 1.0254e-2],
+                [3.7242e-2, 3.6155e-2, 1.083e-2, -4.761e-3, -1.2805e-2, -1.1396e-2],
+                [2.5853e-2, 1.9552e-2, 2.8323e-2, 7.796e-3, 8.641e-3, -1.332e-3],
+                [3.5549e-2, 2.9474e-2, 8.627e-3, -2.117e-3, 2.29e-4, -4.037e-3],
+                [1.964e-3, 4.354e-3, 5.433e-3, 1.09e-4, 3.41e-4, -1.158e-3],
+                [1.2516e-2, 1.0027e-2, 4.815e-3, -4.28e-4, -7.41e-4, -1.196e-3])])),
 }
 
 
 def preset(name: str, **overrides) -> DH:
-    """The preset robot `name` of PRESETS, with `overrides` (base, tool, qlim, task)."""
+    """The preset robot `name` of PRESETS, with `overrides` (base, tool, qlim, task, inertials)."""
     table = {key: value for key, value in PRESETS[name].items() if key != "doc"}
     configurations = {key: np.asarray(q, dtype=float) for key, q in table.pop("configurations").items()}
     return DH(name=name, configurations=configurations, **{**table, **overrides})
@@ -488,8 +650,90 @@ def _transform(spec: dict, key: str, evaluate) -> np.ndarray:
     return T
 
 
+def _nonnegative(values: np.ndarray, key: str) -> np.ndarray:
+    if np.any(values < 0):
+        raise ParameterError(key, f"{key} must be >= 0, got {values.tolist()}")
+    return values
+
+
+def _planar_inertials(spec: dict, evaluate, links: np.ndarray) -> Inertials | None:
+    """masses; com, each centre of mass's distance from its joint along the link (default
+    half of it); inertias about them (default a thin rod's m l²/12); gravity in the plane."""
+    n = links.size
+    if spec.get("masses") is None:
+        for key in ("com", "inertias", "gravity"):
+            if spec.get(key) is not None:
+                raise ParameterError(key, f"{key} needs masses", hint=f"give masses: one per link ({n})")
+        return None
+    per_link = {key: _nonnegative(_numbers(spec, key, evaluate, (n,), f"one value per link ({n})"), key)
+                for key in ("masses", "com", "inertias") if spec.get(key) is not None}
+    m = per_link["masses"]
+    com = per_link.get("com", links / 2)
+    inertia = per_link.get("inertias", m * links ** 2 / 12)
+    gravity = (_numbers(spec, "gravity", evaluate, (2,), "[gx, gy]") if spec.get("gravity") is not None
+               else np.array([0.0, -9.81]))
+    return Inertials.of(m, r=np.stack((com, 0 * com, 0 * com), axis=-1),
+                        I=[np.diag([0.0, I, I]) for I in inertia], gravity=[*gravity, 0.0])
+
+
+LINK_KEYS = ("m", "r", "I", "Jm", "G", "B", "Tc")
+
+
+def _link_values(entry, i: int, evaluate) -> dict:
+    """One `dynamics:` entry {m, r, I, Jm, G, B, Tc}, roboticstoolbox-python's defaults for the rest."""
+    if not isinstance(entry, dict):
+        raise ParameterError("dynamics", f"dynamics[{i}] must be a mapping such as "
+                                         "{m: 1.0, r: [0, 0, 0.1], I: [0.01, 0.01, 0.001, 0, 0, 0]}")
+    for key in entry:
+        if key not in LINK_KEYS:
+            raise ParameterError("dynamics", f"dynamics[{i}] has unknown key '{key}'",
+                                 hint=_choice_hint(key, LINK_KEYS, f"a link takes: {', '.join(LINK_KEYS)}"))
+    forms = {"m": ((), "a number"), "r": ((3,), "[x, y, z]"), "I": (None, ""), "Jm": ((), "a number"),
+             "G": ((), "a number"), "B": ((), "a number"), "Tc": (None, "")}
+    values = {}
+    for key, (shape, what) in forms.items():
+        if entry.get(key) is not None:
+            try:
+                values[key] = _numbers(entry, key, evaluate, shape, what, f"dynamics[{i}]")
+            except ParameterError as error:
+                error.param = "dynamics"                  # the line of the dynamics: key
+                raise
+    I, Tc = values.get("I", np.zeros(3)), values.get("Tc", np.zeros(1)).ravel()
+    if I.shape not in ((3,), (6,), (3, 3)):
+        raise ParameterError("dynamics", f"dynamics[{i}].I must be [Ixx, Iyy, Izz, Ixy, Iyz, Ixz], "
+                                         f"got {I.tolist()}", hint="or [Ixx, Iyy, Izz] on principal axes")
+    if Tc.size not in (1, 2):
+        raise ParameterError("dynamics", f"dynamics[{i}].Tc must be Tc or [Tc+, Tc-], got {Tc.tolist()}")
+    values["I"], values["Tc"] = tensor(I), np.array([Tc[0], -Tc[0]]) if Tc.size == 1 else Tc
+    I = values["I"]
+    if values.get("m", 0.0) < 0 or not np.allclose(I, I.T) or np.linalg.eigvalsh(I)[0] < -1e-12:
+        raise ParameterError("dynamics", f"dynamics[{i}] must have m >= 0 and I symmetric "
+                                         "positive semi-definite")
+    return values
+
+
+def _dynamics(spec: dict, evaluate, n: int, inertials: Inertials | None = None) -> Inertials | None:
+    """`dynamics:` (one entry per link) or the given inertials, with `gravity` (3 values)."""
+    if spec.get("dynamics") is not None:
+        entries = spec["dynamics"]
+        if not isinstance(entries, list) or len(entries) != n:
+            raise ParameterError("dynamics", f"dynamics must be a list of {n} entries, one per link",
+                                 hint="each {m, r: [x, y, z], I: [Ixx, Iyy, Izz, Ixy, Iyz, Ixz], "
+                                      "Jm, G, B, Tc}, as roboticstoolbox-python names them")
+        links = [_link_values(entry, i, evaluate) for i, entry in enumerate(entries)]
+        inertials = Inertials.of(**{key: [link.get(key, default) for link in links]
+                                    for key, default in (("m", 0.0), ("r", np.zeros(3)), ("I", np.zeros((3, 3))),
+                                                         ("Jm", 0.0), ("G", 1.0), ("B", 0.0), ("Tc", np.zeros(2)))})
+    if spec.get("gravity") is None:
+        return inertials
+    if inertials is None:
+        raise ParameterError("gravity", "gravity needs dynamic parameters",
+                             hint="give dynamics: one entry {m, r, I, ...} per link")
+    return replace(inertials, gravity=_numbers(spec, "gravity", evaluate, (3,), "[gx, gy, gz]"))
+
+
 def _make_planar(spec: dict, evaluate) -> Planar:
-    _check_keys(spec, "planar", ("links", "qlim", "task"))
+    _check_keys(spec, "planar", ("links", "qlim", "task", "masses", "com", "inertias", "gravity"))
     if spec.get("links") is None:
         raise ParameterError("links", "robot model 'planar' needs 'links'",
                              hint="give the link lengths, e.g. links: [1.0, 0.8]")
@@ -501,7 +745,8 @@ def _make_planar(spec: dict, evaluate) -> Planar:
     for i, length in enumerate(links):
         if length <= 0:
             raise ParameterError("links", f"links[{i}] is {length:g}; link lengths must be positive")
-    return Planar(links, **_options(spec, evaluate, links.size))
+    return Planar(links, inertials=_planar_inertials(spec, evaluate, links),
+                  **_options(spec, evaluate, links.size))
 
 
 def _rows(spec: dict, evaluate) -> np.ndarray:
@@ -541,7 +786,7 @@ def _joints(spec: dict, n: int) -> str:
 
 def _make_dh(spec: dict, evaluate) -> DH:
     _check_keys(spec, "dh", ("rows", "joints", "offsets", "theta", "convention",
-                             "base", "tool", "qlim", "task"))
+                             "base", "tool", "qlim", "task", "dynamics", "gravity"))
     rows = _rows(spec, evaluate)
     n = len(rows)
     joints = _joints(spec, n)
@@ -551,25 +796,54 @@ def _make_dh(spec: dict, evaluate) -> DH:
                              hint=_choice_hint(convention, ("standard", "modified")))
     vectors = {key: _numbers(spec, key, evaluate, (n,), f"one value per joint ({n})")
                for key in ("offsets", "theta") if spec.get(key) is not None}
-    return DH(rows, joints, convention=convention, **vectors, **_options(spec, evaluate, n))
+    return DH(rows, joints, convention=convention, inertials=_dynamics(spec, evaluate, n),
+              **vectors, **_options(spec, evaluate, n))
 
 
 def _preset_maker(name: str):
-    def make(spec: dict, evaluate) -> DH:
-        _check_keys(spec, name, ("base", "tool", "qlim", "task"))
-        return preset(name, **_options(spec, evaluate, len(PRESETS[name]["rows"])))
+    def make(spec: dict, evaluate, folder=None) -> DH:
+        _check_keys(spec, name, ("base", "tool", "qlim", "task", "dynamics", "gravity"))
+        n = len(PRESETS[name]["rows"])
+        inertials = _dynamics(spec, evaluate, n, PRESETS[name].get("inertials"))
+        return preset(name, inertials=inertials, **_options(spec, evaluate, n))
     make.__doc__ = PRESETS[name]["doc"]
     return make
 
 
-_BUILDERS = {"planar": _make_planar, "dh": _make_dh, **{name: _preset_maker(name) for name in PRESETS}}
+def _make_urdf(spec: dict, evaluate, folder=None) -> Chain:
+    """The chain of a URDF file from link `base` to link `tip`; the file is named relative to
+    `folder` (the diagram's) and must be inside it."""
+    _check_keys(spec, "urdf", ("file", "base", "tip", "tool", "qlim", "task", "gravity"))
+    for key, example in (("file", "arm.urdf"), ("base", "base_link"), ("tip", "tool0")):
+        if not isinstance(spec.get(key), str):
+            raise ParameterError(key, f"robot model 'urdf' needs '{key}', the name of a "
+                                      f"{'file' if key == 'file' else 'link'}", hint=f"e.g. {key}: {example}")
+    if folder is None:
+        raise ParameterError("file", "a urdf robot is read from its diagram's folder, which is not "
+                                     "known here", hint="load the diagram from a file")
+    inside = Path(folder).resolve()
+    path = (inside / spec["file"]).resolve()
+    if not path.is_relative_to(inside):
+        raise ParameterError("file", f"file '{spec['file']}' is outside the diagram's folder",
+                             hint="give a path relative to the diagram, inside its folder")
+    chain = urdf.read(path, spec["base"], spec["tip"])
+    options = _options({k: v for k, v in spec.items() if k != "base"}, evaluate, len(chain.joints))
+    options.setdefault("qlim", chain.qlim)
+    options["tool"] = chain.tool @ options.get("tool", np.eye(4))
+    return Chain(chain.origins, chain.axes, chain.joints, name=chain.name,
+                 inertials=_dynamics(spec, evaluate, len(chain.joints), chain.inertials), **options)
 
 
-def make_robot(spec: dict, evaluate) -> Robot:
+_BUILDERS = {"planar": _make_planar, "dh": _make_dh, "urdf": _make_urdf,
+             **{name: _preset_maker(name) for name in PRESETS}}
+
+
+def make_robot(spec: dict, evaluate, folder=None) -> Robot:
     """The model of one `robots:` entry, e.g. {"model": "planar", "links": [1.0, 0.8]}.
 
     `evaluate(value)` turns a numeric YAML value into a float or float array; every numeric
-    field goes through it. Raises ParameterError naming the offending key.
+    field goes through it. `folder` is the diagram's, where a urdf file is read from (None:
+    no file may be read). Raises ParameterError naming the offending key.
     """
     models = sorted(_BUILDERS)
     if not isinstance(spec, dict) or "model" not in spec:
@@ -577,4 +851,17 @@ def make_robot(spec: dict, evaluate) -> Robot:
     model = spec["model"]
     if not isinstance(model, str) or model not in _BUILDERS:
         raise ParameterError("model", f"unknown robot model '{model}'", hint=_choice_hint(model, models))
+    if model in ("urdf", *PRESETS):
+        return _BUILDERS[model](spec, evaluate, folder)
     return _BUILDERS[model](spec, evaluate)
+
+
+def robot(model, folder=None) -> Robot:
+    """The model for Python code: a preset's name, or a `robots:` entry as a dict of numbers,
+    e.g. robot({"model": "planar", "links": [1.0, 0.8], "masses": [1.0, 0.8]}). A urdf file is
+    read from `folder` (default: the file's own; Python code may name any file)."""
+    spec = {"model": model} if isinstance(model, str) else dict(model)
+    if folder is None and spec.get("model") == "urdf" and isinstance(spec.get("file"), (str, Path)):
+        path = Path(spec["file"]).resolve()
+        folder, spec["file"] = path.parent, path.name
+    return make_robot(spec, lambda value: np.asarray(value, dtype=float), folder)

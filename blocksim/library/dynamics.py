@@ -1,0 +1,241 @@
+"""Blocks of robot dynamics: RobotDynamics (the robot as a plant), InverseDynamics, Gravity,
+Inertia and Coriolis, around a model's dynamics (blocksim.robotics.dynamics); and JacobianDot,
+the J' qdot of task-space acceleration laws."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+
+from ..errors import ParameterError, SimulationError
+from ..framework.block import Block, Param, Port
+from .robot import ROBOT, TASK, check_q, check_task
+
+
+def _vector(robot, name: str, value) -> np.ndarray:
+    value = np.zeros(robot.n) if value is None else np.asarray(value, dtype=float)
+    if value.shape != (robot.n,):
+        raise ParameterError(name, f"{name} has {value.size} values; the robot has {robot.n} "
+                                   f"joints", hint=f"give {name} as a list of {robot.n} numbers")
+    return value
+
+
+class RobotDynamics(Block):
+    """The robot as a plant: M(q) q'' + C(q, q') q' + g(q) + friction(q') = tau.
+
+    Ports: tau -> q, qdot (no direct feedthrough: loops close through here).
+
+    Its state is [q, qdot]; q'' is the model's forward dynamics (M from one Newton-Euler pass).
+    """
+
+    roles = frozenset({"robot_dynamics"})
+    symbols = {"q": "q", "qdot": "\\dot{q}"}
+
+    params = (Param("robot", "name of a model in robots: with dynamic parameters", kind="robot"),
+              Param("q0", "initial joint positions (default zeros)", None),
+              Param("qdot0", "initial joint velocities (default zeros)", None))
+    equation = "M(q) q'' + C(q, q') q' + g(q) + friction(q') = tau"
+
+    def __init__(self, robot, q0=None, qdot0=None):
+        robot.require_dynamics()
+        self.robot = robot
+        self.q0, self.qdot0 = _vector(robot, "q0", q0), _vector(robot, "qdot0", qdot0)
+        M = robot.inertia(self.q0)
+        if np.linalg.eigvalsh(M)[0] <= 1e-12 * np.abs(M).max():
+            raise ParameterError("robot", f"robot '{robot.name}' has a singular inertia M(q) at q0: "
+                                          "it cannot move under torques",
+                                 hint="give every link an inertia I (or its motor an inertia Jm)")
+        self.inputs = (Port("tau"),)
+        self.outputs = (Port("q", feedthrough=False), Port("qdot", feedthrough=False))
+
+    def initial_state(self):
+        return np.concatenate((self.q0, self.qdot0), axis=-1)
+
+    def shapes(self, inputs):
+        if "tau" in inputs:
+            check_q(self.robot, inputs, "tau")
+        return {"q": (self.robot.n,), "qdot": (self.robot.n,)}
+
+    def output(self, t, x, u):
+        n = self.robot.n
+        return {"q": x[..., :n], "qdot": x[..., n:]}
+
+    def derivative(self, t, x, u):
+        n = self.robot.n
+        q, qdot = x[..., :n], x[..., n:]
+        try:
+            qddot = self.robot.forward_dynamics(q, qdot, u["tau"])
+        except np.linalg.LinAlgError:
+            raise SimulationError("M(q) is singular", port="qdot",
+                                  hint="give every link an inertia I (or its motor an inertia Jm)") from None
+        return np.concatenate(np.broadcast_arrays(qdot, qddot), axis=-1)
+
+    def fused(self, e, x, u):
+        n = self.robot.n
+        return {"q": x[:n], "qdot": x[n:]}
+
+    def fused_derivative(self, e, x, u):
+        n = self.robot.n
+        qddot = self.robot.fused_forward_dynamics(e, x[:n], x[n:], u["tau"])
+        return None if qddot is None else x[n:] + qddot
+
+    def batched(self, variants, batch):
+        """The initial states stacked over the batch axes (one robot for all)."""
+        if any(v.robot is not self.robot for v in variants):
+            return None
+        block = copy.copy(self)
+        block.q0 = np.stack([v.q0 for v in variants]).reshape(batch + self.q0.shape)
+        block.qdot0 = np.stack([v.qdot0 for v in variants]).reshape(batch + self.qdot0.shape)
+        return block
+
+    def label(self):
+        return "Robot\ndynamics"
+
+
+class _Memoryless(Block):
+    """A block of one robot's dynamics: inputs q (and qdot, qddot), one output."""
+
+    params = (ROBOT,)
+    parts: tuple[str, ...] = ()       # of the robot's fused_inverse_dynamics
+    output_name = "tau"
+
+    def __init__(self, robot):
+        robot.require_dynamics()
+        self.robot = robot
+        self.inputs = tuple(Port(name) for name in self.input_names)
+        self.outputs = (Port(self.output_name),)
+
+    def shapes(self, inputs):
+        for name in self.input_names:
+            check_q(self.robot, inputs, name)
+        return {self.output_name: (self.robot.n,)}
+
+    def fused(self, e, x, u):
+        tau = self.robot.fused_inverse_dynamics(e, u["q"], u.get("qdot"), u.get("qddot"), self.parts)
+        return None if tau is None else {self.output_name: tau}
+
+    def batched(self, variants, batch):
+        """Itself when every variant has its robot (nothing else to stack)."""
+        return self if all(v.robot is self.robot for v in variants) else None
+
+
+class InverseDynamics(_Memoryless):
+    """tau = M(q) qddot + C(q, qdot) qdot + g(q) + friction(qdot): the torques that give qddot.
+
+    Ports: q, qdot, qddot -> tau.
+
+    It includes the model's friction, so that it inverts RobotDynamics exactly.
+    """
+
+    symbols = {"tau": "\\tau"}
+    input_names = ("q", "qdot", "qddot")
+    parts = ("inertia", "bias", "gravity", "friction")
+    equation = "tau = M(q) qddot + C(q, qdot) qdot + g(q) + friction(qdot)"
+
+    def output(self, t, x, u):
+        return {"tau": self.robot.inverse_dynamics(u["q"], u["qdot"], u["qddot"])}
+
+    def label(self):
+        return "ID\n$M\\ddot{q} + C\\dot{q} + g$"
+
+
+class Gravity(_Memoryless):
+    """tau = g(q): the torques that hold the robot still against gravity.
+
+    Ports: q -> tau.
+    """
+
+    symbols = {"tau": "g"}
+    input_names = ("q",)
+    parts = ("gravity",)
+    equation = "tau = g(q)"
+
+    def output(self, t, x, u):
+        return {"tau": self.robot.gravity(u["q"])}
+
+    def label(self):
+        return "$g(q)$"
+
+
+class Coriolis(_Memoryless):
+    """out = C(q, qdot) qdot: the centripetal and Coriolis torques.
+
+    Ports: q, qdot -> out.
+    """
+
+    symbols = {"out": "C\\dot{q}"}
+    input_names = ("q", "qdot")
+    parts = ("bias",)
+    output_name = "out"
+    equation = "out = C(q, qdot) qdot"
+
+    def output(self, t, x, u):
+        return {"out": self.robot.coriolis_torque(u["q"], u["qdot"])}
+
+    def label(self):
+        return "$C(q, \\dot{q})\\,\\dot{q}$"
+
+
+class Inertia(_Memoryless):
+    """M = M(q): the joint-space inertia matrix, symmetric positive definite.
+
+    Ports: q -> M.
+    """
+
+    symbols = {"M": "M"}
+    input_names = ("q",)
+    output_name = "M"
+    equation = "M = M(q)"
+
+    def shapes(self, inputs):
+        check_q(self.robot, inputs)
+        return {"M": (self.robot.n, self.robot.n)}
+
+    def output(self, t, x, u):
+        return {"M": self.robot.inertia(u["q"])}
+
+    def fused(self, e, x, u):
+        M = self.robot.fused_inertia(e, u["q"])
+        return None if M is None else {"M": [m for row in M for m in row]}
+
+    def label(self):
+        return "$M(q)$"
+
+
+class JacobianDot(Block):
+    """out = J'(q, qdot) qdot: the task acceleration at qddot = 0, mu'' = J qddot + J' qdot.
+
+    Ports: q, qdot -> out.
+
+    One row per component of mu, as Jacobian's (for "pose" the angular rows give omega').
+    """
+
+    symbols = {"out": "\\dot{J}\\dot{q}"}
+    params = (ROBOT, TASK)
+    equation = "out = dJ/dt (q, qdot) qdot"
+
+    def __init__(self, robot, task=None):
+        self.robot = robot
+        self.task, self.m = check_task(robot, task)
+        self.inputs = (Port("q"), Port("qdot"))
+        self.outputs = (Port("out"),)
+
+    def shapes(self, inputs):
+        check_q(self.robot, inputs)
+        check_q(self.robot, inputs, "qdot")
+        return {"out": (self.m,)}
+
+    def output(self, t, x, u):
+        return {"out": self.robot.jacobian_dot(u["q"], u["qdot"], self.task)}
+
+    def fused(self, e, x, u):
+        out = self.robot.fused_jacobian_dot(e, u["q"], u["qdot"], self.task)
+        return None if out is None else {"out": out}
+
+    def batched(self, variants, batch):
+        """Itself when every variant has its robot (nothing else to stack)."""
+        return self if all(v.robot is self.robot for v in variants) else None
+
+    def label(self):
+        return "$\\dot{J}(q, \\dot{q})\\,\\dot{q}$"
