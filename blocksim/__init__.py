@@ -4,8 +4,10 @@ from .errors import AlgebraicLoopError, BlocksimError, DiagramError, Interrupted
 from .files.load import load
 from .framework.block import Block, Param, Port
 from .framework.diagram import Diagram
+from .library import register
+from .robotics.robots import robot
 from .simulation.result import Result
 from .version import __version__
 
-__all__ = ["load", "Diagram", "Result", "Block", "Port", "Param", "BlocksimError",
+__all__ = ["load", "Diagram", "Result", "Block", "Port", "Param", "register", "robot", "BlocksimError",
            "DiagramError", "AlgebraicLoopError", "SimulationError", "Interrupted", "__version__"]

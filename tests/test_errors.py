@@ -95,7 +95,8 @@ def test_algebraic_loop_is_spelled_port_by_port(write_diagram):
         f"error: {{file}}:{line_of(text, 'command -> gamma')}: algebraic loop through 'command', "
         "'gamma', 'error': command.out -> gamma.in -> gamma.out -> error.in2 -> error.out -> "
         "command.in2 -> command.out; every block on it passes its input straight to its output; "
-        "break it with an Integrator (or another block with state, such as RobotKinematics)"])
+        "break it with an Integrator (or another block with state, such as RobotKinematics or "
+        "UnitDelay)"])
 
 
 def test_yaml_syntax_error_names_its_line(write_diagram):

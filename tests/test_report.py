@@ -37,7 +37,7 @@ def report(tmp_path_factory):
 def test_report_is_self_contained(report):
     _, path = report
     text = path.read_text(encoding="utf-8")
-    assert not re.search(r"<(script|link|img|iframe)[^>]+(src|href)=", text)
+    assert not re.search(r"<(script|link|img|iframe)[^>]+(src|href)=\"(?!data:)", text)
     assert not re.search(r"url\(\s*['\"]?https?:", text)
     assert "Plotly" in text and "<svg" in text
 
@@ -51,6 +51,28 @@ def test_report_has_a_plot_for_every_wire_and_the_tables(report):
     assert set(plotted) == set(result.names)
     assert 'data-scope="scope"' in text
     assert "largest difference from its law" in text and "Gamma" in text
+
+
+def test_report_shows_the_arm_moving(report):
+    result, path = report
+    found = re.findall(r'<img alt="([^"]+)" src="data:image/gif;base64,([^"]+)">',
+                       path.read_text(encoding="utf-8"))
+    assert [alt for alt, _ in found] == ["robot moving"]
+    gif = Image.open(io.BytesIO(base64.b64decode(found[0][1])))
+    assert gif.format == "GIF" and gif.n_frames == 120
+
+
+def test_a_report_without_an_arm_has_no_animation(write_diagram):
+    path = write_diagram("""
+simulation: {t_final: 0.5, dt: 0.01}
+blocks:
+  c: {type: Constant, value: 1.0}
+  i: {type: Integrator}
+wires:
+  - c -> i
+""")
+    text = render(blocksim.load(path).run())
+    assert "<h2>The arm moving</h2>" not in text and "data:image/gif" not in text
 
 
 def test_a_failed_run_still_reports_what_it_computed(write_diagram):

@@ -108,9 +108,20 @@ def _closes(blocks, feeds, commands, actual) -> str | None:
                 or _source(feeds, wire.target, "q") != (robot, "q")
                 or _source(feeds, actual.source, "q") != (robot, "q")):
             continue
-        if fk.robot is target.robot is blocks[robot].robot and fk.task == target.task:
+        arm = blocks[robot].robot
+        if _same_arm(fk.robot, arm) and _same_arm(target.robot, arm) and fk.task == target.task:
             return "task"
     return None
+
+
+def _same_arm(a, b) -> bool:
+    """One arm: one model, or two of one kind whose poses agree (a subsystem makes its own)."""
+    if a is b:
+        return True
+    if type(a) is not type(b) or a.n != b.n:
+        return False
+    q = np.random.default_rng(0).uniform(-np.pi, np.pi, (8, a.n))
+    return bool(np.array_equal(a.fkine(q), b.fkine(q)))
 
 
 def _from(feeds, name, port):

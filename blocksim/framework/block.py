@@ -65,6 +65,7 @@ ROLES = {
     "gain": "a linear gain out = K in; has `gain`",
     "integrator": "out = x0 + integral of in (continuous, or discrete at its sample time)",
     "robot": "the robot at kinematic level: qdot -> q; has `robot`",
+    "robot_dynamics": "the robot at dynamic level: tau -> q, qdot; has `robot`",
     "forward_kinematics": "mu = k(q): q -> mu; has `robot`",
     "inverse_jacobian": "joint speeds from a task-space command: q, v -> qdot; has `robot`, and "
                         "`method` 'inverse' or 'pinv' where J qdot = v exactly",
@@ -100,8 +101,9 @@ class Param:
     "text" (a string), "choice" (one of `choices`), "robot" (a name in `robots:`, passed as
     the model), "flag" (true or false), "any" (passed as the file gives it, e.g. a list of
     names), "expression" (an expression over the block's signals and the parameters, or a
-    mapping of names to such expressions, passed as a blocksim.files.expr.Formula that the
-    block compiles: the file layer reads the text, the block never imports it).
+    mapping of names to such expressions, passed as a blocksim.files.formula.Formula that the
+    block compiles: the file layer reads the text, the block never imports it), "file" (a data
+    file's name, relative to the diagram's folder and inside it, passed as a pathlib.Path).
     """
 
     name: str
@@ -160,13 +162,8 @@ class Block:
 
     def with_rate(self, sample_time, offset=0.0) -> "Block":
         """A copy of this block that runs at `sample_time` from `offset` (rule 8)."""
-        period, start = _seconds("sample_time", sample_time), _seconds("offset", offset, zero=True)
-        if start >= period:
-            raise ParameterError("offset", f"offset must be less than sample_time "
-                                           f"({start:g} >= {period:g})",
-                                 hint="an offset delays the first hit within one period")
         block = copy.copy(self)
-        block.sample_time, block.offset = period, start
+        block.sample_time, block.offset = checked_rate(sample_time, offset)
         return block
 
     def shapes(self, inputs: dict[str, tuple[int, ...]]) -> dict[str, tuple[int, ...]]:
@@ -211,6 +208,16 @@ def wants_sig(method) -> bool:
 def bound(method, sig: Signature):
     """`method` with the block's Signature passed in when it asks for it (rule 4)."""
     return functools.partial(method, sig=sig) if wants_sig(method) else method
+
+
+def checked_rate(sample_time, offset=0.0) -> tuple[float, float]:
+    """(sample_time, offset) as floats (rule 8); ParameterError naming the one that is wrong."""
+    period, start = _seconds("sample_time", sample_time), _seconds("offset", offset, zero=True)
+    if start >= period:
+        raise ParameterError("offset", f"offset must be less than sample_time "
+                                       f"({start:g} >= {period:g})",
+                             hint="an offset delays the first hit within one period")
+    return period, start
 
 
 def _seconds(name: str, value, zero: bool = False) -> float:

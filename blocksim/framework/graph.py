@@ -44,7 +44,7 @@ def check_loops(graph: nx.DiGraph, file: str) -> None:
         f"algebraic loop through {', '.join(repr(b) for b in blocks)}: {' -> '.join(hops)}",
         file=file, line=line, block=blocks[0],
         hint="every block on it passes its input straight to its output; break it with an "
-             "Integrator (or another block with state, such as RobotKinematics)")
+             "Integrator (or another block with state, such as RobotKinematics or UnitDelay)")
 
 
 def block_order(blocks: dict, wires) -> list[str]:

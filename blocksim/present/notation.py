@@ -135,6 +135,8 @@ class Notation:
             return {"pos": f"{base}_d", "vel": f"\\dot{{{base}}}_d", "acc": f"\\ddot{{{base}}}_d"}[port]
         if port in block.symbols:
             return block.symbols[port]
+        if "hold" in roles:  # a held copy of the signal is that signal, sampled
+            return self._input(name, "in")
         if "gain" in roles:
             gain = self.box(name).strip("$")
             return f"{gain}{_group(self._input(name, 'in'))}"

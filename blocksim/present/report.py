@@ -1,14 +1,17 @@
 """`blocksim run --report`: report.html, one self-contained file that works offline.
 
 It holds the diagram's picture (inline SVG), the parameters and solver settings, a table of
-final values and errors, and an interactive plot of every wire's signal (zoom, pan, click a
-legend entry to hide or show a signal). The plots are plotly's, with plotly.js embedded once
+final values and errors, each arm moving along its path (planar, or in 3D: a GIF), and an
+interactive plot of every wire's signal (zoom, pan, click a legend entry to hide or show a
+signal). The plots are plotly's, with plotly.js embedded once
 in the page: no CDN, no network.
 """
 
 from __future__ import annotations
 
+import base64
 import html
+import io
 import json
 import math
 
@@ -16,6 +19,7 @@ import numpy as np
 
 from ..analysis.laws import comparisons, recognise
 from ..atomic import write_text
+from ..errors import DiagramError
 from ..simulation.traces import column_names
 
 MAX_POINTS = 4000     # samples per trace in the page; the traces files keep them all
@@ -132,6 +136,25 @@ def _errors(result) -> str:
     return _table(rows, ["error", "at t = 0", "final", "largest", "largest difference from its law"])
 
 
+def _arm_cards(result) -> list[str]:
+    """Each arm moving along its path (planar, or in 3D), as an embedded GIF."""
+    from .animate import FPS, arms, frames
+    try:
+        names = arms(result.diagram) if len(result.t) else []
+    except DiagramError:  # no arm to draw
+        return []
+    cards = []
+    for name in names:
+        images, buffer = frames(result, name), io.BytesIO()
+        images[0].save(buffer, format="GIF", save_all=True, append_images=images[1:],
+                       duration=round(1000 / FPS), loop=0)
+        data = base64.b64encode(buffer.getvalue()).decode()
+        cards.append(f'<figure><img alt="{html.escape(name)} moving" '
+                     f'src="data:image/gif;base64,{data}"><figcaption>{html.escape(name)}'
+                     '</figcaption></figure>')
+    return cards
+
+
 def render(result) -> str:
     """The report's HTML text."""
     from plotly.offline import get_plotlyjs
@@ -153,6 +176,9 @@ def render(result) -> str:
                (_number(result[name][-1]) if len(result.t) else "-", "num")] for name in result.names]
     note = (f"one sample in {stride} of {len(result.t)} is plotted" if stride > 1
             else f"all {len(result.t)} samples are plotted")
+    moving = _arm_cards(result)
+    arms = (f'<h2>The arm moving</h2>\n<div class="plots">{"".join(moving)}</div>' if moving
+            else "")
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <meta name="viewport" content="width=device-width, initial-scale=1">
@@ -174,6 +200,7 @@ def render(result) -> str:
 {_table(finals, ["signal", "shape", f"at t = {result.t[-1]:g} s" if len(result.t) else "final"])}
 <h2>Desired against actual</h2>
 <div class="plots">{''.join(_scope_cards(result, stride)) or '<p class="muted">No Scope blocks.</p>'}</div>
+{arms}
 <h2>Every wire's signal</h2>
 <p class="muted">Drag to zoom, shift-drag or the toolbar to pan, double-click to reset, click a
 legend entry to hide or show that signal; {note}.</p>
