@@ -4,15 +4,16 @@
 
 Each round runs every case once, in turn, so a busy machine slows all of them alike; the
 figures are medians over the rounds. The cases: the lecture's task-space and joint-space
-diagrams (every wire logged) against benchmarks/reference.py's numpy and scalar loops of the
-same equations; rk45 on the task-space diagram against its closed form; a sweep of 1000
-gains of the task-space diagram in one batched run (the signals its metrics need), each
-variant checked against its own single run; `blocksim run --no-plots` as a command,
-against the same run in process, and `blocksim run` with its plots against it. Peak memory
-is traced (tracemalloc) in a separate pass.
-With numba installed (`blocksim[fast]`), the same runs and the sweep in the fused mode too
-(the sweep on every core and on one), and the fused command's start-up, compiling afresh
-and with numba's cache.
+diagrams (every wire logged) by the default engine, the numpy engine and the fused engine,
+against benchmarks/reference.py's numpy and scalar loops of the same equations; rk45 on the
+task-space diagram against its closed form; a sweep of 1000 gains of the task-space diagram
+in one batched run (the signals its metrics need), each variant checked against its own
+single run; `blocksim run --no-plots` as a command, against the same run in process, and
+`blocksim run` with its plots against it. Peak memory is traced (tracemalloc) in a separate
+pass. In fresh processes (each its own empty cache of compiled modules, then the same cache
+again): case A, the default engine's first run of the task-space diagram; the 1000-gain
+sweep by the default engine after one short warm-up run, compilation included; and
+feedback loops through 10, 100 and 1000 Gains, compiled and run, against the numpy engine.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ DIAGRAMS = HERE.parent / "diagrams" / "lecture38"
 TASK, JOINT = DIAGRAMS / "task_space_control.yaml", DIAGRAMS / "joint_space_control.yaml"
 VARIANTS = 1000
 SWEPT = ["error.out", "jinv.qdot"]  # what `blocksim sweep` keeps for its metrics
+LOOPS = (10, 100, 1000)             # feedback loops through this many Gains (benchmarks/loops.py)
 
 
 def task_space_law(result):
@@ -65,38 +67,112 @@ def one_core(run):
     return on_one
 
 
-def fused_cases(task, joint, gains) -> dict:
-    try:
-        import numba  # noqa: F401
-    except ImportError:
-        return {}
-    sweep = lambda: task.run(set={"gamma.gain": gains}, signals=SWEPT, fused=True)  # noqa: E731
-    return {"task fused": lambda: task.run(fused=True),
-            "joint fused": lambda: joint.run(fused=True),
-            "task sweep 1000 fused": sweep,
-            "  the same on 1 core": one_core(sweep)}
-
-
 def cases():
     """name -> function running the case once and returning what it computed."""
     task, joint = blocksim.load(TASK), blocksim.load(JOINT)
     gains = np.linspace(1.0, 20.0, VARIANTS)
-    return {**{
+    sweep = lambda **engine: task.run(set={"gamma.gain": gains}, signals=SWEPT, **engine)  # noqa: E731
+    return {
         "task numpy loop": reference.task_space_numpy,
         "task scalar loop": reference.task_space_scalar,
-        "task blocksim": task.run,
-        "task blocksim rk45": lambda: task.run(solver="rk45"),
-        "task sweep 1000": lambda: task.run(set={"gamma.gain": gains}, signals=SWEPT),
+        "task default": task.run,
+        "task numpy engine": lambda: task.run(engine="numpy"),
+        "task fused engine": lambda: task.run(engine="fused"),
+        "task rk45": lambda: task.run(solver="rk45"),
+        "task sweep 1000": sweep,
+        "task sweep 1000 numpy": lambda: sweep(engine="numpy"),
+        "  fused on 1 core": one_core(lambda: sweep(engine="fused")),
         "joint numpy loop": reference.joint_space_numpy,
         "joint scalar loop": reference.joint_space_scalar,
-        "joint blocksim": joint.run,
-    }, **fused_cases(task, joint, gains)}
+        "joint default": joint.run,
+        "joint numpy engine": lambda: joint.run(engine="numpy"),
+        "joint fused engine": lambda: joint.run(engine="fused"),
+    }
+
+
+FRESH = """
+import sys, time
+sys.path.insert(0, {here!r})
+started = time.perf_counter()
+import numpy as np
+import blocksim
+from loops import loop
+print("import", time.perf_counter() - started)
+{body}
+"""
+CASE_A = """
+task = blocksim.load({task!r})
+started = time.perf_counter()
+result = task.run()
+print("run", time.perf_counter() - started, result.engine)
+"""
+SWEEP = """
+task = blocksim.load({task!r})
+gains = np.linspace(1.0, 20.0, {variants})
+task.run(t_final=0.1)  # the short warm-up run
+started = time.perf_counter()
+task.run(engine="numpy")
+print("numpy", time.perf_counter() - started)
+started = time.perf_counter()
+result = task.run(set={{"gamma.gain": gains}}, signals={swept!r})
+print("sweep", time.perf_counter() - started, result.engine)
+"""
+LOOP = """
+import warnings
+from blocksim.backends import engine
+diagram = blocksim.load(loop({gains}, t_final=1.0))
+started = time.perf_counter()
+program = engine._program(diagram, "rk4", diagram.signals)
+print("generate", time.perf_counter() - started, program.lines)
+if program.lines <= engine.MAX_LINES:
+    import numba
+    started = time.perf_counter()
+    program.compile(diagram.settings)
+    print("compile", time.perf_counter() - started)
+    started = time.perf_counter()
+    fused = diagram.run(engine="fused")
+    print("fused", time.perf_counter() - started, fused.engine)
+started = time.perf_counter()
+numpy = diagram.run(engine="numpy")
+print("numpy", time.perf_counter() - started)
+if program.lines <= engine.MAX_LINES:
+    print("gap", max(float(np.abs(fused[n] - numpy[n]).max()) for n in numpy.names))
+"""
+
+
+def fresh(body: str, cache: str) -> dict:
+    """The figures a fresh Python process prints (`name value [engine]` lines), its cache of
+    compiled modules `cache`."""
+    code = FRESH.format(here=str(HERE), body=body)
+    done = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True,
+                          env={**os.environ, "BLOCKSIM_CACHE": cache})
+    figures = {}
+    for line in done.stdout.splitlines():
+        name, value, *rest = line.split()
+        figures[name] = (float(value), *rest)
+    return figures
+
+
+def fresh_cases() -> dict:
+    """Case A, the sweep with compilation and the loops of gains, each in fresh processes:
+    with an empty cache of compiled modules ("cold"), then with the one the first filled."""
+    figures = {}
+    with tempfile.TemporaryDirectory() as cache:
+        for state in ("cold", "cached"):
+            figures[f"case A {state}"] = fresh(CASE_A.format(task=str(TASK)), cache)
+            figures[f"sweep {state}"] = fresh(SWEEP.format(task=str(TASK), variants=VARIANTS,
+                                                           swept=SWEPT), cache)
+    for gains in LOOPS:
+        with tempfile.TemporaryDirectory() as cache:
+            figures[f"loop {gains}"] = fresh(LOOP.format(gains=gains), cache)
+    return figures
 
 
 def command_time(*flags, env=None, plots=False) -> float:
-    """Wall time of `blocksim run DIAGRAM --no-plots [flags]` (or with its plots) as a command."""
+    """Wall time of `blocksim run DIAGRAM --no-plots [flags]` (or with its plots) as a command
+    (the numpy engine unless `flags` say otherwise)."""
     command = [str(Path(sys.executable).with_name("blocksim")), "run", str(TASK),
-               *([] if plots else ["--no-plots"]), *flags]
+               *([] if plots else ["--no-plots"]), *(flags or ["--engine", "numpy"])]
     with tempfile.TemporaryDirectory() as out:
         started = time.perf_counter()
         subprocess.run(command + ["-o", out], check=True, capture_output=True,
@@ -105,10 +181,11 @@ def command_time(*flags, env=None, plots=False) -> float:
 
 
 def fused_start_up() -> tuple[float, float]:
-    """`blocksim run --fused --no-plots` as a command: compiling afresh, and from the cache."""
+    """`blocksim run --engine fused --no-plots` as a command: compiling afresh, and from the
+    cache."""
     with tempfile.TemporaryDirectory() as cache:
-        fresh = command_time("--fused", env={"BLOCKSIM_CACHE": cache})
-        return fresh, command_time("--fused", env={"BLOCKSIM_CACHE": cache})
+        first = command_time("--engine", "fused", env={"BLOCKSIM_CACHE": cache})
+        return first, command_time("--engine", "fused", env={"BLOCKSIM_CACHE": cache})
 
 
 def command_overhead(rounds: int) -> tuple[float, float]:
@@ -117,7 +194,7 @@ def command_overhead(rounds: int) -> tuple[float, float]:
     for _ in range(rounds):
         walls.append(command_time())
         started = time.perf_counter()
-        blocksim.load(TASK).run()
+        blocksim.load(TASK).run(engine="numpy")
         runs.append(time.perf_counter() - started)
     return statistics.median(walls), statistics.median(runs)
 
@@ -135,29 +212,31 @@ def checks(outputs) -> list[str]:
     """That each case computed what the others did, and the accuracy targets."""
     lines = []
     for kind in ("task", "joint"):
-        mine = outputs[f"{kind} blocksim"]
+        mine = outputs[f"{kind} numpy engine"]
         for loop in ("numpy", "scalar"):
             _, logs = outputs[f"{kind} {loop} loop"]
             gap = max(float(np.abs(mine[name] - trace).max()) for name, trace in logs.items())
-            lines.append(f"{kind}: blocksim and the {loop} loop agree to {gap:.1e} on every wire")
-    law = task_space_law(outputs["task blocksim rk45"])
+            lines.append(f"{kind}: the numpy engine and the {loop} loop agree to {gap:.1e} on "
+                         "every wire")
+        for other in ("default", "fused engine"):
+            theirs = outputs[f"{kind} {other}"]
+            gap = max(float(np.abs(theirs[n] - mine[n]).max()) for n in mine.names)
+            lines.append(f"{kind} {other} ({theirs.engine}): agrees with the numpy engine to "
+                         f"{gap:.1e} on every wire")
+    law = task_space_law(outputs["task rk45"])
     lines.append(f"task rk45: largest error against the closed form {law:.1e} (target <= 5e-7)")
-    sweep, task = outputs["task sweep 1000"], blocksim.load(TASK)
+    sweep, task = outputs["task sweep 1000 numpy"], blocksim.load(TASK)
     gains = np.linspace(1.0, 20.0, VARIANTS)
     gap = 0.0
     for i in (0, VARIANTS // 2, VARIANTS - 1):
-        single = task.run(set={"gamma.gain": gains[i]})
+        single = task.run(set={"gamma.gain": gains[i]}, engine="numpy")
         gap = max(gap, *(float(np.abs(sweep[n][:, i] - single[n]).max()) for n in SWEPT))
     lines.append(f"task sweep: variants 0, {VARIANTS // 2}, {VARIANTS - 1} equal their own single "
                  f"runs to {gap:.1e} (target 1e-12)")
-    if "task fused" in outputs:
-        for kind in ("task", "joint"):
-            mine, theirs = outputs[f"{kind} fused"], outputs[f"{kind} blocksim"]
-            gap = max(float(np.abs(mine[n] - theirs[n]).max()) for n in theirs.names)
-            lines.append(f"{kind} fused: agrees with the numpy loop to {gap:.1e} on every wire")
-        gap = max(float(np.abs(outputs["task sweep 1000 fused"][n] - sweep[n]).max())
-                  for n in SWEPT)
-        lines.append(f"task sweep fused: agrees with the numpy sweep to {gap:.1e}")
+    default = outputs["task sweep 1000"]
+    gap = max(float(np.abs(default[n] - sweep[n]).max()) for n in SWEPT)
+    lines.append(f"task sweep by the default engine ({default.engine}): agrees with the numpy "
+                 f"sweep to {gap:.1e}")
     return lines
 
 
@@ -178,17 +257,18 @@ def main(argv=None) -> None:
     runs = cases()
     times = {name: [] for name in runs}
     outputs = {}
-    for name, run in runs.items():  # warm up: imports, caches
+    for name, run in runs.items():  # warm up: imports, caches, compiling
         outputs[name] = run()
     for _ in range(rounds):
         for name, run in runs.items():
             started = time.perf_counter()
-            run()
+            outputs[name] = run()  # the last round's, whose engine the figures name
             times[name].append(time.perf_counter() - started)
     median = {name: statistics.median(values) for name, values in times.items()}
     memory = {name: peak_memory(run) for name, run in runs.items()}
     wall, in_process = command_overhead(rounds)
     plotted, unplotted = plots_cost(rounds)
+    started, first = fresh_cases(), fused_start_up()
 
     print(f"blocksim {blocksim.__version__}, numpy {np.__version__}, Python "
           f"{sys.version.split()[0]}: medians of {rounds} interleaved rounds")
@@ -197,29 +277,45 @@ def main(argv=None) -> None:
         print(f"{name:24} {median[name]:8.3f}s {memory[name]:9.1f}")
     print("ratios")
     for kind in ("task", "joint"):
-        mine = median[f"{kind} blocksim"]
-        print(f"  {kind}: blocksim / numpy loop = {mine / median[f'{kind} numpy loop']:.2f}x "
-              f"(target <= 1.0x), blocksim / scalar loop = "
-              f"{mine / median[f'{kind} scalar loop']:.1f}x")
-    print(f"  task rk45: {median['task blocksim rk45']:.3f} s (target <= 0.2 s)")
-    print(f"  task sweep of {VARIANTS}: {median['task sweep 1000'] / median['task blocksim']:.2f}x "
-          f"one run (target <= 3x)")
+        numpy_loop, scalar = median[f"{kind} numpy loop"], median[f"{kind} scalar loop"]
+        for case in ("default", "numpy engine", "fused engine"):
+            mine = median[f"{kind} {case}"]
+            print(f"  {kind} {case} ({outputs[f'{kind} {case}'].engine}): "
+                  f"{mine / numpy_loop:.3f}x the numpy loop, {mine / scalar:.2f}x the scalar loop")
+    print(f"  task rk45: {median['task rk45']:.3f} s (target <= 0.2 s)")
+    one = median["task numpy engine"]
+    print(f"  task sweep of {VARIANTS}, default engine ({outputs['task sweep 1000'].engine}): "
+          f"{median['task sweep 1000'] / one:.2f}x one numpy-engine run (target <= 1.5x); "
+          f"numpy engine {median['task sweep 1000 numpy'] / one:.2f}x; fused on one core "
+          f"{median['  fused on 1 core'] / one:.2f}x")
     print(f"  `blocksim run --no-plots`: {wall:.3f} s as a command, {in_process:.3f} s in process: "
           f"+{wall - in_process:.3f} s (target <= 0.5 s)")
     print(f"  `blocksim run` with its plots: {plotted:.2f} s, {plotted / unplotted:.2f}x its "
           f"--no-plots {unplotted:.2f} s (target <= 2x)")
-    if "task fused" in median:
-        for kind in ("task", "joint"):
-            print(f"  {kind} fused: {median[f'{kind} fused'] / median[f'{kind} scalar loop']:.2f}x "
-                  f"the scalar loop (target <= 2x), "
-                  f"{median[f'{kind} fused'] / median[f'{kind} numpy loop']:.3f}x the numpy loop")
-        one, fused = median["task blocksim"], median["task sweep 1000 fused"]
-        print(f"  task sweep of {VARIANTS}, fused: {fused / one:.2f}x one run (target <= 3x), "
-              f"{median['  the same on 1 core'] / one:.2f}x on one core; "
-              f"{fused / median['task fused']:.0f}x one fused run")
-        fresh, cached = fused_start_up()
-        print(f"  `blocksim run --fused --no-plots`: {fresh:.2f} s compiling afresh, {cached:.2f} s "
-              "with numba's cache")
+    print(f"  `blocksim run --engine fused --no-plots`: {first[0]:.2f} s compiling afresh, "
+          f"{first[1]:.2f} s with numba's cache")
+    print("fresh processes (cold: an empty cache of compiled modules; cached: the same again)")
+    loop = median["task numpy loop"]
+    for state in ("cold", "cached"):
+        run, engine = started[f"case A {state}"]["run"]
+        print(f"  case A {state}: the default engine ({engine}) {run:.3f} s, {run / loop:.2f}x "
+              f"the numpy loop (target <= 1.0x)")
+    for state in ("cold", "cached"):
+        figures = started[f"sweep {state}"]
+        (sweep, engine), (numpy_run,) = figures["sweep"], figures["numpy"]
+        print(f"  sweep of {VARIANTS} {state}, after a short warm-up run, compilation included: "
+              f"the default engine ({engine}) {sweep:.2f} s, {sweep / numpy_run:.2f}x one "
+              f"numpy-engine run of {numpy_run:.3f} s (target <= 1.5x)")
+    for gains in LOOPS:
+        figures = started[f"loop {gains}"]
+        (_, lines), (numpy_run,) = figures["generate"], figures["numpy"]
+        if "compile" in figures:
+            print(f"  loop through {gains} Gains ({int(float(lines))} lines): compile "
+                  f"{figures['compile'][0]:.2f} s, run 1 s fused {figures['fused'][0]:.4f} s, "
+                  f"numpy {numpy_run:.3f} s; traces agree to {figures['gap'][0]:.1e}")
+        else:
+            print(f"  loop through {gains} Gains ({int(float(lines))} lines, over the compiler's "
+                  f"limit): the numpy engine runs it, 1 s in {numpy_run:.3f} s")
     print("checks")
     for line in checks(outputs):
         print(f"  {line}")

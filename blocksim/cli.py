@@ -1,4 +1,4 @@
-"""The `blocksim` command: run, sweep, validate, draw, blocks. Errors become
+"""The `blocksim` command: run, sweep, validate, draw, linearize, blocks. Errors become
 `error: FILE:LINE: ...` lines on stderr and exit codes (0 done, 1 the simulation failed, 2 the
 diagram or command is wrong); never a traceback."""
 
@@ -7,6 +7,7 @@ from __future__ import annotations
 import signal
 import sys
 import threading
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -14,8 +15,9 @@ import click
 
 from .errors import BlocksimError, DiagramError, DiagramErrors, Interrupted, SimulationError
 
-FUSED = ("run the loop as compiled code (euler, rk4; needs numba: pip install "
-         "'blocksim[fast]'), the same results to rounding")
+ENGINE = ("the engine: auto (the compiled fused loop where it is exact and pays, else "
+          "numpy), numpy, or fused (euler, rk4; numba), the same results to 1e-12")
+FUSED = "the same as --engine fused"
 
 
 def _report(error: BlocksimError) -> None:
@@ -38,6 +40,35 @@ def _overrides(items) -> dict:
 def _load(path, overrides=None):
     from .files.load import load
     return load(path, overrides)
+
+
+def _engine(engine: str, fused: bool) -> str:
+    """--engine, with --fused as --engine fused."""
+    if fused and engine not in ("auto", "fused"):
+        raise DiagramError(f"--fused and --engine {engine}: give one",
+                           hint="--fused is --engine fused")
+    return "fused" if fused else engine
+
+
+@contextmanager
+def _warnings(bars):
+    """The warnings of a run (a stiff system, an engine fallback) as one `warning: ...` line
+    on stderr each, the first of each kind only, and in the progress line (`bars()`: the
+    bars shown)."""
+    shown = set()
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if category in shown:
+            return
+        shown.add(category)
+        click.echo(f"warning: {message}", err=True)
+        for bar in bars():
+            if bar is not None and getattr(message, "short", None):
+                bar.set_postfix_str(message.short, refresh=False)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        yield
 
 
 def _progress(total_hint: int):
@@ -123,12 +154,15 @@ def main():
 @click.option("--no-plots", is_flag=True, help="write traces and run.json only")
 @click.option("--report", is_flag=True, help="also write report.html: the picture, the "
               "settings, final values and interactive plots of every wire, in one offline file")
-@click.option("--animate", is_flag=True, help="also write plots/<robot>.gif: the planar arm "
-              "moving along its path")
+@click.option("--animate", is_flag=True, help="also write plots/<robot>.gif: the arm "
+              "(planar, or in 3D: DH, URDF) moving along its path")
+@click.option("--engine", type=click.Choice(["auto", "numpy", "fused"]), default="auto",
+              show_default=True, help=ENGINE)
 @click.option("--fused", is_flag=True, help=FUSED)
 def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, report, animate,
-        fused):
+        engine, fused):
     """Simulate DIAGRAM and write traces.csv, traces.npz, run.json and plots/ into OUT."""
+    engine = _engine(engine, fused)
     model = _load(diagram, _overrides(sets))
     if animate:
         from .present.animate import arms
@@ -138,9 +172,9 @@ def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, rep
     progress, bar = _progress(round(steps) if 0 < steps < 2 ** 52 else None)
     failure = None
     try:
-        with _interruptible():
+        with _interruptible(), _warnings(lambda: [bar]):
             result = model.run(t_final=t_final, dt=dt, solver=solver, log_every=log_every,
-                               progress=progress, force=force, fused=fused)
+                               progress=progress, force=force, engine=engine)
     except SimulationError as error:
         failure, result = error, error.partial
     finally:
@@ -183,13 +217,42 @@ def validate(diagram, sets):
 @click.option("-o", "--out", type=click.Path(dir_okay=False),
               help="the picture, FIGURE.svg or FIGURE.png (default <diagram stem>.svg)")
 @click.option("--set", "sets", multiple=True, metavar="NAME=VALUE", help="as for run")
-def draw(diagram, out, sets):
+@click.option("--expand", is_flag=True, help="draw each subsystem's inside, framed, instead "
+              "of one box")
+def draw(diagram, out, sets, expand):
     """Draw DIAGRAM as the lecture draws it: blocks left to right, feedback underneath."""
     from .present.draw import draw as draw_picture
     model = _load(diagram, _overrides(sets))
-    out = draw_picture(model, out or f"{Path(diagram).stem}.svg")
+    out = draw_picture(model, out or f"{Path(diagram).stem}.svg", expand)
     click.echo(f"{Path(diagram).name}: {len(model.blocks)} blocks, {len(model.wires)} wires "
                f"-> {out}")
+
+
+@main.command()
+@click.argument("diagram")
+@click.option("--at", "at", type=float, required=True, metavar="T",
+              help="the time on the trajectory to linearise about [s]")
+@click.option("--inputs", default="", metavar="B.P,...",
+              help="signals perturbed as inputs: the columns of B and D")
+@click.option("--outputs", default="", metavar="B.P,...",
+              help="signals read as outputs: the rows of C and D")
+@click.option("-o", "--out", type=click.Path(dir_okay=False),
+              help="the JSON file (default runs/<diagram stem>/linearize.json)")
+@click.option("--set", "sets", multiple=True, metavar="NAME=VALUE", help="as for run")
+def linearize(diagram, at, inputs, outputs, out, sets):
+    """Linearise DIAGRAM about its trajectory at time T: print A, B, C, D and the eigenvalues
+    of A, and write them as JSON."""
+    from .analysis.linearize import write
+    model = _load(diagram, _overrides(sets))
+    result = model.linearize(t=at, inputs=_names(inputs), outputs=_names(outputs))
+    path = write(result, out or Path("runs") / Path(diagram).stem / "linearize.json")
+    click.echo(result.table())
+    click.echo(f"-> {path}")
+
+
+def _names(listed: str) -> list[str]:
+    """`--inputs a.out,b.out` as ["a.out", "b.out"]."""
+    return [name.strip() for name in listed.split(",") if name.strip()]
 
 
 @main.command()
@@ -221,9 +284,11 @@ def blocks(type_name):
               "dask cluster of N worker processes")
 @click.option("--chunk", type=click.IntRange(min=1), help="variants per batched run "
               "(default: as many as fit in memory; with dask, a few chunks per worker)")
-@click.option("--fused", is_flag=True, help=FUSED + "; the variants run on every core")
+@click.option("--engine", type=click.Choice(["auto", "numpy", "fused"]), default="auto",
+              show_default=True, help=ENGINE + "; fused runs the variants on every core")
+@click.option("--fused", is_flag=True, help=FUSED)
 def sweep(diagram, grids, out, sets, t_final, dt, solver, metric_signal, keep_traces, address,
-          workers, chunk, fused):
+          workers, chunk, engine, fused):
     """Run every variant of DIAGRAM over the --grid values in vectorised batches; write
     sweep.csv (one row per variant: its parameters, final and RMS error, settling time, peak
     joint speed) and sweep.json into OUT."""
@@ -232,6 +297,7 @@ def sweep(diagram, grids, out, sets, t_final, dt, solver, metric_signal, keep_tr
     if address and workers:
         raise DiagramError("--dask and --workers: give one", hint="--dask ADDRESS uses a running "
                            "cluster; --workers N starts one here")
+    engine = _engine(engine, fused)
     model = _load(diagram, _overrides(sets))
     out = Path(out) if out else Path("runs") / f"{Path(diagram).stem}-sweep"
     bars = {}
@@ -242,9 +308,10 @@ def sweep(diagram, grids, out, sets, t_final, dt, solver, metric_signal, keep_tr
         if bars[unit] is not None and (done % 1000 == 0 or done == total or unit == "variant"):
             bars[unit].update(done - bars[unit].n)
     try:
-        swept = run_sweep(model, grids, {"t_final": t_final, "dt": dt, "solver": solver,
-                                         "fused": fused or None},
-                          metric_signal, keep_traces, chunk, address, workers, progress)
+        with _warnings(lambda: list(bars.values())):
+            swept = run_sweep(model, grids, {"t_final": t_final, "dt": dt, "solver": solver,
+                                             "engine": engine},
+                              metric_signal, keep_traces, chunk, address, workers, progress)
     finally:
         for bar in bars.values():
             if bar is not None:
@@ -284,4 +351,4 @@ def _bar(total: int, unit: str):
         return tqdm(total=total, delay=DELAY, unit=unit, unit_scale=True, leave=False)
     return tqdm(total=total, delay=DELAY, unit=unit, unit_scale=True, leave=False, ascii=True,
                 file=_Lines(sys.stderr), mininterval=LOG_INTERVAL, maxinterval=LOG_INTERVAL,
-                ncols=80)
+                ncols=100)  # room for a warning after the rate

@@ -72,7 +72,7 @@ def test_progress_where_stderr_is_no_terminal_is_lines_with_the_time_left(tmp_pa
     monkeypatch.setattr(cli, "DELAY", 0.0)
     monkeypatch.setattr(cli, "LOG_INTERVAL", 0.0)
     result = CliRunner().invoke(main, ["run", str(LECTURE / "joint_space_control.yaml"), "-o",
-                                       str(tmp_path / "out"), "--no-plots"])
+                                       str(tmp_path / "out"), "--no-plots", "--engine", "numpy"])
     assert result.exit_code == 0, result.output
     lines = [line for line in result.stderr.splitlines() if "sample/s" in line]
     assert "\r" not in result.stderr and lines[-1].startswith("100%")

@@ -358,3 +358,18 @@ def test_register_takes_a_block_class_of_a_new_name(registry):
         blocksim.register(Gain)
     assert str(caught.value) == ("block type 'Gain' is taken by blocksim.library.math.Gain (from "
                                  "blocksim); give your class another name")
+
+
+@pytest.mark.parametrize("rate", [{}, {"sample_time": 0.01}], ids=["continuous", "sampled"])
+def test_an_expression_of_t_runs_fused_as_in_numpy(rate):
+    """x' = sin(3t) - x + cos(t) through a Function and an ODE, both reading t."""
+    pytest.importorskip("numba")
+    diagram = blocksim.load({
+        "simulation": {"t_final": 1.0, "dt": 0.001},
+        "blocks": {"f": {"type": "Function", "inputs": ["x"], "expr": "sin(3*t) - x", **rate},
+                   "x": {"type": "ODE", "inputs": ["u"], "x0": 0.0, "dxdt": "u + cos(t)"}},
+        "wires": ["x -> f.x", "f -> x.u"]})
+    numpy, fused = diagram.run(engine="numpy"), diagram.run(engine="fused")
+    assert fused.engine == "fused"
+    for name in ("x.out", "f.out"):
+        np.testing.assert_allclose(fused[name], numpy[name], rtol=0, atol=1e-12)

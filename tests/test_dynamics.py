@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import blocksim
-from blocksim.backends.fused import Emitter
+from blocksim.backends.emit import Emitter
 from blocksim.errors import ParameterError
 from blocksim.library import CATALOGUE
 from blocksim.robotics.dynamics import Inertials

@@ -10,7 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 import blocksim
-from blocksim.backends import fused
+from blocksim.backends import fused, modules
 from blocksim.cli import main
 from blocksim.errors import DiagramError, Interrupted, SimulationError
 from blocksim.files.batch import prepare
@@ -39,7 +39,7 @@ def assert_same_traces(a, b, tolerance=1e-12):
 @pytest.mark.parametrize("name", sorted(p.stem for p in LECTURE.glob("*.yaml")))
 def test_every_lecture_diagram_runs_fused_as_the_numpy_loop_does(name):
     diagram = blocksim.load(LECTURE / f"{name}.yaml")
-    assert_same_traces(diagram.run(fused=True), diagram.run())
+    assert_same_traces(diagram.run(fused=True), diagram.run(engine="numpy"))
 
 
 def test_fused_task_space_control_follows_the_lectures_law():
@@ -52,14 +52,14 @@ def test_fused_task_space_control_follows_the_lectures_law():
                                       {"t_final": 0.2505, "dt": 0.001}])
 def test_other_solver_sampling_and_a_short_last_step(settings):
     diagram = blocksim.load(TASK)
-    assert_same_traces(diagram.run(fused=True, **settings), diagram.run(**settings))
+    assert_same_traces(diagram.run(fused=True, **settings), diagram.run(engine="numpy", **settings))
 
 
 def test_some_signals_kept_only():
     diagram = blocksim.load(TASK)
     kept = ["planner.pos", "jinv.qdot"]
     assert_same_traces(diagram.run(fused=True, signals=kept, **SHORT),
-                       diagram.run(signals=kept, **SHORT))
+                       diagram.run(signals=kept, engine="numpy", **SHORT))
 
 
 @pytest.mark.parametrize("sweep", [
@@ -70,7 +70,7 @@ def test_some_signals_kept_only():
 def test_a_fused_sweep_equals_the_numpy_sweep(sweep):
     diagram = blocksim.load(TASK)
     assert_same_traces(diagram.run(set=sweep, fused=True, **SHORT),
-                       diagram.run(set=sweep, **SHORT))
+                       diagram.run(set=sweep, engine="numpy", **SHORT))
 
 
 def test_a_swept_matrix_gain_fused(write_diagram):
@@ -83,12 +83,29 @@ def test_a_swept_matrix_gain_fused(write_diagram):
                                    atol=1e-10)
 
 
-def test_a_failing_run_reports_as_the_numpy_loop_does():
-    diagram = blocksim.load(ROOT / "diagrams" / "toolbox" / "near_singularity_inverse.yaml")
+SINGULAR = """
+robots:
+  arm: {model: planar, links: [1.0, 0.8]}
+simulation: {t_final: 3.0, dt: 0.001, solver: rk4}
+blocks:
+  speed: {type: Constant, value: [0.0, -1.0]}
+  robot: {type: RobotKinematics, robot: arm, q0: [0.3, 1.5]}
+  push:  {type: Constant, value: [1.0, 0.0]}
+  jinv:  {type: JacobianInverse, robot: arm}
+  x:     {type: Integrator, x0: [0.0, 0.0]}
+wires: [speed -> robot, robot -> jinv.q, push -> jinv.v, jinv -> x]
+"""
+
+
+def test_a_failing_run_reports_as_the_numpy_loop_does(write_diagram):
+    # q2 = 1.5 - t reaches 0 at t = 1.5 s, where J^-1 on the loop's path is singular. (Not a
+    # feedback through J^-1 near a singularity, as near_singularity_inverse.yaml: that path is
+    # chaotic, and where it trips depends on the rounding of either engine.)
+    diagram = blocksim.load(write_diagram(SINGULAR))
     errors = []
     for mode in (True, False):
         with pytest.raises(SimulationError) as caught:
-            diagram.run(fused=mode)
+            diagram.run(engine="fused" if mode else "numpy")
         errors.append(caught.value)
     assert str(errors[0]) == str(errors[1])
     assert "block 'jinv' (JacobianInverse): J(q) is singular" in str(errors[0])
@@ -104,11 +121,9 @@ def test_a_block_without_a_fused_form_is_named_with_its_line():
                 if text.strip().startswith("manip:"))
     with pytest.raises(DiagramError) as caught:
         diagram.run(fused=True)
-    assert str(caught.value).startswith(
-        f"{diagram.file}:{line}: block 'manip' (Manipulability) has no fused form; fused forms "
-        "exist for Integrator, RobotKinematics, Sum, Gain, Saturation, Mux, Demux and "
-        "ForwardKinematics, Jacobian and JacobianInverse on planar robots and, for the position "
-        "task, DH robots; run it without fused")
+    assert str(caught.value) == (
+        f"{diagram.file}:{line}: block 'manip' (Manipulability) has no fused form; run it "
+        "with --engine numpy (engine=\"numpy\"), which runs every block")
 
 
 def test_an_adaptive_solver_is_refused():
@@ -119,7 +134,7 @@ def test_an_adaptive_solver_is_refused():
 
 def test_without_numba_the_error_says_what_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "numba", None)
-    monkeypatch.setattr(fused, "_MODULES", {})
+    monkeypatch.setattr(modules, "_MODULES", {})
     with pytest.raises(DiagramError, match=r"the fused mode needs numba; pip install "
                                            r"'blocksim\[fast\]'"):
         blocksim.load(TASK).run(fused=True, **SHORT)
@@ -143,21 +158,21 @@ def test_an_interrupt_between_compiled_calls_keeps_the_samples_so_far(monkeypatc
 def test_the_generated_code_holds_nothing_of_the_diagram(write_diagram):
     text = TASK.read_text().replace("Gamma: 5.0", "Gamma: 5.123456789").replace("gamma", "zz_gain")
     diagram = blocksim.load(write_diagram(text))
-    source = fused.Plan(diagram, "rk4", diagram.signals).source
+    source = fused.Program(diagram, "rk4", diagram.signals).source
     for word in ("5.123456789", "zz_gain", "planner", "Gamma", "arm", "0.8", "1.2"):
         assert word not in source
-    assert_same_traces(diagram.run(fused=True, **SHORT), diagram.run(**SHORT))
+    assert_same_traces(diagram.run(fused=True, **SHORT), diagram.run(engine="numpy", **SHORT))
 
 
 def test_cli_run_and_sweep_with_fused(tmp_path):
     runner = CliRunner()
     for mode in ("fused", "numpy"):
-        flag = ["--fused"] if mode == "fused" else []
+        flag = ["--fused"] if mode == "fused" else ["--engine", "numpy"]
         result = runner.invoke(main, ["run", str(TASK), "-o", str(tmp_path / mode), "--no-plots",
                                       "--t-final", "0.5", *flag])
         assert result.exit_code == 0, result.output
         info = json.loads((tmp_path / mode / "run.json").read_text())
-        assert info.get("fused", False) == (mode == "fused")
+        assert info["engine"] == mode
         result = runner.invoke(main, ["sweep", str(TASK), "-o", str(tmp_path / f"{mode}-sweep"),
                                       "--grid", "Gamma=1:20:5", "--t-final", "0.5", *flag])
         assert result.exit_code == 0, result.output
@@ -173,7 +188,8 @@ def test_cli_run_and_sweep_with_fused(tmp_path):
 def test_a_swept_planner_runs_fused_its_tables_per_variant():
     diagram = blocksim.load(TASK)
     sweep = {"planner.radius": np.array([0.1, 0.2, 0.3])}  # the planner runs variant by variant
-    assert_same_traces(diagram.run(set=sweep, fused=True, **SHORT), diagram.run(set=sweep, **SHORT))
+    assert_same_traces(diagram.run(set=sweep, fused=True, **SHORT),
+                       diagram.run(set=sweep, engine="numpy", **SHORT))
 
 
 def test_a_block_that_runs_variant_by_variant_in_the_loop_is_refused():
@@ -211,7 +227,7 @@ wires:
 def test_demux_mux_saturation_a_diagonal_gain_and_the_pose_kinematics(write_diagram):
     diagram = blocksim.load(write_diagram(MIXED))
     fused_run = diagram.run(fused=True)
-    assert_same_traces(fused_run, diagram.run())
+    assert_same_traces(fused_run, diagram.run(engine="numpy"))
     t, x2 = fused_run.t, fused_run["x.out"][:, 1]  # saturated at 0.8 until x2 falls to 0.8
     assert np.abs(x2[t <= 0.4] - (1.2 - 0.8 * t[t <= 0.4])).max() < 1e-12
     assert fused_run["jac.J"].shape == (len(t), 3, 2)
@@ -223,4 +239,5 @@ def test_a_batched_copy_of_a_diagram_that_ran_fused_makes_its_own_plan():
     sweep = {"gamma.gain": np.array([1.0, 9.0])}
     batched = prepare(diagram.spec, sweep)
     copy = diagram.batched({"gamma": batched.blocks["gamma"]}, batched.batch, batched._variants)
-    assert_same_traces(copy.run(fused=True, **SHORT), diagram.run(set=sweep, **SHORT))
+    assert_same_traces(copy.run(fused=True, **SHORT),
+                       diagram.run(set=sweep, engine="numpy", **SHORT))

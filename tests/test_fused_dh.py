@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import blocksim
-from blocksim.backends.fused import Emitter, Plan
+from blocksim.backends.emit import Emitter
+from blocksim.backends.fused import Program
 from blocksim.robotics.robots import DH, PRESETS, make_robot, preset
 from blocksim.robotics.rotations import transform
 
@@ -36,7 +37,7 @@ def fused_values(robot, q):
     e = Emitter(())
     names = [f"q{i}" for i in range(robot.n)]
     mu, rows = robot.fused_kinematics(e, names, "position")
-    scope = {"math": math, **{f"P{n}": p for n, p in enumerate(e.params)}, **dict(zip(names, q))}
+    scope = {"math": math, **e.arrays(), **dict(zip(names, q))}
     exec("\n".join(e.lines), scope)  # noqa: S102 (our generated code, as numba would run it)
     return np.array([scope[m] for m in mu]), np.array([[scope[a] for a in row] for row in rows])
 
@@ -99,6 +100,6 @@ def test_fused_position_control_runs_as_the_numpy_loop(name):
         np.testing.assert_allclose(fused[signal], numpy[signal], rtol=0, atol=1e-12 * scale,
                                    err_msg=signal)
     if name == "custom":  # the DH numbers are read from arrays, never written into the code
-        source = Plan(diagram, "rk4", diagram.signals).source
+        source = Program(diagram, "rk4", diagram.signals).source
         for word in ("3123457", "4234567", "2345678", "1.5707963"):
             assert word not in source

@@ -38,10 +38,10 @@ def cpu_time(pid: int) -> float:
 
 
 def start(out: Path) -> subprocess.Popen:
-    """`blocksim run` of the task-space diagram for 100 s (about 15 s of work), after half a
-    second of CPU spent simulating."""
+    """`blocksim run` of the task-space diagram for 100 s by the numpy engine (about 15 s of
+    work), after half a second of CPU spent simulating."""
     process = subprocess.Popen(
-        [BLOCKSIM, "run", TASK, "-o", out, "--t-final", "100", "--no-plots"],
+        [BLOCKSIM, "run", TASK, "-o", out, "--t-final", "100", "--no-plots", "--engine", "numpy"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # not ignored, as in a shell
     deadline = time.monotonic() + 60

@@ -117,15 +117,19 @@ def digests(out):
             for name in ("traces.csv", "traces.npz")}
 
 
-@pytest.mark.parametrize("solver", ["rk4", "rk45"])
-def test_the_same_file_gives_the_same_bytes_every_time(write_diagram, tmp_path, solver):
+@pytest.mark.parametrize("solver, engine", [("rk4", "numpy"), ("rk45", "numpy"),
+                                            ("rk4", "fused")])
+def test_the_same_file_gives_the_same_bytes_every_time(write_diagram, tmp_path, solver, engine):
+    # the same file and engine: the engines agree to 1e-12, not to the bit (run.json says which)
+    if engine == "fused":
+        pytest.importorskip("numba")
     path = write_diagram(ARM)
     outs = []
     for seed in ("1", "2"):                    # two processes, two orders of Python's sets
         out = tmp_path / f"run{seed}"
-        subprocess.run([BLOCKSIM, "run", str(path), "-o", str(out),
-                        "--solver", solver, "--no-plots"], check=True, capture_output=True,
+        subprocess.run([BLOCKSIM, "run", str(path), "-o", str(out), "--solver", solver,
+                        "--engine", engine, "--no-plots"], check=True, capture_output=True,
                        env={**os.environ, "PYTHONHASHSEED": seed})
         outs.append(out)
-    again = blocksim.load(path).run(solver=solver).save(tmp_path / "again")
+    again = blocksim.load(path).run(solver=solver, engine=engine).save(tmp_path / "again")
     assert digests(outs[0]) == digests(outs[1]) == digests(again)

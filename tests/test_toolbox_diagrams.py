@@ -177,6 +177,8 @@ def test_variable_damping_bound_through_the_singularity():
 
 def test_inverse_near_the_singularity_stops_cleanly(tmp_path, dls_run):
     out = tmp_path / "out"
+    # the numpy engine: through the near-singular configurations this path is chaotic, and
+    # whether it comes close enough to stop depends on the rounding of the engine
     result = CliRunner().invoke(main, ["run", str(TOOLBOX / "near_singularity_inverse.yaml"),
                                        "-o", str(out), "--no-plots"])
     assert result.exit_code == 1

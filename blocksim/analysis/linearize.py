@@ -142,7 +142,7 @@ def _signal(diagram, name):
 
 def _state_names(diagram) -> list[str]:
     names = []
-    for step in diagram._stateful:
+    for step in diagram.plan.stateful:
         size = step.state.stop - step.state.start
         names += [step.name] if size == 1 else [f"{step.name}[{i}]" for i in range(size)]
     return names
@@ -153,14 +153,14 @@ def _evaluate(diagram, t, x, perturb):
     in `perturb` (slot -> (P, *shape)) perturbed where its block makes it."""
     values: list = [None] * len(diagram.signals)
     with np.errstate(all="ignore"):
-        for step in diagram._steps:
-            diagram._evaluate(t, x, values, steps=(step,))
+        for step in diagram.plan.steps:
+            diagram.plan.evaluate(t, x, values, steps=(step,))
             for _, k in step.outputs:
                 if k in perturb:
                     values[k] = values[k] + perturb[k]
         if not x.shape[-1]:
             return np.zeros((len(t), 0)), values
-        rates = diagram._derivative(t, x, values)
+        rates = diagram.plan.derivative(t, x, values)
     return np.broadcast_to(rates, x.shape), values
 
 
@@ -173,8 +173,8 @@ def _state_at(diagram, t: float) -> np.ndarray:
 
     def f(time, x):
         values: list = [None] * len(diagram.signals)
-        diagram._evaluate(time, x, values)
-        return diagram._derivative(time, x, values)
+        diagram.plan.evaluate(time, x, values)
+        return diagram.plan.derivative(time, x, values)
 
     with np.errstate(all="ignore"):
         solution = solve_ivp(f, (0.0, t), x0, method="DOP853", rtol=TOLERANCE, atol=TOLERANCE)

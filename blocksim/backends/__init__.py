@@ -1,1 +1,1 @@
-"""Backends that run a compiled diagram's loop: the numpy loop is in the framework; fused code here."""
+"""The engines that run a diagram's plan: numpy (the reference) and fused (compiled)."""

@@ -1,215 +1,216 @@
-"""The fused mode: one diagram's whole fixed-step loop as generated, JIT-compiled scalar code.
+"""The fused engine: a diagram's whole fixed-step loop as generated, JIT-compiled scalar code.
 
 The numpy loop calls block math on arrays; its cost per step is mostly the calls. The fused
-mode instead asks every block on the way (rule 9) for its math as straight-line code on
-scalars, one local variable per element of each signal, and writes the diagram's stage
-function and its RK4 (or Euler) loop over steps and variants as one Python module, which
-numba compiles to machine code. Signals of time alone still come from numpy, vectorised
-over the stage times of a chunk of steps; the parameters are arrays the compiled code reads,
-so a module serves every value of them and numba's disk cache serves later processes.
+engine instead asks every block on the way (rule 12) for its math as straight-line code on
+scalars (blocksim.backends.emit) and writes one Python module, which numba compiles: stage(),
+f at one stage of a step (and, at a sample, the kept signals into the log); hit(), the blocks
+with a sample time at a hit (blocksim.simulation.hits); run(), the solver's steps over a
+chunk of the grid for every variant in parallel, taken from the method's tableau
+(blocksim.solvers.tableau), the same arithmetic as the numpy loop's. Signals of time alone
+still come from numpy, vectorised over the stage times of a chunk of steps; parameters are
+arrays the compiled code reads, so one module serves every value of them, and numba's disk
+cache serves later processes.
 
-The generated source holds only names we make up, slot numbers, shapes and constants of
-this module: nothing of the diagram file. A variant whose step fails in any way (a block's
-check, a value that is not finite) marks itself failed, and the run is done again by the
-numpy loop, which names the block, the signal and the time exactly as always.
+Compile time, about linear in the number of blocks on the way: numba's grows faster than
+the length of one function, so a long stage is cut into parts of about PART lines, each its
+own function, and a signal computed in one part and read in a later one crosses in a scratch
+array of slots (S); the code branches only where a held output may change at a hit; no call
+passes a constant (numba compiles a function anew for every constant argument) or more than
+30 arguments (CPython passes those as a tuple, which numba cannot compile).
+
+The generated source holds only names we make up, slot numbers, shapes and the tableau's
+numbers: nothing of the diagram file. A variant whose step fails in any way (a block's check,
+a value that is not finite) marks itself failed, and the run is done again by the numpy
+engine, which names the block, the signal and the time exactly as always.
 """
 
 from __future__ import annotations
 
-import hashlib
-import importlib.util
 import math
-import os
-import sys
-from pathlib import Path
 
 import numpy as np
 
-from ..atomic import atomic_path
 from ..errors import DiagramError, Interrupted, SimulationError
 from ..framework.block import bound
+from ..solvers import TABLEAUX
+from .emit import Emitter
+from .modules import load, status
 
-WORK = 1 << 18  # variant-steps per compiled call: progress, interrupts and tables go by these
-STAGES = {"euler": 1, "rk4": 3}  # distinct stage times per step: t (and t + h/2, t + h)
-ROUNDING = 4 * np.finfo(float).eps  # a 2 x 2 determinant this small against its terms is 0
-INLINE = 150  # lines of a stage numba inlines into the loop: faster steps, but each copy costs
-              # compile time (a 6-joint arm's stage, ~600 lines, would take ~40 s to compile)
-
-
-class Emitter:
-    """Collects a block's straight-line code: `let` names a value, `param` reads an array."""
-
-    def __init__(self, batch: tuple[int, ...]):
-        self.batch = batch
-        self.lines: list[str] = []
-        self.params: list[np.ndarray] = []   # (1 or variants, size) each, read as P{n}[j, e]
-        self._given: dict[int, tuple] = {}   # id of a parameter -> (it, its P number)
-        self._seen: dict[str, str] = {}      # expression -> its name: a common subexpression once
-
-    def let(self, expression: str) -> str:
-        """A local name holding `expression` (the same one when it was given before)."""
-        if expression not in self._seen:
-            name = f"v{len(self._seen)}"
-            self.lines.append(f"{name} = {expression}")
-            self._seen[expression] = name
-        return self._seen[expression]
-
-    def param(self, value, shape: tuple[int, ...]) -> list[str]:
-        """The elements (C order) of a parameter of `shape`, per variant when it has the batch
-        axes in front; the compiled code reads them from an array, so one module serves all
-        values."""
-        given = self._given.get(id(value))
-        if given is not None and given[0] is value:  # one robot's links, read by two blocks
-            return [self.let(f"P{given[1]}[{given[2]}, {e}]") for e in range(given[3])]
-        original, value = value, np.asarray(value, dtype=float)
-        if value.shape == tuple(shape):
-            rows, index = 1, "0"
-        elif self.batch and value.shape == self.batch + tuple(shape):
-            rows, index = math.prod(self.batch), "j"
-        else:
-            raise ValueError(f"parameter of shape {value.shape} is not {shape} or batched")
-        self.params.append(np.array(value.reshape(rows, -1)))  # writeable: one numba type
-        n, size = len(self.params) - 1, max(1, math.prod(shape))
-        self._given[id(original)] = (original, n, index, size)
-        return [self.let(f"P{n}[{index}, {e}]") for e in range(size)]
-
-    def check(self, condition: str) -> None:
-        """The variant fails (and the numpy loop runs it to say why) when `condition` holds."""
-        self.lines.append(f"if {condition}:")
-        self.lines.append("    ok = False")
+WORK = 1 << 20   # variant-steps per compiled call: progress, interrupts and tables go by these
+                 # (each call waits for its slowest thread: on a busy machine, milliseconds)
+PART = 250       # lines of one generated function before the stage is cut into parts
+INLINE = 150     # lines of a stage numba inlines into the loop: faster steps, but each copy
+                 # costs compile time
+BLOCK = 16       # variants a thread steps together: their stages' chains of dependent
+                 # operations overlap in the processor (1.4x faster than one by one)
+STAGE = "j, r, i, q, log, t, x, W, Z, P, Q, T, U, L, S, s"  # what stage() reads,
+PARTS = "j, r, i, q, t, x, W, Z, P, Q, T, U, L, S, s"       # its parts
+HIT = "j, r, t, x, W, Z, G, P, Q, T, U, S"                   # and hit() and its parts
 
 
-def dot(a, b) -> str:
-    """The expression sum a_i b_i."""
-    return " + ".join(f"{x} * {y}" for x, y in zip(a, b)) or "0.0"
-
-
-def matvec(e: Emitter, rows, v) -> list[str]:
-    return [e.let(dot(row, v)) for row in rows]
-
-
-def transpose(rows):
-    return [list(column) for column in zip(*rows)]
-
-
-def matmul(e: Emitter, A, B) -> list[list[str]]:
-    columns = transpose(B)
-    return [[e.let(dot(row, column)) for column in columns] for row in A]
-
-
-def solve(e: Emitter, A, b, singular: bool = False) -> list[str]:
-    """A^-1 b for a square A of at most 3 rows, by its adjugate (Cramer's rule for 2 x 2, as
-    the numpy blocks do); with `singular`, the variant fails where det A is 0, or for 2 x 2
-    within rounding of 0 as blocks.robot._solve says."""
-    n = len(A)
-    if n == 1:
-        det = A[0][0]
-        x = [e.let(f"{b[0]} / {det}")]
-    elif n == 2:
-        (a11, a12), (a21, a22) = A
-        diagonal, cross = e.let(f"{a11} * {a22}"), e.let(f"{a12} * {a21}")
-        det = e.let(f"{diagonal} - {cross}")
-        if singular:
-            e.check(f"abs({det}) <= {float(ROUNDING)!r} * (abs({diagonal}) + abs({cross}))")
-        x = [e.let(f"({a22} * {b[0]} - {a12} * {b[1]}) / {det}"),
-             e.let(f"({a11} * {b[1]} - {a21} * {b[0]}) / {det}")]
-    else:
-        def cofactor(i, k):
-            r, s = [m for m in range(3) if m != i], [m for m in range(3) if m != k]
-            sign = "" if (i + k) % 2 == 0 else "-"
-            return e.let(f"{sign}({A[r[0]][s[0]]} * {A[r[1]][s[1]]} - "
-                         f"{A[r[0]][s[1]]} * {A[r[1]][s[0]]})")
-
-        C = [[cofactor(i, k) for k in range(3)] for i in range(3)]
-        det = e.let(dot(A[0], C[0]))
-        x = [e.let(f"({dot([C[k][i] for k in range(3)], b)}) / {det}") for i in range(3)]
-    if singular and n != 2:
-        e.check(f"{det} == 0.0")
-    return x
-
-
-def reshaped(flat: list[str], shape: tuple[int, ...]):
-    """A flat list of names as nested lists of `shape` (rows of a matrix)."""
-    if len(shape) <= 1:
-        return list(flat)
-    size = math.prod(shape[1:])
-    return [reshaped(flat[i * size:(i + 1) * size], shape[1:]) for i in range(shape[0])]
-
-
-class Plan:
+class Program:
     """The generated module of one diagram, its solver and its kept signals, and how to run it."""
 
     def __init__(self, diagram, solver: str, kept):
-        if solver not in STAGES:
+        if solver not in TABLEAUX:
             raise DiagramError(f"the fused mode runs the fixed-step solvers euler and rk4, not "
                                f"'{solver}'", file=diagram.file,
                                hint="use solver: rk4, or run without fused")
-        self.diagram, self.solver = diagram, solver
-        timed = {s.name for s in diagram._timed}
-        fed = {s.name for s in diagram._path} | {s.name for s in diagram._stateful}
-        produced = {k for s in diagram._steps if s.name not in timed for _, k in s.outputs}
+        plan = diagram.plan
+        self.diagram, self.plan, self.tableau = diagram, plan, TABLEAUX[solver]
+        self.timed = timed = {s.name for s in plan.timed}
+        fed = {s.name for s in plan.path} | {s.name for s in plan.stateful}
+        produced = {k for s in plan.steps if s.name not in timed for _, k in s.outputs}
         self.logged = [s for s in kept if s.slot in produced]
         self.tabled = [s for s in kept if s.slot not in produced]
         need = {s.slot for s in self.logged}
-        for step in reversed(diagram._steps):  # what the logged signals need beyond the path
+        for step in reversed(plan.computed):  # what the logged signals need beyond the path
             if step.name not in timed and any(k in need for _, k in step.outputs):
                 fed.add(step.name)
                 need.update(k for _, k in step.inputs)
-        self.steps = [s for s in diagram._steps if s.name in fed]
-        self.path = {s.name for s in diagram._path}
-        self.size = diagram.x0.shape[-1]
-        self.variants = max(1, math.prod(diagram.batch))
-        need = {k for s in self.steps for _, k in s.inputs}
-        self.looked_up = [k for s in diagram._timed for _, k in s.outputs if k in need]
-        scratch: list = [None] * len(diagram.signals)  # which signals of time alone are swept
-        diagram._evaluate(np.zeros((1,) + (1,) * len(diagram.batch)), None, scratch,
-                          steps=diagram._timed)
-        self.tables_batched = [any(n > 1 for n in np.shape(scratch[k])[1:1 + len(diagram.batch)])
-                               for k in self.looked_up]
-        self.source, self.params = self._generate()
+        path = {s.name for s in plan.path}  # the late steps: fed, off the path, with outputs
+        self.late = [s for s in plan.steps if s.name in fed - path and s.block.outputs]
+        self.size = plan.x0.shape[-1]
+        self.variants = max(1, math.prod(plan.batch))
+        self.hits = hits = plan.hits
+        self.hit_steps = ([step for step, _ in hits.plan(tuple(range(len(hits.rates))))[0]]
+                          if hits.rates else [])  # every rate's blocks, in order
+        self.discrete, width = {}, 0  # block -> the first column of its discrete state in Z
+        for step in hits.discrete:
+            self.discrete[step.name], width = width, width + hits.sizes[step.name]
+        self.slots, width = {}, 0  # slot -> its first element in S, the scratch of signals
+        for s in plan.signals:
+            self.slots[s.slot], width = width, width + _size(s.shape)
+        self.scratch = width
+        self.logs, width = {}, 0  # slot -> its first element in L, the log
+        for s in self.logged:
+            self.logs[s.slot], width = width, width + _size(s.shape)
+        self.log_width = width
+        steps = [*plan.path, *plan.stateful, *self.late, *self.hit_steps]
+        need = {k for s in steps for _, k in s.inputs}
+        self.looked_up = [k for s in plan.timed for _, k in s.outputs if k in need]
+        scratch: list = [None] * len(plan.signals)  # which signals of time alone are swept
+        plan.evaluate(np.zeros((1,) + (1,) * len(plan.batch)), None, scratch, steps=plan.timed)
+        self.tables, widths = {}, [0, 0]  # slot -> "T[r, " or "U[r, j, ", its first element
+        for k in self.looked_up:
+            swept = any(n > 1 for n in np.shape(scratch[k])[1:1 + len(plan.batch)])
+            self.tables[k] = ("U[r, j, " if swept else "T[r, ", widths[swept])
+            widths[swept] += _size(plan.signals[k].shape)
+        self.table_widths = tuple(widths)
+        self.source, self.lines, arrays = self._generate(cut=False)
+        if self.lines > PART:
+            self.source, self.lines, arrays = self._generate(cut=True)
+        self.P, self.Q = arrays["P"], arrays["Q"]
 
-    def _generate(self) -> tuple[str, list[np.ndarray]]:
-        diagram, e = self.diagram, Emitter(self.diagram.batch)
-        names: dict[int, list[str]] = {}
-        for n, k in enumerate(self.looked_up):
-            size = max(1, math.prod(diagram.signals[k].shape))
-            batched = self.tables_batched[n]
-            names[k] = [e.let(f"T{n}[r, {'j' if batched else 0}, {i}]") for i in range(size)]
-        state = [f"x{i}" for i in range(self.size)]
-        rates: list[str] = []
-        for step in self.steps:
-            if step.name in self.path:
-                self._emit_output(e, step, names, state)
-        for step in diagram._stateful:
-            x = state[step.state]
-            u = {port: names[k] for port, k in step.inputs}
-            rate = bound(step.block.fused_derivative, step.sig)(e, x, u)
-            if rate is None:
-                raise self._unfused(step)
-            rates += rate
-        body = e.lines
-        e.lines = []
-        for step in self.steps:
-            if step.name not in self.path and step.block.outputs:
-                self._emit_output(e, step, names, state)
-        for n, s in enumerate(self.logged):
-            for i, value in enumerate(names[s.slot]):
-                e.lines.append(f"L{n}[j, i, {i}] = {value}")
-                e.lines.append(f"ok = ok and math.isfinite({value})")
-        late = e.lines
-        source = self._module(body, late, rates, len(e.params))
-        return source, e.params
+    def _generate(self, cut: bool):
+        """The module's source, the lines of its stage and hit, and the parameter arrays;
+        `cut`: into parts of about PART lines."""
+        e = Emitter(self.plan.batch)
+        stage = _Parts(e, self, "stage", STAGE, PARTS)
+        body, log = stage.write([[("out", s) for s in self.plan.path] +
+                                 [("rate", s) for s in self.plan.stateful],
+                                 [("out", s) for s in self.late] +
+                                 [("log", s) for s in self.logged]], cut)
+        hit = _Parts(e, self, "hit", HIT, HIT, [f"g{n} = G[{n}]"
+                                                for n in range(len(self.hits.rates))])
+        held, = (hit.write([[("hit", s) for s in self.hit_steps] +
+                            [("update", s) for s in self.hits.discrete]], cut)
+                 if self.hits.rates else [[]])
+        lines = sum(map(len, stage.parts + hit.parts) if cut else map(len, (body, log, held)))
+        code = ["import math", "import numpy as np", "from numba import njit, prange", "",
+                *stage.functions(), *hit.functions(),
+                *stage.function(body, ["if log:", *(log or ["    pass"])],
+                                "always" if lines <= INLINE else "never")]
+        if self.hits.rates:
+            code += hit.function(held)
+        return "\n".join(code + self._run()), lines, e.arrays()
 
-    def _emit_output(self, e, step, names, state) -> None:
-        x = None if step.state is None else state[step.state]
-        u = {port: names[k] for port, k in step.inputs} if step.block.feedthrough else {}
-        out = bound(step.block.fused, step.sig)(e, x, u)
-        if out is None:
-            raise self._unfused(step)
-        for port, k in step.outputs:
-            names[k] = list(out[port])
+    def _run(self) -> list[str]:
+        """run(): steps k0 .. k1-1 of every variant, BLOCK variants at a time (the blocks in
+        parallel), their samples logged variant by variant into L (fast to write) and then
+        copied to O, the traces' layout (sample, variant, element). X, W and Z hold each
+        variant's state, held outputs and discrete states from one call to the next; rate g
+        hits at the steps A[g] + m B[g] up to K.
 
-    def _unfused(self, step) -> DiagramError:
+        A step is the tableau's (C, D: its c and a, R: each stage's row of stage times), in
+        the numpy loop's order of operations, with one call of stage() for all its stages:
+        numba compiles a function once for each distinct set of argument types it is called
+        with, and a constant is a type of its own."""
+        tableau, n = self.tableau, self.size
+        rows, stages = len(tableau.times), len(tableau.c)
+        weights = " + ".join(f"s[j, {i}, m]" if b == 1 else f"{b!r} * s[j, {i}, m]"
+                             for b, i in tableau.weights())
+        scale = "h" if tableau.scale == 1 else f"(h / {tableau.scale!r})"
+        table = [[a for a in row] + [0.0] * (stages - len(row)) for row in tableau.a]
+
+        def each(*lines, indent=12):
+            return [" " * indent + line for line in (
+                "for j in range(j0, j1):", f"    for m in range({n}):", *lines)]
+
+        return [f"C = np.array({list(tableau.c)!r})",
+                f"D = np.array({table!r})",
+                f"R = np.array({[tableau.row(q) for q in range(stages)]!r})", "", "",
+                f"@njit(cache=True, parallel={self.variants > BLOCK})",
+                "def run(X, W, Z, grid, k0, k1, every, i0, rows, last, failed, A, B, K, P, Q, "
+                "T, U, L, O):",
+                f"    y = np.empty((X.shape[0], {n}))",
+                f"    s = np.empty((X.shape[0], {stages}, {n}))",
+                f"    S = np.empty((X.shape[0], {self.scratch}))",
+                f"    for b in prange((X.shape[0] + {BLOCK - 1}) // {BLOCK}):",
+                f"        j0 = {BLOCK} * b",
+                f"        j1 = min(X.shape[0], j0 + {BLOCK})",
+                f"        G = np.zeros({len(self.hits.rates)}, dtype=np.bool_)",
+                "        ok = True",
+                "        for k in range(k0, k1 + last):",
+                "            i = (k + every - 1) // every - (k0 + every - 1) // every  # L's row",
+                "            t = grid[k]",
+                "            final = k == k1",
+                "            h = 0.0 if final else grid[k + 1] - t",
+                *self._hit_call(rows),
+                f"            for q in range(1 if final else {stages}):",
+                f"                r = {rows} * (k - k0) + R[q]",
+                "                log = q == 0 and (final or k % every == 0)",
+                "                tq = t if q == 0 else t + C[q] * h",
+                *each("        v = X[j, m]",
+                      "        for p in range(q):",
+                      "            if D[q, p] != 0.0:",
+                      "                v = v + (D[q, p] * h) * s[j, p, m]",
+                      "        y[j, m] = v", indent=16),
+                "                    ok &= stage(j, r, i, q, log, tq, y, W, Z, P, Q, T, U, L, S, "
+                "s)",
+                "            if final or not ok:",
+                "                if not ok:",
+                "                    failed[j0] = k",
+                "                break",
+                *each(f"        y[j, m] = X[j, m] + {scale} * ({weights})",
+                      "        ok = ok & math.isfinite(y[j, m])"),
+                "            if not ok:",
+                "                failed[j0] = k",
+                "                break",
+                *each("        X[j, m] = y[j, m]"),
+                "    for b in prange((rows + 15) // 16):  # 16 samples at a time: 16 rows of O",
+                "        for j in range(X.shape[0]):       # written in step, L read in order",
+                "            for i in range(16 * b, min(rows, 16 * b + 16)):",
+                "                for e in range(L.shape[2]):",
+                "                    O[i0 + i, j, e] = L[j, i, e]", ""]
+
+    def _hit_call(self, rows) -> list[str]:
+        """The lines of run()'s loop that call hit() at step k where a rate hits there."""
+        rates = len(self.hits.rates)
+        if not rates:
+            return []
+        return [f"            for g in range({rates}):",
+                "                G[g] = k <= K and k >= A[g] and (k - A[g]) % B[g] == 0",
+                "            if G.any():",
+                "                for j in range(j0, j1):",
+                f"                    ok &= hit(j, {rows} * (k - k0), t, X, W, Z, G, P, Q, T, U, "
+                "S)",
+                "                if not ok:",
+                "                    failed[j0] = k",
+                "                    break"]
+
+    def unfused(self, step) -> DiagramError:
+        """The error of a block on the way without a fused form."""
         robot = getattr(step.block, "robot", None)
         spec = self.diagram.spec.blocks.get(step.name)
         where = dict(file=self.diagram.file, block=step.name, line=getattr(spec, "line", None))
@@ -222,154 +223,110 @@ class Plan:
                  and not getattr(robot, "has_fused_kinematics", True) else "")
         return DiagramError(f"block '{step.name}' ({step.block.type_name}) has no fused form"
                             f"{model}", **where,
-                            hint="fused forms exist for Integrator, RobotKinematics, Sum, Gain, "
-                                 "Saturation, Mux, Demux and ForwardKinematics, Jacobian and "
-                                 "JacobianInverse on planar robots and, for the position task, "
-                                 "DH robots; run it without fused (the numpy loop runs every "
-                                 "block)")
+                            hint="run it with --engine numpy (engine=\"numpy\"), which runs "
+                                 "every block")
 
-    def _module(self, body, late, rates, params) -> str:
-        """stage(): f at one stage, logging the kept signals when asked; run(): steps k0 ..
-        k1-1 of every variant (in parallel), their samples logged variant by variant into
-        L (fast to write) and then copied to O, the traces' layout (sample, variant, element)."""
-        logs = len(self.logged)
-        args = ", ".join([*(f"P{n}" for n in range(params)),
-                          *(f"T{n}" for n in range(len(self.looked_up))),
-                          *(f"L{n}" for n in range(logs))])
-        tail = f", {args}" if args else ""
-        copies = [line for n in range(logs) for line in (
-            f"        for e in range(L{n}.shape[2]):",
-            f"            O{n}[i0 + i, j, e] = L{n}[j, i, e]")]
-        outputs = "".join(f", O{n}" for n in range(logs))
-        xs = [f"x{i}" for i in range(self.size)]
-        lines = ["import math", "from numba import njit, prange", "", "",
-                 f"@njit(cache=True, inline={'always' if len(body) <= INLINE else 'never'!r})",
-                 f"def stage(j, r, t, log, i, {', '.join(xs)}{tail}):",
-                 "    ok = True",
-                 *(f"    {line}" for line in body),
-                 "    if log:",
-                 *(f"        {line}" for line in late or ["pass"]),
-                 f"    return ok, {', '.join(rates)}", "", "",
-                 f"@njit(cache=True, parallel={self.variants > 1})",
-                 f"def run(X, grid, k0, k1, every, i0, rows, last, failed{tail}{outputs}):",
-                 "    for j in prange(X.shape[0]):",
-                 *(f"        x{i} = X[j, {i}]" for i in range(self.size)),
-                 "        i = 0",
-                 "        good = True",
-                 "        for k in range(k0, k1):",
-                 "            t = grid[k]",
-                 "            h = grid[k + 1] - t",
-                 "            log = k % every == 0",
-                 *self._step(xs, tail),
-                 "            if not good:",
-                 "                failed[j] = k",
-                 "                break",
-                 *(f"            x{n} = y{n}" for n in range(self.size)),
-                 "            if log:",
-                 "                i += 1",
-                 "        if good and last:",
-                 f"            good, {', '.join(f'y{n}' for n in range(self.size))} = stage("
-                 f"j, {STAGES[self.solver]} * (k1 - k0), grid[k1], True, i, {', '.join(xs)}{tail})",
-                 "            if not good:",
-                 "                failed[j] = k1",
-                 *(f"        X[j, {i}] = x{i}" for i in range(self.size)),
-                 "    for i in prange(rows):",
-                 "        for j in range(X.shape[0]):" if copies else "        pass",
-                 *(f"    {line}" for line in copies), ""]
-        return "\n".join(lines)
+    def status(self) -> str:
+        """"loaded", "cached" (in numba's disk cache) or "new" (blocksim.backends.modules)."""
+        return status(self.source)
 
-    def _step(self, xs, tail) -> list[str]:
-        """One Euler or RK4 step from x to y, as solvers.py takes it (the same arithmetic)."""
-        n = range(self.size)
-
-        def call(result, row, t, log, i, state):
-            return (f"            ok{result}, {', '.join(f'{result}{m}' for m in n)} = stage("
-                    f"j, {row}, {t}, {log}, {i}, {', '.join(state)}{tail})")
-
-        finite = " and ".join(f"math.isfinite(y{m})" for m in n)
-        if self.solver == "euler":
-            return [call("a", "k - k0", "t", "log", "i", xs),
-                    *(f"            y{m} = x{m} + h * a{m}" for m in n),
-                    f"            good = oka and {finite}"]
-        return ["            half = 0.5 * h",
-                "            r = 3 * (k - k0)",
-                call("a", "r", "t", "log", "i", xs),
-                call("b", "r + 1", "t + half", "False", "0", [f"x{m} + half * a{m}" for m in n]),
-                call("c", "r + 1", "t + half", "False", "0", [f"x{m} + half * b{m}" for m in n]),
-                call("d", "r + 2", "t + h", "False", "0", [f"x{m} + h * c{m}" for m in n]),
-                *(f"            y{m} = x{m} + (h / 6.0) * (a{m} + 2.0 * (b{m} + c{m}) + d{m})"
-                  for m in n),
-                f"            good = oka and okb and okc and okd and {finite}"]
-
-    def compiled(self):
-        """The module's `run`, compiled (or loaded from numba's cache)."""
-        return _load(self.source).run
-
-    def tables(self, grid, k0: int, k1: int) -> list[np.ndarray]:
-        """The looked-up signals of time alone at every stage time of steps k0 .. k1-1, and
-        at grid[k1]: rows S (k - k0) + s, as the compiled loop reads them."""
-        if not self.looked_up:
-            return []
-        t, h = grid[k0:k1], np.diff(grid[k0:k1 + 1])
-        stages = [t] if self.solver == "euler" else [t, t + 0.5 * h, t + h]
-        times = np.append(np.stack(stages, axis=-1).ravel(), grid[k1])
-        diagram = self.diagram
-        scratch: list = [None] * len(diagram.signals)
-        diagram._evaluate(times.reshape((-1,) + (1,) * len(diagram.batch)), None, scratch,
-                          steps=diagram._timed)
-        tables = []
-        for k, batched in zip(self.looked_up, self.tables_batched):
-            shape = diagram.signals[k].shape
-            axes = diagram.batch if batched else (1,) * len(diagram.batch)
-            value = np.broadcast_to(scratch[k], (len(times),) + axes + shape)
-            tables.append(np.array(value.reshape(len(times), math.prod(axes),
-                                                 max(1, math.prod(shape)))))
-        return tables
+    def compile(self, settings) -> None:
+        """Compile the module (or load it from numba's cache) by a run of no steps; whatever
+        numba raises comes through (the caller falls back to the numpy engine)."""
+        grid = settings.grid()
+        self._call(load(self.source).run, grid, 0, 0, 1, 0, 0, False,
+                   np.zeros((self.variants, 0, self.log_width)), self._memory(grid, settings.dt))
 
     def run(self, settings, traces, progress=None) -> None:
         """Fill `traces`; SimulationError (the caller then runs the numpy loop) when a variant
         fails, Interrupted with the traces so far on Ctrl-C (between compiled calls)."""
-        diagram, grid = self.diagram, settings.grid()
-        run, every, last = self.compiled(), settings.log_every, len(grid) - 1
-        X = np.array(np.broadcast_to(diagram.x0.reshape(-1, self.size),
-                                     (self.variants, self.size)))  # a copy the loop writes
+        grid = settings.grid()
+        run, every, last = load(self.source).run, settings.log_every, len(grid) - 1
+        memory = self._memory(grid, settings.dt)
         samples = len(traces.times)
-        logs = [np.empty((samples, self.variants, max(1, math.prod(s.shape))))
-                for s in self.logged]  # the traces' own layout: they keep these arrays
-        failed = np.full(self.variants, -1, dtype=np.int64)
+        log = np.empty((samples, self.variants, self.log_width))  # the traces keep views of it
         chunk = max(1, WORK // self.variants)
-        buffers = [np.empty((self.variants, min(chunk, last) // every + 2, log.shape[-1]))
-                   for log in logs]
+        buffer = np.empty((self.variants, min(chunk, last) // every + 2, self.log_width))
         count = 0
         try:
             for k0 in range(0, last, chunk):
                 k1 = min(last, k0 + chunk)
                 final = k1 == last and last % every == 0
                 rows = (k1 - 1) // every + 1 + final - count
-                run(X, grid, k0, k1, every, count, rows, final, failed, *self.params,
-                    *self.tables(grid, k0, k1), *buffers, *logs)
+                failed = self._call(run, grid, k0, k1, every, count, rows, final, buffer,
+                                    memory, log)
                 if (failed >= 0).any():
                     raise SimulationError("a fused step failed", time=float(grid[failed.max()]))
                 count += rows
                 if progress is not None:
                     progress(k1, last)
         except KeyboardInterrupt:
-            self._fill(traces, logs, count)
+            self._fill(traces, log, count)
             raise Interrupted("interrupted", time=float(traces.times[count - 1])
                               if count else None) from None
-        self._fill(traces, logs, count)
+        self._fill(traces, log, count)
 
-    def _fill(self, traces, logs, count: int) -> None:
-        """The traces: the compiled loop's logs as they are (it checked them), and the
-        signals of time alone at the samples, checked here."""
-        diagram, times = self.diagram, traces.times
-        shape = (len(times),) + diagram.batch
-        timed = iter(diagram._chunk(times, None, self.tabled) if self.tabled else [])
-        logged = {s.slot: log for s, log in zip(self.logged, logs)}
+    def _memory(self, grid, dt) -> list:
+        """Each variant's own copies of the state, held outputs and discrete states, and the
+        rates' lattice: what run() carries from one call to the next."""
+        plan = self.plan
+        memory = self.hits.start()
+        discrete = [memory.states[s.name] for s in self.hits.discrete]
+        states = np.concatenate([np.zeros(plan.batch + (0,)), *discrete], axis=-1)
+        lattice = (self.hits.lattice(dt, grid) if self.hits.rates else
+                   (np.zeros(0, dtype=np.int64), np.ones(0, dtype=np.int64), 0))
+        return [self._per_variant(plan.x0), self._per_variant(memory.held),
+                self._per_variant(states), *lattice]
+
+    def _call(self, run, grid, k0, k1, every, i0, rows, final, buffer, memory, log=None):
+        """One compiled call over steps k0 .. k1-1; each variant's failed step, or -1."""
+        failed = np.full(self.variants, -1, dtype=np.int64)
+        X, W, Z, A, B, K = memory
+        T, U = self._tables(grid, k0, k1)
+        log = np.empty((0, self.variants, self.log_width)) if log is None else log
+        run(X, W, Z, grid, k0, k1, every, i0, rows, final, failed, A, B, K, self.P, self.Q,
+            T, U, buffer, log)
+        return failed
+
+    def _tables(self, grid, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray]:
+        """The looked-up signals of time alone at every stage time of steps k0 .. k1-1 and at
+        grid[k1]: rows R (k - k0) + s, as the compiled loop reads them; T those shared by
+        every variant, U the swept ones (row, variant, element)."""
+        plan = self.plan
+        times = np.append(self.tableau.stage_times(grid[k0:k1 + 1]).ravel(), grid[k1])
+        T = np.empty((len(times), self.table_widths[0]))
+        U = np.empty((len(times), self.variants, self.table_widths[1]))
+        if self.looked_up:
+            scratch: list = [None] * len(plan.signals)
+            plan.evaluate(times.reshape((-1,) + (1,) * len(plan.batch)), None, scratch,
+                          steps=plan.timed)
+            for k in self.looked_up:
+                shape, (array, start) = plan.signals[k].shape, self.tables[k]
+                swept = array.startswith("U")
+                axes = plan.batch if swept else (1,) * len(plan.batch)
+                value = np.broadcast_to(scratch[k], (len(times),) + axes + shape)
+                target = U[..., start:start + _size(shape)] if swept else \
+                    T[:, start:start + _size(shape)]
+                target[...] = value.reshape(target.shape)
+        return T, U
+
+    def _per_variant(self, value) -> np.ndarray:
+        """A (*batch, n) array as (variants, n), a copy of its own."""
+        rows = value.reshape(math.prod(value.shape[:-1]), value.shape[-1])
+        return np.array(np.broadcast_to(rows, (self.variants, value.shape[-1])))
+
+    def _fill(self, traces, log, count: int) -> None:
+        """The traces: views of the compiled loop's log (it checked them), and the signals of
+        time alone at the samples, checked here."""
+        from .numpy import chunk
+        plan, times = self.plan, traces.times
+        shape = (len(times),) + plan.batch
+        timed = iter(chunk(plan, times, None, self.tabled) if self.tabled else [])
         arrays = []
         for s in traces.signals:
-            if s.slot in logged:
-                arrays.append(logged[s.slot].reshape(shape + s.shape))
+            if s.slot in self.logs:
+                start = self.logs[s.slot]
+                arrays.append(log[..., start:start + _size(s.shape)].reshape(shape + s.shape))
                 continue
             column = np.array(next(timed))
             if not np.isfinite(column[:count]).all():
@@ -378,39 +335,162 @@ class Plan:
         traces.adopt(arrays, count)
 
 
-_MODULES: dict[str, object] = {}
+class _Parts:
+    """One generated function's straight-line code, from the blocks' fused forms; cut (when
+    `cut`) into parts of about PART lines, each a function `<name>_part<n>` of the same
+    arguments, the values a later part reads kept in the scratch array S."""
+
+    def __init__(self, e: Emitter, program: Program, name: str, arguments: str, parts: str,
+                 header=()):
+        self.e, self.program, self.name, self.arguments = e, program, name, arguments
+        self.part_arguments = parts         # the parts' arguments (the function's, but `log`)
+        self.header = list(header)          # the first lines of the function and its parts
+        self.parts: list[list[str]] = []    # the parts' lines
+        self.here: dict[int, list[str]] = {}  # slot -> its element names in this function
+        self.stored: set[int] = set()       # slots kept in S
+        self.count = 0                      # names made up here (h0, h1, ...)
+
+    def write(self, sections, cut: bool) -> list[list[str]]:
+        """The body of each of `sections` (lists of (kind, step or signal)): "out" a step's
+        outputs, "rate" its derivative into s[j, q], "log" a signal into the log, "hit" a step
+        at a hit, "update" its discrete state. Each body is the code itself, or (`cut`) the
+        calls of its parts, a new part at least for every section."""
+        items = [(n, kind, item) for n, section in enumerate(sections) for kind, item in section]
+        reads = [self._reads(kind, item) for _, kind, item in items]
+        bodies: list[list[str]] = [[] for _ in sections]
+        finite, done = False, 0
+        for index, (n, kind, item) in enumerate(items):
+            getattr(self, f"_{kind}")(item)
+            finite |= kind == "log"
+            end = index + 1 == len(items) or items[index + 1][0] != n
+            if end or (cut and len(self.e.lines) >= PART):
+                if finite:
+                    self.e.lines.append("ok = ok & math.isfinite(f)")
+                    finite = False
+                if cut:
+                    bodies[n].append(self._cut(set().union(*reads[index + 1:])))
+                elif end:
+                    bodies[n], done = self.e.lines[done:], len(self.e.lines)
+        if not cut:
+            self.e.function()
+        return [[f"    {line}" for line in body] for body in bodies]
+
+    def functions(self) -> list[str]:
+        """The parts as njit functions."""
+        return [line for n, lines in enumerate(self.parts) for line in self.function(
+            [f"    {line}" for line in lines], name=f"{self.name}_part{n}")]
+
+    def function(self, body, tail=(), inline="never", name=None) -> list[str]:
+        """The njit function `name` (a part; stage() or hit() by default) of `body`, `tail`."""
+        arguments = self.part_arguments if name else self.arguments
+        return [f"@njit(cache=True, inline={inline!r})", f"def {name or self.name}({arguments}):",
+                "    ok = True", "    f = 0.0",
+                *(f"    {line}" for line in self.header), *body,
+                *(f"    {line}" for line in tail), "    return ok", ""]
+
+    def _cut(self, later: set) -> str:
+        """End this part, the slots computed here that `later` reads kept in S; its call."""
+        e, slots = self.e, self.program.slots
+        for k, names in self.here.items():
+            if k in later and k not in self.stored and k not in self.program.hits.columns \
+                    and k not in self.program.tables:
+                e.lines += [f"S[j, {slots[k] + m}] = {name}" for m, name in enumerate(names)]
+                self.stored.add(k)
+        self.parts.append(e.function())
+        self.here = {}
+        return f"ok &= {self.name}_part{len(self.parts) - 1}({self.part_arguments})"
+
+    def read(self, k) -> list[str]:
+        """The element names of slot k here: computed in this function, or read from the held
+        outputs (W), the tables of time alone (T, U) or the scratch (S)."""
+        if k not in self.here:
+            program, let = self.program, self.e.let
+            size = _size(program.plan.signals[k].shape)
+            if k in program.hits.columns:
+                columns = program.hits.columns[k][0]
+                self.here[k] = [let(f"W[j, {m}]") for m in range(columns.start, columns.stop)]
+            elif k in program.tables:
+                array, start = program.tables[k]
+                self.here[k] = [let(f"{array}{start + m}]") for m in range(size)]
+            elif k in self.stored:
+                self.here[k] = [let(f"S[j, {program.slots[k] + m}]") for m in range(size)]
+            else:
+                raise KeyError(f"slot {k} is read before it is computed")
+        return self.here[k]
+
+    def _reads(self, kind, item) -> set:
+        if kind == "log":
+            return {item.slot}
+        if kind in ("out", "hit") and not item.block.feedthrough:
+            return set()
+        return {k for _, k in item.inputs}
+
+    def _state(self, step) -> list[str] | None:
+        """The names of the step's state: its continuous state (x), or its discrete one (Z)."""
+        if step.name in self.program.discrete:
+            start = self.program.discrete[step.name]
+            return [self.e.let(f"Z[j, {start + m}]")
+                    for m in range(self.program.hits.sizes[step.name])]
+        if step.state is None:
+            return None
+        return [self.e.let(f"x[j, {m}]") for m in range(step.state.start, step.state.stop)]
+
+    def _out(self, step) -> None:
+        u = {port: self.read(k) for port, k in step.inputs} if step.block.feedthrough else {}
+        out = bound(step.block.fused, step.sig)(self.e, self._state(step), u)
+        if out is None:
+            raise self.program.unfused(step)
+        for port, k in step.outputs:
+            self.here[k] = list(out[port])
+
+    def _rate(self, step) -> None:
+        u = {port: self.read(k) for port, k in step.inputs}
+        rate = bound(step.block.fused_derivative, step.sig)(self.e, self._state(step), u)
+        if rate is None:
+            raise self.program.unfused(step)
+        self.e.lines += [f"s[j, q, {step.state.start + m}] = {value}"
+                         for m, value in enumerate(rate)]
+
+    def _log(self, signal) -> None:
+        start = self.program.logs[signal.slot]
+        for m, name in enumerate(self.read(signal.slot)):
+            self.e.lines += [f"L[j, i, {start + m}] = {name}", f"f = f + 0.0 * {name}"]
+
+    def _hit(self, step) -> None:
+        """A step at a hit: one without a sample time as always; one with, its new outputs
+        kept in W where its rate hits (flag g<rate>), and read back (new or held) after."""
+        if step.name in self.program.timed:
+            return
+        self._out(step)
+        if step.block.sample_time is None:
+            return
+        flag = f"g{self.program.hits.group[step.name]}"
+        for _, k in step.outputs:
+            columns = range(*self.program.hits.columns[k][0].indices(self.program.hits.width))
+            self.e.lines.append(f"if {flag}:")
+            self.e.lines += [f"    W[j, {m}] = {name}" for m, name in zip(columns, self.here[k])]
+            self.here[k] = [self._fresh(f"W[j, {m}]") for m in columns]
+
+    def _update(self, step) -> None:
+        """A discrete state's next value, kept in Z where the block's rate hits."""
+        u = {port: self.read(k) for port, k in step.inputs}
+        new = bound(step.block.fused_update, step.sig)(self.e, self._state(step), u)
+        if new is None:
+            raise self.program.unfused(step)
+        start = self.program.discrete[step.name]
+        self.e.lines.append(f"if g{self.program.hits.group[step.name]}:")
+        self.e.lines += [f"    Z[j, {start + m}] = {value}" for m, value in enumerate(new)]
+
+    def _fresh(self, expression: str) -> str:
+        """A new name for `expression`, never shared (it is read after a write)."""
+        name = f"h{self.count}"
+        self.count += 1
+        self.e.lines.append(f"{name} = {expression}")
+        return name
 
 
-def _load(source: str):
-    """The generated module, written once into the cache folder so numba can cache its code."""
-    key = hashlib.sha256(source.encode()).hexdigest()[:24]
-    if key in _MODULES:
-        return _MODULES[key]
-    try:
-        import numba  # noqa: F401
-    except ImportError:
-        raise DiagramError("the fused mode needs numba",
-                           hint="pip install 'blocksim[fast]'") from None
-    folder = _cache_folder()
-    path = folder / f"blocksim_fused_{key}.py"
-    if not path.exists() or path.read_text() != source:
-        with atomic_path(path) as temporary:
-            temporary.write_text(source)
-    name = f"blocksim_fused_{key}"
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # numba's cache finds the module it compiled by its name
-    spec.loader.exec_module(module)
-    _MODULES[key] = module
-    return module
+def _size(shape) -> int:
+    return max(1, math.prod(shape))
 
 
-def _cache_folder() -> Path:
-    """$BLOCKSIM_CACHE, else ~/.cache/blocksim/fused: ours alone (mode 0700)."""
-    folder = Path(os.environ.get("BLOCKSIM_CACHE") or
-                  Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-                  / "blocksim" / "fused")
-    folder.mkdir(parents=True, exist_ok=True, mode=0o700)
-    if sys.platform != "win32" and folder.stat().st_mode & 0o077:
-        os.chmod(folder, 0o700)
-    return folder
+__all__ = ["Program"]

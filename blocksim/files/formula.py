@@ -20,7 +20,7 @@ from numbers import Real
 
 import numpy as np
 
-from ..backends.fused import dot, matmul, matvec, reshaped, transpose
+from ..backends.emit import dot, matmul, matvec, reshaped, transpose
 from ..errors import DiagramError
 from .expr import (_BINARY, _KEYWORD, _TOO_DEEP, _UNARY, CONSTANTS, FUNCTIONS, MAX_DEPTH,
                    _callee, _dunder, _Evaluator, _forbid, _indices, _parse, _quote, _Reject)
@@ -347,8 +347,6 @@ class _Fuser:
             return e.param(expression.constants[k], expression.own[k]), expression.own[k]
         if isinstance(node, ast.Name):
             name = node.id.removeprefix(_KEYWORD)
-            if name not in self.elements:  # t: the fused mode gives blocks no time
-                raise _Unfused
             return list(self.elements[name]), tuple(self.shapes[name])
         if isinstance(node, ast.UnaryOp):
             names, shape = self.visit(node.operand)

@@ -109,7 +109,8 @@ class Function(Block):
         return {name: expression(values, shapes) for name, expression in self.expressions.items()}
 
     def fused(self, e, x, u, sig):
-        out = {name: expression.fused(e, u, sig.inputs) for name, expression in self.expressions.items()}
+        out = {name: expression.fused(e, {**u, "t": ["t"]}, {**sig.inputs, "t": ()})
+               for name, expression in self.expressions.items()}
         return None if None in out.values() else out
 
     def batched(self, variants, batch):
@@ -200,11 +201,12 @@ class ODE(Block):
     def fused(self, e, x, u, sig):
         if self.out is None:
             return {"out": x}
-        out = self.out.fused(e, {**u, "x": x}, {**sig.inputs, "x": self.shape})
+        out = self.out.fused(e, {**u, "t": ["t"], "x": x}, {**sig.inputs, "t": (), "x": self.shape})
         return None if out is None else {"out": out}
 
     def fused_derivative(self, e, x, u, sig):
-        return self.dxdt.fused(e, {**u, "x": x}, {**sig.inputs, "x": self.shape}, like=self.shape)
+        return self.dxdt.fused(e, {**u, "t": ["t"], "x": x}, {**sig.inputs, "t": (), "x": self.shape},
+                               like=self.shape)
 
     def batched(self, variants, batch):
         """The initial states and the expressions' constants stacked over the batch axes."""

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from ..backends.fused import reshaped
+from ..backends.emit import reshaped
 from ..errors import ParameterError, ShapeError
 from ..framework.block import Block, Param, Port, checked_rate
 from .discrete import RATE

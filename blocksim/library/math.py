@@ -6,7 +6,7 @@ import copy
 
 import numpy as np
 
-from ..backends.fused import matvec, reshaped
+from ..backends.emit import matvec, reshaped
 from ..errors import ParameterError, ShapeError
 from ..framework.block import Block, Param, Port, numbered_ports
 

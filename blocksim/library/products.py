@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..backends.fused import matmul, reshaped
+from ..backends.emit import matmul, reshaped
 from ..errors import ParameterError, ShapeError
 from ..framework.block import Block, Param, Port, numbered_ports
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..backends.fused import ROUNDING, dot, matmul, matvec, solve, transpose
+from ..backends.emit import ROUNDING, dot, matmul, matvec, solve, transpose
 from ..errors import ParameterError, ShapeError, SimulationError
 from ..framework.block import Block, Param, Port
 

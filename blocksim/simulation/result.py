@@ -30,9 +30,9 @@ class Result:
     of a batched run (a sweep, `batch` the shape of its variants), (samples, *batch, *shape)."""
 
     def __init__(self, diagram, settings, traces, wall_time: float, error=None,
-                 fused: bool = False):
+                 engine: str = "numpy"):
         self.diagram = diagram
-        self.fused = fused  # computed by the fused mode's compiled loop
+        self.engine = engine  # which engine computed it: "numpy" or "fused" (blocksim.backends)
         self.settings = settings
         self.t = traces.times[:traces.count]
         self.traces = traces.as_dict()
@@ -55,6 +55,11 @@ class Result:
 
     def __iter__(self):
         return iter(self.traces)
+
+    @property
+    def fused(self) -> bool:
+        """Whether the fused engine's compiled loop computed it."""
+        return self.engine == "fused"
 
     @property
     def names(self) -> list[str]:
@@ -80,7 +85,7 @@ class Result:
             "steps": len(settings.grid()) - 1,
             "samples": int(len(self.t)),
             **({"batch": list(self.batch)} if self.batch else {}),
-            **({"fused": True} if self.fused else {}),
+            "engine": self.engine,
             "signals": {name: list(shape) for name, shape in self.shapes.items()},
             "status": self.status,
             "error": None if self.error is None else str(self.error),
@@ -120,6 +125,16 @@ class Result:
                 np.savez(handle, t=self.t, **self.traces)
             files["run.json"].write_text(info, encoding="utf-8")
         return out
+
+    def to_pandas(self):
+        """The traces as a pandas DataFrame indexed by t, traces.csv's columns (blocksim[pandas])."""
+        from .frames import to_pandas
+        return to_pandas(self)
+
+    def _repr_html_(self):
+        """Jupyter shows a result as a short table: settings, each signal's final value and range."""
+        from ..present.notebook import result_html
+        return result_html(self)
 
     def plot(self, names=None, out=None):
         """Plot the named signals (all by default); into `out` as PNGs, else return the figure."""

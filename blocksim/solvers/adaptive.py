@@ -2,9 +2,14 @@
 
 `observe(k, t_k, x_k)` is called once per sample, in order, from the solver's dense output.
 scipy.integrate is imported only when an adaptive solver runs (it takes a third of a second).
+An explicit method that crawls (CRAWL steps between two samples: the system is stiff there)
+says so once, early, by a StiffWarning, and goes on; past MAX_STEPS_PER_SAMPLE it stops.
 """
 
 from __future__ import annotations
+
+import itertools
+import warnings
 
 import numpy as np
 
@@ -12,9 +17,35 @@ from ..errors import SimulationError
 
 ADAPTIVE = {"rk45": "RK45", "rk23": "RK23", "dop853": "DOP853", "radau": "Radau", "bdf": "BDF",
             "lsoda": "LSODA"}  # names of scipy.integrate.OdeSolver classes
+EXPLICIT = ("rk45", "rk23", "dop853")  # a stiff system makes these crawl
+CRAWL = 100  # steps between two samples past which an explicit method warns that it crawls
 MAX_STEPS_PER_SAMPLE = 10_000  # adaptive steps between two samples before a run is stopped
 STUCK = ("the system is stiff or not smooth here: use a stiff solver (radau, bdf), loosen rtol "
          "and atol, or use a fixed-step solver (rk4) with a small dt")
+
+
+class StiffWarning(RuntimeWarning):
+    """An explicit solver crawls: at `time` (s), about `per_sample` steps per sample."""
+
+    def __init__(self, method: str, time: float, per_sample: float, step: float):
+        super().__init__(f"solver {method} crawls at t = {time:.6g} s: about {per_sample:,.0f} "
+                         f"steps per sample (its step is down to {step:.3g} s); the system looks "
+                         "stiff: a stiff solver (--solver radau or bdf) takes far fewer")
+        self.time, self.per_sample = time, per_sample
+        self.short = f"stiff: ~{per_sample:,.0f} steps/sample, try radau"  # for a progress bar
+
+
+def _watch(method: str, dt: float):
+    """watch(steps, solver): warns once per run when `steps` since the last sample reach CRAWL
+    (explicit methods only)."""
+    warned = [method not in EXPLICIT]
+
+    def watch(steps, solver):
+        if steps >= CRAWL and not warned[0]:
+            warned[0] = True
+            step = max(float(solver.step_size or 0.0), np.finfo(float).tiny)
+            warnings.warn(StiffWarning(method, float(solver.t), dt / step, step), stacklevel=2)
+    return watch
 
 
 def _finite(x) -> bool:
@@ -46,20 +77,47 @@ def _blame(f_checked, solver, shape) -> None:
     f_checked(high, y)
 
 
-def adaptive(method: str, f, x0, grid, observe, rtol: float, atol: float, f_checked=None):
-    """An adaptive scipy solver stepped to t_final; samples interpolated by its dense output."""
+def adaptive(method: str, f, x0, grid, observe, rtol: float, atol: float, f_checked=None,
+             hits=(), jump=None):
+    """An adaptive scipy solver stepped to t_final; samples interpolated by its dense output.
+
+    It stops at each of the `hits`, `(t, event)` pairs in order, calls `jump(event, t, x)`
+    there and starts afresh: f jumps at a hit (a held output changes), and a step across it
+    would smear the jump over the step. The samples before a hit see the state before it.
+    """
     from scipy import integrate
 
-    shape = np.shape(x0)
+    kind = getattr(integrate, ADAPTIVE[method])
+    t, x, k, last = 0.0, x0, 0, len(grid) - 1
+    watch = _watch(method, float(grid[1] - grid[0]) if last else 1.0)
+    for when, event in itertools.chain(hits, [(float(grid[last]), None)]):
+        x, k = _segment(kind, method, f, x, t, when, grid, k, observe, rtol, atol, f_checked,
+                        watch)
+        t = when
+        if event is not None:
+            jump(event, t, x)
+    observe(last, float(grid[last]), x)
+
+
+def _segment(kind, method, f, x, start, end, grid, k, observe, rtol, atol, f_checked, watch):
+    """x from `start` to `end`, observing samples k, ... before `end`; the state at `end` and
+    the next sample's index. `watch(steps, solver)` is told the steps since the last sample."""
+    stop = int(np.searchsorted(grid, end, side="left"))
+    if k < stop and grid[k] == start:  # the state itself, not its interpolation
+        observe(k, float(grid[k]), x)
+        k += 1
+    if end <= start or not np.size(x):  # nothing to integrate
+        for j in range(k, stop):
+            observe(j, float(grid[j]), x)
+        return x, stop
+    shape = np.shape(x)
 
     def flat(t, y):
         return np.reshape(f(t, np.reshape(y, shape)), -1)
 
-    solver = getattr(integrate, ADAPTIVE[method])(flat, 0.0, np.reshape(x0, -1).astype(float),
-                                                  grid[-1], rtol=rtol, atol=atol)
-    observe(0, grid[0], x0)
-    k, steps = 1, 0
-    while k < len(grid):
+    solver = kind(flat, start, np.reshape(x, -1).astype(float), end, rtol=rtol, atol=atol)
+    steps = 0
+    while solver.status == "running":
         try:
             message = solver.step()
         except (ArithmeticError, ValueError) as exc:  # e.g. radau's LU of a non-finite Jacobian
@@ -81,13 +139,15 @@ def adaptive(method: str, f, x0, grid, observe, rtol: float, atol: float, f_chec
             raise SimulationError(f"solver {method} failed: the state became non-finite",
                                   time=float(solver.t),
                                   hint="loosen rtol and atol, or try a fixed-step solver (rk4)")
-        end = int(np.searchsorted(grid, solver.t, side="right"))
-        if end > k:
-            states = solver.dense_output()(grid[k:end])
-            for j in range(k, end):
+        watch(steps, solver)
+        reached = min(int(np.searchsorted(grid, solver.t, side="right")), stop)
+        if reached > k:
+            states = solver.dense_output()(grid[k:reached])
+            for j in range(k, reached):
                 observe(j, grid[j], np.reshape(states[:, j - k], shape))
-            k, steps = end, 0
+            k, steps = reached, 0
         elif steps >= MAX_STEPS_PER_SAMPLE:  # else a stiff diagram would run for days
             raise SimulationError(f"solver {method} took {steps} steps without reaching the next "
                                   f"sample (t = {grid[k]:g} s): its step is down to "
                                   f"{solver.step_size:.3g} s", time=float(solver.t), hint=STUCK)
+    return np.reshape(solver.y, shape).copy(), k

@@ -45,11 +45,18 @@ class Settings:
 
     def grid(self) -> np.ndarray:
         """Sample times k dt, k = 0 ... N, the last exactly t_final (a shorter step if need be)."""
-        steps = self.t_final / self.dt
-        count = round(steps) if abs(steps - round(steps)) < 1e-9 * max(1.0, steps) else math.ceil(steps)
+        count = steps_in(self.t_final, self.dt)
+        if count is None:
+            count = math.ceil(self.t_final / self.dt)
         grid = np.arange(count + 1) * self.dt
         grid[-1] = self.t_final
         return grid
+
+
+def steps_in(duration: float, dt: float) -> int | None:
+    """duration / dt when it is a whole number (within rounding), else None."""
+    steps = duration / dt
+    return round(steps) if abs(steps - round(steps)) < 1e-9 * max(1.0, steps) else None
 
 
 def _setting(key, value, file, line):

@@ -3,9 +3,10 @@
 # As the arm stretches out (q2 -> 0) the path pulls it outwards, along the one direction J
 # cannot move it: |qdot| = |J^-1 v| grows like |v| / sigma_min without bound. The block stops
 # the run as soon as |qdot| > |v| / singular_tol, which proves sigma_min < singular_tol
-# (1e-4, the default): exit status 1, "J(q) is singular", the block and the time named,
-# the traces up to that instant written. (With singular_tol: 0 it would go on at thousands
-# of rad/s.)
+# (1e-3 here): exit status 1, "J(q) is singular", the block and the time named, the traces
+# up to that instant written. (With singular_tol: 0 it would go on at thousands of rad/s.
+# The default 1e-4 is met or not by rounding alone on this path: the arm swings through the
+# stretched pose again and again, each time a little differently.)
 title: "Near a singularity: J^-1 stops the run"
 description: "qdot = J^-1(q) (mu_d_dot + Gamma (mu_d - mu))"
 
@@ -24,7 +25,7 @@ blocks:
   error:   {type: Sum, signs: "+-"}
   gamma:   {type: Gain, gain: Gamma}
   command: {type: Sum, signs: "++"}            # v
-  jinv:    {type: JacobianInverse, robot: arm}
+  jinv:    {type: JacobianInverse, robot: arm, singular_tol: 1e-3}
   robot:   {type: RobotKinematics, robot: arm, q0: [0.0, 1.2]}
   scope:   {type: Scope, n: 2}
 

@@ -1,0 +1,179 @@
+"""Which engine runs a diagram, and the run: numpy (the reference) or fused (compiled).
+
+"auto" takes the fused engine where it is exact and pays: numba is installed, every block on
+the way has a fused form, the solver is fixed-step, and its estimated time, compiling (or
+loading numba's cached build) included, is below the numpy engine's for the run's steps and
+variants. The two agree to 1e-12 (tests/test_engines.py, tests/test_differential.py); a run
+that fails in the compiled loop is run again by the numpy engine, which reports it, and a
+diagram numba cannot compile is run by the numpy engine with an EngineWarning.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+import sys
+import time
+import warnings
+
+import numpy as np
+
+from ..errors import DiagramError, Interrupted, SimulationError
+from ..simulation.result import Result
+from ..simulation.traces import Traces
+from ..solvers import FIXED_STEP, TABLEAUX
+from . import numpy as numpy_engine
+from .fused import Program
+
+ENGINES = ("auto", "numpy", "fused")
+# Seconds, measured on a 2-core machine (see /tmp/notes/speed.md), for the estimates:
+NUMPY_CALL = 2e-6        # a block call of the numpy loop (0.5 us a Gain, 10 us a robot's)
+NUMPY_ELEMENT = 8e-9     # and each element of each variant's signals, per stage
+FUSED_LINE = 1e-9        # a line of the fused stage, per variant and stage, on one core
+NUMBA_START = 0.6        # importing numba and its first use in a process
+CACHED = 0.06            # loading a module's machine code from numba's cache
+COMPILE = 1.0            # compiling a module: about this, and this per line of stage and hit
+COMPILE_LINE = 4e-3
+PARALLEL = 1.2           # and this more for the parallel loop over the variants
+TRIVIAL = 0.01           # a numpy run this short is not worth generating code for
+MAX_LINES = 4000         # a stage longer than this is not compiled (it would take over 20 s)
+
+
+class EngineWarning(UserWarning):
+    """The fused engine could not run this diagram; the numpy engine ran it instead."""
+
+
+def run(diagram, settings, kept, engine: str = "auto", progress=None) -> Result:
+    """The run of `diagram` (checked `settings`, the signals `kept`) by `engine`."""
+    if engine not in ENGINES:
+        raise DiagramError(f"unknown engine {engine!r}", file=diagram.file,
+                           hint=f"engines: {', '.join(ENGINES)}")
+    fixed = settings.solver in FIXED_STEP
+    if diagram.batch and (not fixed or diagram._rates_differ):
+        return _one_by_one(diagram, settings, kept, engine, progress)
+    program = choose(diagram, settings, kept, engine)
+    if program is not None:
+        result = _fused(diagram, program, settings, kept, progress)
+        if result is not None:
+            return result
+    traces = Traces(kept, settings.grid(), settings.log_every)
+    return numpy_engine.run(diagram, settings, traces, progress)
+
+
+def choose(diagram, settings, kept, engine: str = "auto"):
+    """The fused program (blocksim.backends.fused.Program) that runs this, or None for the
+    numpy engine. With engine "fused", DiagramError when it cannot (a block without a fused
+    form, an adaptive solver)."""
+    plan = diagram.plan
+    if engine == "numpy" or not plan.x0.size:
+        return None
+    if engine == "auto" and (settings.solver not in FIXED_STEP or numpy_time(
+            plan, settings) < TRIVIAL or importlib.util.find_spec("numba") is None):
+        return None
+    try:
+        program = _program(diagram, settings.solver, kept)
+    except DiagramError:
+        if engine == "fused":
+            raise
+        return None
+    if program.lines > MAX_LINES:
+        if engine == "fused":
+            warnings.warn(EngineWarning(
+                f"the fused engine does not compile this diagram: its stage has {program.lines} "
+                f"lines (at most {MAX_LINES}); the numpy engine runs it"), stacklevel=4)
+        return None
+    if engine == "auto" and fused_time(program, settings) >= numpy_time(plan, settings):
+        return None
+    return program
+
+
+def _program(diagram, solver: str, kept) -> Program:
+    """The diagram's program for `solver` and the signals `kept`, made once per diagram."""
+    key = (solver, tuple(s.slot for s in kept))
+    if key not in diagram._programs:
+        diagram._programs[key] = Program(diagram, solver, kept)
+    return diagram._programs[key]
+
+
+def numpy_time(plan, settings) -> float:
+    """The numpy engine's run, estimated: its block calls, and their elements per variant."""
+    steps = len(settings.grid()) - 1
+    stages = len(TABLEAUX[settings.solver].c)
+    elements = sum(math.prod(s.shape) for s in plan.signals)
+    calls = len(plan.path) + len(plan.stateful)
+    return steps * stages * (calls * NUMPY_CALL + _variants(plan) * elements * NUMPY_ELEMENT)
+
+
+def fused_time(program, settings) -> float:
+    """The fused engine's run, estimated: compiling it (or loading it), then its steps."""
+    variants = _variants(program.plan)
+    start = 0.0 if "numba.np.arraymath" in sys.modules else NUMBA_START  # numba's first use
+    status = program.status()
+    if status == "cached":
+        start += CACHED
+    elif status == "new":
+        start += COMPILE + program.lines * COMPILE_LINE + (PARALLEL if variants > 1 else 0.0)
+    steps = (len(settings.grid()) - 1) * len(program.tableau.c)
+    cores = min(variants, os.cpu_count() or 1)
+    return start + steps * variants * max(program.lines, 1) * FUSED_LINE / cores
+
+
+def _fused(diagram, program, settings, kept, progress) -> Result | None:
+    """The run by the compiled loop; None when it must be run by the numpy engine (a step
+    failed there, or numba could not compile the module: an EngineWarning says so)."""
+    traces = Traces(kept, settings.grid(), settings.log_every)
+    started = time.perf_counter()
+    try:
+        try:
+            program.compile(settings)
+        except (KeyboardInterrupt, DiagramError):
+            raise
+        except Exception as error:  # numba's own errors, or a RecursionError on a huge stage
+            warnings.warn(EngineWarning(
+                f"the fused engine cannot compile this diagram ({type(error).__name__}: "
+                f"{' '.join(str(error).split())[:120]}); the numpy engine runs it"),
+                stacklevel=4)
+            return None
+        program.run(settings, traces, progress)
+    except KeyboardInterrupt:  # while compiling
+        error = Interrupted("interrupted")
+    except Interrupted as interrupted:
+        error = interrupted
+    except SimulationError:
+        return None
+    else:
+        return Result(diagram, settings, traces, time.perf_counter() - started, engine="fused")
+    error.partial = Result(diagram, settings, traces, time.perf_counter() - started, error,
+                           engine="fused")
+    raise error
+
+
+def _one_by_one(diagram, settings, kept, engine, progress) -> Result:
+    """The variants of a batch one by one, their traces stacked; a failure names the variant.
+    (Adaptive solvers: a shared step size would tie every variant's error to the rest; and
+    variants whose sample times differ have their own hits.)"""
+    started = time.perf_counter()
+    names = [s.name for s in kept]
+    runs = []
+    for j, blocks in enumerate(diagram._variants):
+        variant = diagram.batched(blocks, ())
+        try:
+            runs.append(variant.run(settings.t_final, settings.dt, settings.solver, None,
+                                    settings.rtol, settings.atol, settings.log_every,
+                                    signals=names, engine=engine))
+        except SimulationError as error:
+            error.message = f"variant {j}: {error.message}"
+            raise
+        if progress is not None:
+            progress(j + 1, len(diagram._variants))
+    traces = Traces(kept, settings.grid(), settings.log_every)
+    traces.extend([np.stack([r[s.name] for r in runs], axis=1).reshape(
+        (len(traces.times),) + diagram.batch + s.shape) for s in kept], check=False)
+    engines = {r.engine for r in runs}
+    return Result(diagram, settings, traces, time.perf_counter() - started,
+                  engine=engines.pop() if len(engines) == 1 else "numpy")
+
+
+def _variants(plan) -> int:
+    return max(1, math.prod(plan.batch))
