@@ -188,12 +188,7 @@ class Planar(Robot):
     def fused_kinematics(self, e, q, task: str | None = None):
         """mu and the rows of J as `task_value` and `jacobian` compute them, on scalars; the
         angles' cosines and sines are named once for both."""
-        links = e.param(self.links, self.links.shape)
-        c = [q[0]]
-        for angle in q[1:]:
-            c.append(e.let(f"{c[-1]} + {angle}"))
-        cos = [e.let(f"math.cos({a})") for a in c]
-        sin = [e.let(f"math.sin({a})") for a in c]
+        links, c, cos, sin = self._fused_angles(e, q)
         x = e.let(" + ".join(f"{cos_i} * {l}" for cos_i, l in zip(cos, links)))
         y = e.let(" + ".join(f"{sin_i} * {l}" for sin_i, l in zip(sin, links)))
         rows = [[e.let("-(" + " + ".join(f"{sin[j]} * {links[j]}" for j in range(i, self.n)) + ")")
@@ -203,6 +198,14 @@ class Planar(Robot):
         if (task or self.task) == "position":
             return [x, y], rows
         return [x, y, c[-1]], rows + [["1.0"] * self.n]
+
+    def _fused_angles(self, e, q):
+        """The links, the summed angles q1 + ... + qi, their cosines and sines, on scalars."""
+        links = e.param(self.links, self.links.shape)
+        c = [q[0]]
+        for angle in q[1:]:
+            c.append(e.let(f"{c[-1]} + {angle}"))
+        return links, c, [e.let(f"math.cos({a})") for a in c], [e.let(f"math.sin({a})") for a in c]
 
     def fkine(self, q) -> np.ndarray:
         """T = [[Rz(phi), (x, y, 0)], [0, 1]]."""
@@ -225,12 +228,7 @@ class Planar(Robot):
 
     def fused_geometry(self, e, q):
         """`_geometry` on scalars: the angles' cosines and sines named once, as in fused_kinematics."""
-        links = e.param(self.links, self.links.shape)
-        c = [q[0]]
-        for angle in q[1:]:
-            c.append(e.let(f"{c[-1]} + {angle}"))
-        cos = [e.let(f"math.cos({a})") for a in c]
-        sin = [e.let(f"math.sin({a})") for a in c]
+        links, c, cos, sin = self._fused_angles(e, q)
         v, p = Scalars(e), [["0.0"] * 3]
         for i in range(self.n - 1):
             p.append(v.vector_add(p[-1], [v.times(cos[i], links[i]), v.times(sin[i], links[i]), "0.0"]))
