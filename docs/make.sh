@@ -11,3 +11,13 @@ cp "$out/plots/error.norm.png" docs/task_space_error_norm.png
 cp "$out/plots/fk.xy.png" docs/task_space_xy.png
 cp "$out/plots/robot.gif" docs/task_space_arm.gif
 rm -r "$out"
+.venv/bin/python examples/digital_staircase.py docs/digital_staircase.png
+# The Puma 560 under computed torque, in 3D: the animation's first and last frames.
+out=$(mktemp -d)
+.venv/bin/blocksim run diagrams/dynamics/computed_torque_puma560.yaml --t-final 2 --animate --no-plots -o "$out"
+.venv/bin/python -c "
+from PIL import Image
+im = Image.open('$out/plots/robot.gif')
+im.seek(0); im.convert('RGB').save('docs/puma560_computed_torque_first.png')
+im.seek(im.n_frames - 1); im.convert('RGB').save('docs/puma560_computed_torque_last.png')"
+rm -r "$out"

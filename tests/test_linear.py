@@ -390,3 +390,23 @@ def test_product_parameter_errors(ops, matrix, message):
     with pytest.raises(ParameterError) as info:
         Product(ops, matrix)
     assert (info.value.param, info.value.message) == ("ops", message)
+
+
+def test_a_zoh_discretised_transfer_function_equals_the_continuous_one_at_the_hits():
+    """G(s) = (s + 3) / (s^2 + 2 s + 5) behind a ZeroOrderHold, and scipy's zoh equivalent of it
+    (cont2discrete) as a DiscreteTransferFunction behind the same hold: equal at every hit."""
+    T = 0.05
+    num, den = [1.0, 3.0], [1.0, 2.0, 5.0]
+    numd, dend, _ = sg.cont2discrete((num, den), T, method="zoh")
+    diagram = blocksim.load({
+        "simulation": {"t_final": 3.0, "dt": 0.001, "solver": "rk4"},
+        "blocks": {"u": {"type": "Sine", "amplitude": 1.0, "omega": 2.0},
+                   "hold": {"type": "ZeroOrderHold", "sample_time": T},
+                   "g": {"type": "TransferFunction", "num": num, "den": den},
+                   "gd": {"type": "DiscreteTransferFunction", "num": np.ravel(numd).tolist(),
+                          "den": np.ravel(dend).tolist(), "sample_time": T}},
+        "wires": ["u -> hold", "hold -> g", "hold -> gd"]})
+    result = diagram.run(engine="numpy")
+    hits = np.arange(0, len(result.t), round(T / 0.001))
+    assert np.abs(result["g.out"]).max() > 0.3  # a response, not zeros
+    assert np.abs(result["g.out"][hits] - result["gd.out"][hits]).max() < 1e-9
