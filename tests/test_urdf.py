@@ -169,6 +169,9 @@ LAUGHS = """<?xml version="1.0"?>
     (ARM.replace('<axis xyz="1 0 0"/>', '<axis xyz="1 0"/>'), "file",
      'joint \'extend\': xyz="1 0" must be 3 finite numbers'),
     (ARM.replace('<mass value="2"/>', '<mass value="-2"/>'), "file", "link 'upper' has mass -2; a mass is >= 0"),
+    (ARM.replace('ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"',
+                 'ixx="1" ixy="5" ixz="0" iyy="1" iyz="0" izz="1"', 1), "file",
+     "link 'base' has an inertia that is not positive semi-definite (its least eigenvalue is -4)"),
 ])
 def test_bad_urdf_files_are_refused(tmp_path, text, param, message):
     assert bad(tmp_path, text) == (param, message)

@@ -134,9 +134,16 @@ def _inertial(link: ET.Element):
         raise ParameterError("file", f"{where} has mass {m:g}; a mass is >= 0")
     xx, xy, xz, yy, yz, zz = (float(_numbers(inertial.find("inertia"), key, 1, "0", where)[0])
                               for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))
+    inertia = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+    least = float(np.linalg.eigvalsh(inertia)[0])
+    if least < -1e-12 * max(1.0, float(np.abs(inertia).max())):
+        raise ParameterError("file", f"{where} has an inertia that is not positive semi-definite "
+                                     f"(its least eigenvalue is {least:.3g})",
+                             hint="an inertia tensor has principal moments >= 0: check the "
+                                  "signs of ixy, ixz, iyz")
     frame = _origin(inertial, where)
     R = frame[:3, :3]
-    return m, frame[:3, 3], R @ np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]) @ R.T
+    return m, frame[:3, 3], R @ inertia @ R.T
 
 
 def _chain(name: str, joints: list, links: dict) -> Description:
