@@ -182,3 +182,35 @@ def test_states_of_different_sizes_side_by_side_single_and_batched():
     result = blocksim.load(spec).run(set={"a.x0": np.array([1.5, -2.0])})
     np.testing.assert_allclose(result["a.out"][-1], np.array([1.5, -2.0]) * np.e, rtol=1e-8)
     np.testing.assert_allclose(result["b.q"][-1], np.array([[0.1, 0.2]] * 2) * np.e, rtol=1e-8)
+
+
+def saturated_3r(folder):
+    """The lecture's redundant 3R scheme (J+) with qdot clipped to [-qmax, qmax]."""
+    text = (LECTURE / "task_space_redundant_3r.yaml").read_text()
+    text = text.replace("parameters:\n", "parameters:\n  qmax: 0.8\n", 1)
+    text = text.replace("  robot:   {type: RobotKinematics", "  clip:    {type: Saturation, lower: -qmax, "
+                        "upper: qmax}\n  robot:   {type: RobotKinematics", 1)
+    text = text.replace("  - jinv -> robot\n", "  - jinv -> clip\n  - clip -> robot\n", 1)
+    path = folder / "saturated_3r.yaml"
+    path.write_text(text)
+    return blocksim.load(path)
+
+
+@pytest.mark.parametrize("engine", ["numpy", "fused"])
+def test_saturation_bounds_sweep_in_one_batched_pass(engine, tmp_path):
+    """A grid of Gamma by qmax: Saturation batches its bounds (no variant-by-variant block), and
+    each variant equals its own single run to 1e-12."""
+    if engine == "fused":
+        pytest.importorskip("numba")
+    diagram = saturated_3r(tmp_path)
+    gammas, limits = np.array([2.0, 6.0]), np.array([0.3, 0.8, 1.5])
+    grid = {"Gamma": np.repeat(gammas, 3), "qmax": np.tile(limits, 2)}
+    swept = diagram.run(t_final=2.0, set=grid, engine=engine, signals=["clip.out", "robot.q"])
+    assert type(swept.diagram.blocks["clip"]).__name__ == "Saturation"
+    assert swept.engine == engine
+    for j in range(6):
+        single = diagram.run(t_final=2.0, set={"Gamma": grid["Gamma"][j], "qmax": grid["qmax"][j]},
+                             engine="numpy", signals=["clip.out", "robot.q"])
+        for name in ("clip.out", "robot.q"):
+            np.testing.assert_allclose(swept[name][:, j], single[name], rtol=0, atol=1e-12)
+    assert np.abs(swept["clip.out"][:, 0]).max() == pytest.approx(0.3)  # the bound binds

@@ -161,9 +161,19 @@ class Saturation(Block):
 
     def fused(self, e, x, u, sig):
         shape = sig.inputs["in"]
-        lower, upper = (e.param(np.broadcast_to(b, shape), shape) for b in (self.lower, self.upper))
+        lower, upper = (e.param(b if b.shape == e.batch + shape else np.broadcast_to(b, shape),
+                                shape) for b in (self.lower, self.upper))
         return {"out": [e.let(f"min(max({v}, {lo}), {hi})")
                         for v, lo, hi in zip(u["in"], lower, upper)]}
+
+    def batched(self, variants, batch, sig):
+        """The bounds stacked over the batch axes, each spread over the signal's shape."""
+        shape = sig.inputs["in"]
+        block = copy.copy(self)
+        block.lower, block.upper = (
+            np.stack([np.broadcast_to(getattr(v, name), shape) for v in variants])
+            .reshape(batch + shape) for name in ("lower", "upper"))
+        return block
 
     def label(self):
         return "sat"
