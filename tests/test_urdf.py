@@ -208,7 +208,7 @@ def test_the_file_must_be_inside_the_diagrams_folder(tmp_path):
 
 
 def test_a_diagram_reads_its_urdf_next_to_it(tmp_path):
-    """The file layer passes the diagram's folder (see /tmp/notes/dynamics-requests.md)."""
+    """The file layer passes the diagram's folder: a urdf robot's file is read next to it."""
     write(tmp_path, ARM)
     path = tmp_path / "diagram.yaml"
     path.write_text("""

@@ -27,7 +27,7 @@ from . import numpy as numpy_engine
 from .fused import Program
 
 ENGINES = ("auto", "numpy", "fused")
-# Seconds, measured on a 2-core machine (see /tmp/notes/speed.md), for the estimates:
+# Seconds, measured on a 2-core machine (benchmarks/run.py), for the estimates:
 NUMPY_CALL = 2e-6        # a block call of the numpy loop (0.5 us a Gain, 10 us a robot's)
 NUMPY_ELEMENT = 8e-9     # and each element of each variant's signals, per stage
 FUSED_LINE = 1e-9        # a line of the fused stage, per variant and stage, on one core
