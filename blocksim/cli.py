@@ -347,6 +347,7 @@ def _bar(total: int, unit: str):
     """A tqdm bar with the time left, shown once the work has run for DELAY s: redrawn on a
     terminal, else one line every LOG_INTERVAL s."""
     from tqdm import tqdm
+    tqdm.monitor_interval = 0  # no monitor thread: the bars are updated often, and plots fork
     if sys.stderr.isatty():
         return tqdm(total=total, delay=DELAY, unit=unit, unit_scale=True, leave=False)
     return tqdm(total=total, delay=DELAY, unit=unit, unit_scale=True, leave=False, ascii=True,

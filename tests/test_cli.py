@@ -2,6 +2,7 @@
 
 import json
 import re
+import threading
 
 import numpy as np
 from click.testing import CliRunner
@@ -76,6 +77,7 @@ def test_progress_where_stderr_is_no_terminal_is_lines_with_the_time_left(tmp_pa
     assert result.exit_code == 0, result.output
     lines = [line for line in result.stderr.splitlines() if "sample/s" in line]
     assert "\r" not in result.stderr and lines[-1].startswith("100%")
+    assert "tqdm_monitor" not in {t.name for t in threading.enumerate()}  # the plots may fork
     timed = [line for line in lines if "?" not in line]  # an estimate once a rate is known
     assert len(timed) >= 2 and all(
         re.search(r"\| [\d.]+k/5\.00k \[\d\d:\d\d<\d\d:\d\d, [\d.]+ksample/s\]$", line)
