@@ -42,6 +42,7 @@ def test_every_output_file_of_a_run_is_renamed_into_place(write_diagram, tmp_pat
         renamed.append((os.fspath(source), os.fspath(target)))
         replace(source, target)
     monkeypatch.setattr(os, "replace", recording)
+    monkeypatch.setattr(os, "cpu_count", lambda: 1)  # the plots drawn here, where it records
     out = tmp_path / "out"
     result = run(out, "--report", "--animate", diagram=write_diagram(ARM))
     assert result.exit_code == 0, result.output
