@@ -7,7 +7,7 @@ from .files.load import load
 from .framework.block import Block, Param, Port
 from .framework.diagram import Diagram
 from .library import register
-from .robotics.robots import robot
+from .robotics.entries import robot
 from .simulation.result import Result
 from .solvers import StiffWarning
 from .version import __version__

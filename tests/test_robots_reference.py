@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from blocksim.robotics.robots import make_robot
+from blocksim.robotics.entries import make_robot
 
 rtb = pytest.importorskip("roboticstoolbox")
 

@@ -16,7 +16,7 @@ from scipy.integrate import cumulative_simpson
 
 import blocksim
 from blocksim.cli import main
-from blocksim.robotics.robots import make_robot
+from blocksim.robotics.entries import make_robot
 from conftest import LECTURE, ROOT, rodrigues
 
 TOOLBOX = ROOT / "diagrams" / "toolbox"

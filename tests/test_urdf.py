@@ -13,7 +13,7 @@ from conftest import ROOT
 
 import blocksim
 from blocksim.errors import ParameterError
-from blocksim.robotics.robots import make_robot
+from blocksim.robotics.entries import make_robot
 from blocksim.robotics.urdf import MAX_BYTES
 
 FOLDER = ROOT / "diagrams" / "dynamics"

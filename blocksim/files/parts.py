@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import DiagramError, DiagramErrors, ParameterError, suggest
 from ..library import CATALOGUE
-from ..robotics.robots import make_robot
+from ..robotics.entries import make_robot
 from . import expr
 from .formula import formula
 from .spec import SUBSYSTEM, BlockSpec, DiagramSpec, Errors, Marked, inside, shown
