@@ -1,4 +1,4 @@
-"""The `blocksim` command: run, sweep, validate, draw, linearize, blocks. Errors become
+"""The `blocksim` command: run, sweep, validate, draw, linearize, blocks, serve. Errors become
 `error: FILE:LINE: ...` lines on stderr and exit codes (0 done, 1 the simulation failed, 2 the
 diagram or command is wrong); never a traceback."""
 
@@ -261,6 +261,26 @@ def blocks(type_name):
     """The block catalogue, or one block type's ports, parameters and equation."""
     from .present.catalogue import describe, overview
     click.echo(describe(type_name) if type_name else overview())
+
+
+@main.command()
+@click.argument("diagram")
+@click.option("--port", type=click.IntRange(0, 65535), default=8765, show_default=True,
+              help="the port to listen on (0: a free one)")
+@click.option("--host", default="127.0.0.1", show_default=True,
+              help="the address to listen on; 127.0.0.1 is this machine alone")
+@click.option("--no-browser", is_flag=True, help="print the URL, do not open a browser")
+@click.option("--max-seconds", type=click.FloatRange(min=0, min_open=True), default=30.0,
+              show_default=True, help="wall time after which a run is stopped")
+def serve(diagram, port, host, no_browser, max_seconds):
+    """Open DIAGRAM in the browser: its drawing, a slider on each parameter, the report's
+    plots redrawn after every change, and the YAML in an editor checked as you type. Needs
+    blocksim[serve]; the URL carries a token, and only DIAGRAM's folder is read or written."""
+    from .serve import serve as start
+
+    def echo(url):
+        click.echo(f"blocksim serve: {Path(diagram).name} at {url}  (Ctrl-C stops)")
+    start(diagram, host, port, not no_browser, max_seconds, echo)
 
 
 @main.command()

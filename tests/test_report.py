@@ -1,29 +1,21 @@
 """report.html: self-contained (no network), every wire's plot present; opened in headless
-Chromium through its DevTools protocol (on a pipe, no extra package): no console errors,
+Chromium through its DevTools protocol (tests/chromium.py): no console errors,
 every wire's plot drawn, and a screenshot that is not blank."""
 
 import base64
-import fcntl
 import io
 import json
-import os
 import re
-import select
-import shutil
-import subprocess
 import time
 
 import numpy as np
 import pytest
+from chromium import CHROMIUM, SKIP, DevTools, console_errors
+from conftest import LECTURE
 from PIL import Image
 
 import blocksim
 from blocksim.present.report import render, write_report
-from conftest import LECTURE
-
-CHROMIUM = shutil.which("chromium")
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 
 
 @pytest.fixture(scope="module")
@@ -94,66 +86,7 @@ wires:
     assert "The run failed" in render(result)
 
 
-class DevTools:
-    """A few DevTools protocol calls to Chromium over --remote-debugging-pipe (fds 3 and 4)."""
-
-    def __init__(self, profile):
-        to_chrome, self._in = os.pipe()
-        self._out, from_chrome = os.pipe()
-
-        def fds():  # in the child: the pipe ends as fds 3 and 4, open across exec
-            high = [fcntl.fcntl(fd, fcntl.F_DUPFD, 10) for fd in (to_chrome, from_chrome)]
-            for number, fd in zip((3, 4), high):
-                os.dup2(fd, number)
-        self.process = subprocess.Popen(
-            [CHROMIUM, *FLAGS, f"--user-data-dir={profile}", "--remote-debugging-pipe",
-             "about:blank"], preexec_fn=fds, close_fds=False,
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        os.close(to_chrome)
-        os.close(from_chrome)
-        self.next_id, self.buffer, self.events = 0, b"", []
-        self.session = None
-
-    def call(self, method, timeout=30.0, **params):
-        self.next_id += 1
-        message = {"id": self.next_id, "method": method, "params": params}
-        if self.session and not method.startswith("Target."):
-            message["sessionId"] = self.session
-        os.write(self._in, json.dumps(message).encode() + b"\0")
-        deadline = time.monotonic() + timeout
-        while True:
-            reply = self._read(deadline)
-            if reply.get("id") == self.next_id:
-                if "error" in reply:
-                    raise RuntimeError(f"{method}: {reply['error']}")
-                return reply.get("result", {})
-            self.events.append(reply)
-
-    def _read(self, deadline):
-        while b"\0" not in self.buffer:
-            left = deadline - time.monotonic()
-            if left <= 0 or not select.select([self._out], [], [], left)[0]:
-                raise TimeoutError("Chromium did not answer in time")
-            chunk = os.read(self._out, 1 << 20)
-            if not chunk:
-                raise RuntimeError("Chromium closed the pipe")
-            self.buffer += chunk
-        message, self.buffer = self.buffer.split(b"\0", 1)
-        return json.loads(message)
-
-    def evaluate(self, expression):
-        reply = self.call("Runtime.evaluate", expression=expression, returnByValue=True)
-        return reply["result"].get("value")
-
-    def close(self):
-        self.process.kill()
-        self.process.wait(10)
-        os.close(self._in)
-        os.close(self._out)
-
-
-@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (Debian package "
-                    "'chromium'; .ci/run installs it)")
+@pytest.mark.skipif(CHROMIUM is None, reason=SKIP)
 def test_report_opens_in_headless_chromium(report, tmp_path):
     result, path = report
     chrome = DevTools(tmp_path / "profile")
@@ -167,10 +100,11 @@ def test_report_opens_in_headless_chromium(report, tmp_path):
         chrome.call("Page.navigate", url=path.as_uri())
         drawn, deadline = None, time.monotonic() + 60
         while time.monotonic() < deadline:
-            drawn = chrome.evaluate("""JSON.stringify(Array.from(
-                document.querySelectorAll('.wire-plot')).map(card => [card.dataset.signal,
+            drawn = chrome.evaluate("""document.readyState === "complete" && JSON.stringify(
+                Array.from(document.querySelectorAll('.wire-plot')).map(card => [
+                card.dataset.signal,
                 card.querySelectorAll('.js-plotly-plot .scatterlayer .trace').length]))""")
-            if document_ready(chrome) and drawn and all(n for _, n in json.loads(drawn)):
+            if drawn and all(n for _, n in json.loads(drawn)):
                 break
             time.sleep(0.2)
         traces = dict(json.loads(drawn))
@@ -180,15 +114,7 @@ def test_report_opens_in_headless_chromium(report, tmp_path):
         shot = chrome.call("Page.captureScreenshot", format="png")["data"]
     finally:
         chrome.close()
-    errors = [e for e in chrome.events if
-              (e.get("method") == "Runtime.consoleAPICalled" and e["params"]["type"] == "error")
-              or e.get("method") == "Runtime.exceptionThrown"
-              or (e.get("method") == "Log.entryAdded" and e["params"]["entry"]["level"] == "error")]
-    assert errors == []
+    assert console_errors(chrome) == []
     image = np.asarray(Image.open(io.BytesIO(base64.b64decode(shot))).convert("RGB"), dtype=float)
     assert image.shape[:2] == (1600, 1280)
     assert image.std() > 10 and len(np.unique(image.reshape(-1, 3), axis=0)) > 50
-
-
-def document_ready(chrome):
-    return chrome.evaluate("document.readyState") == "complete"

@@ -1,10 +1,11 @@
 """`blocksim run --report`: report.html, one self-contained file that works offline.
 
 It holds the diagram's picture (inline SVG), the parameters and solver settings, a table of
-final values and errors, each arm moving along its path (planar, or in 3D: a GIF), and an
-interactive plot of every wire's signal (zoom, pan, click a legend entry to hide or show a
-signal). The plots are plotly's, with plotly.js embedded once
-in the page: no CDN, no network.
+final values and errors, each error's norm against its law on a log axis, each arm moving
+along its path (planar, or in 3D: a GIF), and an interactive plot of every wire's signal
+(zoom, pan, click a legend entry to hide or show a signal): the plots of
+blocksim.present.figures, drawn by plotly, with plotly.js embedded once in the page: no CDN,
+no network.
 """
 
 from __future__ import annotations
@@ -13,14 +14,13 @@ import base64
 import html
 import io
 import json
-import math
 
 import numpy as np
 
 from ..analysis.laws import comparisons, recognise
 from ..atomic import write_text
 from ..errors import DiagramError
-from ..simulation.traces import column_names
+from .figures import error_plots, scope_plots, stride, wire_plots
 
 MAX_POINTS = 4000     # samples per trace in the page; the traces files keep them all
 CONFIG = {"displaylogo": False, "responsive": True, "scrollZoom": True,
@@ -48,20 +48,21 @@ def _number(value) -> str:
     return np.array2string(array, precision=6, separator=", ", suppress_small=False)
 
 
-def _figure(t, series, title, dashed=()):
-    """A plotly figure of (name, values) series against t; the k-th component of every
-    signal in the k-th colour, the `dashed` ones (desired) dashed."""
+def _figure(t, plot):
+    """A plotly figure of a Plot (blocksim.present.figures) against t."""
     import plotly.graph_objects as go
     from plotly.colors import qualitative
     figure = go.Figure()
-    for name, values in series:
-        k = int(name.rsplit("[", 1)[1].split("]")[0].replace(",", "")) if "[" in name else 0
-        line = {"color": qualitative.Plotly[k % len(qualitative.Plotly)]}
-        figure.add_trace(go.Scatter(x=t, y=values, name=name, mode="lines",
-                                    line=dict(line, dash="dash") if name in dashed else line))
-    figure.update_layout(template="plotly_white", height=300, title={"text": title, "font": {"size": 12}},
+    for trace in plot.traces:
+        line = {"color": qualitative.Plotly[trace.color % len(qualitative.Plotly)]}
+        figure.add_trace(go.Scatter(x=t, y=trace.y, name=trace.name, mode="lines",
+                                    line=dict(line, dash="dash") if trace.dash else line))
+    figure.update_layout(template="plotly_white", height=300,
+                         title={"text": plot.title, "font": {"size": 12}},
                          margin={"l": 50, "r": 10, "t": 40, "b": 40}, hovermode="x unified",
                          legend={"orientation": "h", "y": -0.25}, xaxis_title="t [s]")
+    if plot.log:
+        figure.update_yaxes(type="log", exponentformat="power")
     return figure
 
 
@@ -71,17 +72,16 @@ def _plot_div(figure, div_id) -> str:
                        config=CONFIG)
 
 
-def _signal_cards(result, stride) -> list[str]:
+def _signal_cards(result, step) -> list[str]:
     wires = {}
     for wire in result.diagram.wires:
         wires.setdefault(wire.source_signal, []).append(wire.target_signal)
-    t = result.t[::stride]
+    t = result.t[::step]
     cards = []
-    for index, name in enumerate(result.names):
-        trace = result[name].reshape(len(result.t), -1)[::stride]
-        series = list(zip(column_names(name, result.shapes[name]), trace.T))
+    for index, plot in enumerate(wire_plots(result, step)):
+        name = plot.signal
         into = wires.get(name, [])
-        div = _plot_div(_figure(t, series, name), f"plot-{index}")
+        div = _plot_div(_figure(t, plot), f"plot-{index}")
         feeds = ", ".join(into) if into else "no wire (an unconnected output)"
         cards.append(f'<div class="card wire-plot" data-signal="{html.escape(name)}" '
                      f'data-wires="{html.escape(json.dumps(into))}"><h3>{html.escape(name)}</h3>'
@@ -90,22 +90,21 @@ def _signal_cards(result, stride) -> list[str]:
     return cards
 
 
-def _scope_cards(result, stride) -> list[str]:
-    t, cards = result.t[::stride], []
-    for scope, signals in result.scopes.items():
-        series, dashed = [], set()
-        for i, signal in enumerate(signals):
-            names = column_names(signal, result.shapes[signal])
-            values = result[signal].reshape(len(result.t), -1)[::stride]
-            series += list(zip(names, values.T))
-            if i == 0:
-                dashed.update(names)
-        div = _plot_div(_figure(t, series, f"{scope}: desired (dashed) against actual", dashed),
-                        f"scope-{scope}")
+def _scope_cards(result, step) -> list[str]:
+    t, cards = result.t[::step], []
+    for plot in scope_plots(result, step):
+        scope = plot.id.removeprefix("scope-")
+        div = _plot_div(_figure(t, plot), plot.id)
         cards.append(f'<div class="card scope-plot" data-scope="{html.escape(scope)}">'
                      f'<h3>{html.escape(scope)}</h3><p class="muted">'
-                     f'{html.escape(", ".join(signals))}</p>{div}</div>')
+                     f'{html.escape(", ".join(result.scopes[scope]))}</p>{div}</div>')
     return cards
+
+
+def _error_cards(result, step) -> list[str]:
+    t = result.t[::step]
+    return [f'<div class="card error-plot" data-plot="{html.escape(plot.id)}">'
+            f'{_plot_div(_figure(t, plot), plot.id)}</div>' for plot in error_plots(result, step)]
 
 
 def _table(rows, head) -> str:
@@ -162,7 +161,7 @@ def render(result) -> str:
     from .draw import svg
     diagram, info = result.diagram, result.info()
     title = diagram.title or diagram.file
-    stride = max(1, math.ceil(len(result.t) / MAX_POINTS))
+    step = stride(result, MAX_POINTS)
     status = (f'<p class="failed">The run failed: {html.escape(str(result.error))}; the traces '
               f'end at t = {result.t[-1]:g} s.</p>' if result.error is not None and len(result.t) else "")
     settings = [("solver", info["solver"]), ("dt [s]", info["dt"]), ("t_final [s]", info["t_final"]),
@@ -174,7 +173,7 @@ def render(result) -> str:
                   for name, value in info["parameters"].items()]
     finals = [[(name, ""), (str(result.shapes[name] or "scalar"), ""),
                (_number(result[name][-1]) if len(result.t) else "-", "num")] for name in result.names]
-    note = (f"one sample in {stride} of {len(result.t)} is plotted" if stride > 1
+    note = (f"one sample in {step} of {len(result.t)} is plotted" if step > 1
             else f"all {len(result.t)} samples are plotted")
     moving = _arm_cards(result)
     arms = (f'<h2>The arm moving</h2>\n<div class="plots">{"".join(moving)}</div>' if moving
@@ -197,14 +196,15 @@ def render(result) -> str:
 <div>{_table([[(k, ""), (str(v), "num")] for k, v in settings], ["setting", "value"])}</div></div>
 <h2>Final values and errors</h2>
 {_errors(result)}
+<div class="plots">{''.join(_error_cards(result, step))}</div>
 {_table(finals, ["signal", "shape", f"at t = {result.t[-1]:g} s" if len(result.t) else "final"])}
 <h2>Desired against actual</h2>
-<div class="plots">{''.join(_scope_cards(result, stride)) or '<p class="muted">No Scope blocks.</p>'}</div>
+<div class="plots">{''.join(_scope_cards(result, step)) or '<p class="muted">No Scope blocks.</p>'}</div>
 {arms}
 <h2>Every wire's signal</h2>
 <p class="muted">Drag to zoom, shift-drag or the toolbar to pan, double-click to reset, click a
 legend entry to hide or show that signal; {note}.</p>
-<div class="plots">{''.join(_signal_cards(result, stride))}</div>
+<div class="plots">{''.join(_signal_cards(result, step))}</div>
 </body></html>
 """
 

@@ -1,0 +1,60 @@
+"""`blocksim serve`: the live explorer, the diagram in the browser with a slider on every
+parameter, the report's plots redrawn after each change, and the YAML in an editor checked
+as you type (blocksim[serve]: Starlette, uvicorn, websockets)."""
+
+from __future__ import annotations
+
+import errno
+import secrets
+import socket
+import threading
+import webbrowser
+from pathlib import Path
+
+from ..errors import DiagramError
+
+MAX_SECONDS = 30.0  # of one run; the page says so when a run is stopped there
+
+
+def serve(path, host: str = "127.0.0.1", port: int = 8765, open_browser: bool = True,
+          max_seconds: float = MAX_SECONDS, echo=print) -> None:
+    """Serve the diagram file `path` until interrupted; `echo(url)` once it listens."""
+    try:
+        import starlette  # noqa: F401
+        import uvicorn
+        import websockets  # noqa: F401
+    except ImportError as missing:
+        raise DiagramError(f"blocksim serve needs the serve extra ({missing.name} is not "
+                           "installed)", hint="pip install 'blocksim[serve]'") from None
+    from .app import MAX_MESSAGE, Explorer
+    if not Path(path).is_file():
+        raise DiagramError("no such file", file=str(path),
+                           hint="check the path; shipped diagrams are under diagrams/")
+    listener = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET)
+    listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        listener.bind((host, port))
+        listener.listen(128)  # connections wait from now on, while uvicorn starts
+    except OSError as error:
+        listener.close()
+        if error.errno == errno.EADDRINUSE:
+            raise DiagramError(f"port {port} on {host} is in use",
+                               hint="give another with --port, or --port 0 for a free one") from None
+        raise DiagramError(f"cannot listen on {host}:{port}: {error.strerror or error}",
+                           hint="--host 127.0.0.1 is this machine alone") from None
+    explorer = Explorer(str(path), secrets.token_urlsafe(24), max_seconds)
+    explorer.port = listener.getsockname()[1]
+    shown = f"[{host}]" if ":" in host else host
+    url = f"http://{shown}:{explorer.port}/?token={explorer.token}"
+    server = uvicorn.Server(uvicorn.Config(explorer.app(host), log_level="warning",
+                                           ws_max_size=MAX_MESSAGE, lifespan="off"))
+    echo(url)
+    if open_browser:
+        threading.Timer(0.5, webbrowser.open, [url]).start()
+    try:
+        server.run(sockets=[listener])
+    finally:
+        explorer.worker.stop()
+
+
+__all__ = ["serve"]

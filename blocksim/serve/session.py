@@ -1,0 +1,250 @@
+"""A page's session with the served diagram, and the one worker thread that computes for all.
+
+The server's event loop only passes messages: checking a text, building, drawing and running
+happen on the worker, one task at a time (matplotlib and numba's thread pool are not for
+concurrent use). A page's newest request replaces what it asked before: the worker brings its
+session up to date with the latest text, values and settings, and a run whose request has
+been replaced stops at its next progress call, so a flood of slider moves leaves one run
+going. A run is bounded in steps (MAX_STEPS) and in wall time (`max_seconds`).
+"""
+
+from __future__ import annotations
+
+import io
+import tempfile
+import threading
+import time
+import zipfile
+from collections import deque
+from concurrent.futures import Future
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DiagramError, SimulationError
+from ..files import spec as spec_module
+from ..files.batch import single_run
+from ..files.parts import number
+from ..present.draw import svg
+from ..present.report import write_report
+from .messages import diagram_message, errors_message, result_message
+
+MAX_STEPS = 2_000_000  # of one run in the explorer; longer ones belong to `blocksim run`
+SETTINGS = ("t_final", "dt", "solver")
+
+
+class Worker:
+    """One thread running tasks in the order they were scheduled; a task already waiting is
+    not queued twice (a session's `refresh` catches up with everything asked meanwhile)."""
+
+    def __init__(self):
+        self._ready: deque = deque()
+        self._condition = threading.Condition()
+        self._stopped = False
+        self.runs_started = 0
+        self.running = 0
+        self._thread = threading.Thread(target=self._loop, name="blocksim-serve", daemon=True)
+        self._thread.start()
+
+    def schedule(self, task) -> None:
+        with self._condition:
+            if task not in self._ready:
+                self._ready.append(task)
+                self._condition.notify()
+
+    def call(self, function) -> Future:
+        """`function()` run on the worker; its result (or exception) in the future."""
+        future: Future = Future()
+
+        def task():
+            if future.set_running_or_notify_cancel():
+                try:
+                    future.set_result(function())
+                except BaseException as error:  # handed to whoever waits on the future
+                    future.set_exception(error)
+        self.schedule(task)
+        return future
+
+    def status(self) -> dict:
+        return {"runs_started": self.runs_started, "running": self.running,
+                "pending": len(self._ready)}
+
+    def stop(self) -> None:
+        with self._condition:
+            self._stopped = True
+            self._condition.notify()
+
+    def _loop(self) -> None:
+        while True:
+            with self._condition:
+                while not self._ready and not self._stopped:
+                    self._condition.wait()
+                if self._stopped:
+                    return
+                task = self._ready.popleft()
+            task()
+
+
+def check(text: str, file: str):
+    """The spec and diagram of a diagram file's text, as `blocksim validate` checks it."""
+    if len(text.encode("utf-8")) > spec_module.MAX_BYTES:
+        raise DiagramError(f"the file is larger than {spec_module.MAX_BYTES} bytes", file=file,
+                           hint="a diagram holds parameters, blocks and wires, not data sets")
+    spec = spec_module.from_data(spec_module.parse_yaml(text, file), file, text,
+                                 chain=(Path(file).resolve(),))
+    return spec, single_run(spec, {})
+
+
+def _settings(given: dict, file: str) -> dict:
+    """t_final, dt and solver as typed on the page ("" for the file's own)."""
+    settings = {}
+    for key in SETTINGS:
+        raw = str(given.get(key, "")).strip()
+        if not raw:
+            continue
+        if key == "solver":
+            settings[key] = raw
+            continue
+        value = np.asarray(number(raw, {}), dtype=float)
+        if value.ndim or not np.isfinite(value):
+            raise DiagramError(f"{key} = {raw!r} is not a number", file=file,
+                               hint=f"e.g. {key} = {'10' if key == 't_final' else '0.001'}")
+        settings[key] = float(value)
+    return settings
+
+
+def _run(diagram, progress, settings):
+    """The run by the fused engine where it can run the diagram (its compilation pays over
+    the many runs of a session), else by the engine `auto` picks."""
+    try:
+        return diagram.run(progress=progress, engine="fused", **settings)
+    except DiagramError:  # a block without a fused form, an adaptive solver
+        return diagram.run(progress=progress, **settings)
+
+
+class Session:
+    """One page's view of the served diagram: the text it edits, the values it sets, its runs.
+
+    `want` (on the event loop) records the page's newest request and schedules `refresh` (on
+    the worker), which checks a new text, draws it, saves when asked, and runs; `send(message)`
+    (called on the worker) hands each message to the page.
+    """
+
+    def __init__(self, folder, file: str, client: str, worker: Worker, send,
+                 max_seconds: float):
+        self.folder, self.file, self.client = folder, file, client
+        self.worker, self.send, self.max_seconds = worker, send, max_seconds
+        self._wanted = {"seq": 0, "text": folder.diagram.read_text(encoding="utf-8"),
+                        "values": {}, "settings": {}, "save": None}
+        self._checked = None   # the last text checked
+        self._good = None      # (text, spec, diagram) of the last valid text
+        self._ran = None       # the request of the last run
+        self.result = None     # the last run's
+
+    def want(self, **request) -> None:
+        """A request from the page: text, values or settings, a save (its seq); `seq`."""
+        self._wanted = {**self._wanted, **request}
+        self.worker.schedule(self.refresh)
+
+    def refresh(self) -> None:
+        wanted = self._wanted
+        seq = wanted["seq"]
+        if wanted["text"] != self._checked:
+            self._checked = wanted["text"]
+            try:
+                spec, diagram = check(wanted["text"], self.file)
+            except DiagramError as error:
+                self.send(errors_message(error, seq))
+            else:
+                self._good = (wanted["text"], spec, diagram)
+                self.send(diagram_message(spec, diagram, svg(diagram), wanted["text"],
+                                          self.client, seq))
+        if wanted["save"] is not None:
+            self._wanted = {**self._wanted, "save": None}
+            self._save(wanted["text"], wanted["save"])
+        if self._good is None:
+            return
+        request = (self._good[0], wanted["values"], wanted["settings"])
+        if request != self._ran:
+            self._ran = request
+            self._run(request, seq)
+
+    def _save(self, text: str, seq: int) -> None:
+        if self._good is None or text != self._good[0]:
+            self.send(errors_message(DiagramError(
+                "not saved: the text has errors", file=self.file,
+                hint="fix the errors shown first; the file on disk is unchanged"), seq))
+            return
+        backup = self.folder.save(text)
+        self.send({"type": "saved", "seq": seq, "path": self.folder.diagram.name,
+                   "backup": backup.name})
+
+    def _replaced(self, request) -> bool:
+        wanted = self._wanted
+        return (wanted["values"], wanted["settings"]) != request[1:] or (
+            wanted["text"] != request[0] and wanted["text"] != self._checked)
+
+    def _run(self, request, seq: int) -> None:
+        _, values, given = request
+        spec = self._good[1]
+        try:
+            diagram = single_run(spec, values)
+            settings = _settings(given, self.file)
+            t_final = settings.get("t_final", diagram.settings.t_final)
+            dt = settings.get("dt", diagram.settings.dt)
+            if t_final / dt > MAX_STEPS:
+                raise DiagramError(f"the explorer runs at most {MAX_STEPS:,} steps, and "
+                                   f"t_final / dt = {t_final / dt:,.0f}", file=self.file,
+                                   hint="raise dt or shorten t_final, or use blocksim run")
+        except DiagramError as error:
+            self.send(errors_message(error, seq))
+            return
+        deadline = time.monotonic() + self.max_seconds
+        stopped = []
+
+        def progress(k, total):
+            if self._replaced(request):
+                stopped.append("replaced")
+                raise KeyboardInterrupt
+            if time.monotonic() > deadline:
+                stopped.append("timed out")
+                raise KeyboardInterrupt
+
+        self.send({"type": "running", "seq": seq})
+        self.worker.runs_started += 1
+        self.worker.running = 1
+        try:
+            result, status, message = _run(diagram, progress, settings), "ok", ""
+        except DiagramError as error:
+            self.send(errors_message(error, seq))
+            return
+        except SimulationError as error:
+            result, status, message = error.partial, "failed", str(error)
+            if stopped == ["replaced"]:
+                status = "cancelled"
+            elif stopped:
+                message = (f"stopped after {self.max_seconds:g} s, the explorer's bound for a "
+                           "run (blocksim serve --max-seconds); the traces end there")
+        finally:
+            self.worker.running = 0
+        if result is None:
+            self.send({"type": "result", "seq": seq, "status": status, "message": message,
+                       "plots": [], "t": [], "samples": 0})
+            return
+        self.result = result
+        self.send(result_message(result, seq, status, message))
+
+    def export(self) -> bytes | None:
+        """The last run as a zip: traces.csv, traces.npz, run.json and report.html."""
+        result = self.result
+        if result is None:
+            return None
+        with tempfile.TemporaryDirectory() as folder:
+            out = Path(folder)
+            result.save(out)
+            write_report(result, out / "report.html")
+            buffer = io.BytesIO()
+            with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
+                for path in sorted(out.iterdir()):
+                    archive.write(path, path.name)
+        return buffer.getvalue()

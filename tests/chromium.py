@@ -1,0 +1,81 @@
+"""Headless Chromium driven through its DevTools protocol on a pipe (no extra package), for
+the tests of pages: report.html and the explorer of `blocksim serve`."""
+
+import fcntl
+import json
+import os
+import select
+import shutil
+import subprocess
+import time
+
+CHROMIUM = shutil.which("chromium")
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+SKIP = "chromium is not installed (Debian package 'chromium'; .ci/run installs it)"
+
+
+class DevTools:
+    """A few DevTools protocol calls to Chromium over --remote-debugging-pipe (fds 3 and 4)."""
+
+    def __init__(self, profile):
+        to_chrome, self._in = os.pipe()
+        self._out, from_chrome = os.pipe()
+
+        def fds():  # in the child: the pipe ends as fds 3 and 4, open across exec
+            high = [fcntl.fcntl(fd, fcntl.F_DUPFD, 10) for fd in (to_chrome, from_chrome)]
+            for number, fd in zip((3, 4), high):
+                os.dup2(fd, number)
+        self.process = subprocess.Popen(
+            [CHROMIUM, *FLAGS, f"--user-data-dir={profile}", "--remote-debugging-pipe",
+             "about:blank"], preexec_fn=fds, close_fds=False,
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        os.close(to_chrome)
+        os.close(from_chrome)
+        self.next_id, self.buffer, self.events = 0, b"", []
+        self.session = None
+
+    def call(self, method, timeout=30.0, **params):
+        self.next_id += 1
+        message = {"id": self.next_id, "method": method, "params": params}
+        if self.session and not method.startswith("Target."):
+            message["sessionId"] = self.session
+        os.write(self._in, json.dumps(message).encode() + b"\0")
+        deadline = time.monotonic() + timeout
+        while True:
+            reply = self._read(deadline)
+            if reply.get("id") == self.next_id:
+                if "error" in reply:
+                    raise RuntimeError(f"{method}: {reply['error']}")
+                return reply.get("result", {})
+            self.events.append(reply)
+
+    def _read(self, deadline):
+        while b"\0" not in self.buffer:
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([self._out], [], [], left)[0]:
+                raise TimeoutError("Chromium did not answer in time")
+            chunk = os.read(self._out, 1 << 20)
+            if not chunk:
+                raise RuntimeError("Chromium closed the pipe")
+            self.buffer += chunk
+        message, self.buffer = self.buffer.split(b"\0", 1)
+        return json.loads(message)
+
+    def evaluate(self, expression):
+        reply = self.call("Runtime.evaluate", expression=expression, returnByValue=True)
+        return reply["result"].get("value")
+
+    def close(self):
+        self.process.kill()
+        self.process.wait(10)
+        os.close(self._in)
+        os.close(self._out)
+
+
+def console_errors(chrome) -> list:
+    """The page's console errors, uncaught exceptions and error log entries so far."""
+    return [e for e in chrome.events if
+            (e.get("method") == "Runtime.consoleAPICalled" and e["params"]["type"] == "error")
+            or e.get("method") == "Runtime.exceptionThrown"
+            or (e.get("method") == "Log.entryAdded" and e["params"]["entry"]["level"] == "error")]
