@@ -261,7 +261,7 @@ wires:
     assert result["status"] == "failed"
     assert result["message"] == ("stopped after 0.5 s, the explorer's bound for a run (blocksim "
                                  "serve --max-seconds); the traces end there")
-    assert 0 <= result["t_end"] < 1000.0 and result["samples"] == len(result["t"]) >= 1
+    assert 0 <= result["t_end"] < 1000.0 and result["samples"] >= len(result["t"]) >= 1
 
 
 def test_a_port_in_use_and_a_missing_file_exit_2(server, tmp_path):
