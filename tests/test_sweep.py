@@ -58,6 +58,10 @@ def test_metrics_follow_the_exponential_law_of_each_gamma(tmp_path):
     info = json.loads((out / "sweep.json").read_text())
     assert (info["variants"], info["metric_signal"], info["speed_signal"]) == (4, "error.out",
                                                                                "jinv.qdot")
+    assert info["settings"]["engine"] == "auto"  # asked for; and the one that ran:
+    batched = blocksim.load(TASK).run(t_final=T_FINAL, set={"Gamma": np.array([2.0, 4, 6, 8])},
+                                      signals=["error.out", "jinv.qdot"])
+    assert info["engine"] == batched.engine
 
 
 def test_two_grids_make_every_combination_the_first_varying_slowest(tmp_path):

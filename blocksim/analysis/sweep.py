@@ -174,7 +174,7 @@ def run_chunk(job: Job, values: Mapping[str, np.ndarray], progress=None, diagram
     speed = result[job.speed] if job.speed else None
     return {"t": result.t, "metrics": metrics(result.t, result[job.error], speed),
             "traces": dict(result.traces) if job.keep_traces else None,
-            "wall_time": result.wall_time}
+            "wall_time": result.wall_time, "engine": result.engine}
 
 
 def chunk_size(diagram: Diagram, job: Job, variants: int) -> int:
@@ -286,7 +286,7 @@ def run(diagram: Diagram, items, settings: Mapping[str, Any] | None = None,
         "settings": {k: getattr(whole.settings, k) for k in ("t_final", "dt", "solver", "rtol",
                                                              "atol", "log_every")} | settings,
         "metric_signal": job.error, "speed_signal": job.speed, "settle_band": SETTLE,
-        "chunks": len(bounds),
+        "chunks": len(bounds), "engine": "/".join(sorted({p["engine"] for p in parts})),
         "cluster": address or (f"local, {workers} workers" if workers else None),
         "wall_time": round(wall, 6), "blocksim_version": __version__}
     return gathered
