@@ -10,6 +10,7 @@ import sys
 import time
 import urllib.error
 import urllib.request
+from contextlib import ExitStack
 from pathlib import Path
 
 import pytest
@@ -50,8 +51,10 @@ class Server:
             return error.code, error.headers, error.read()
 
     def socket(self, origin: str | None = None, token: str | None = None):
-        return Page(connect(f"ws://127.0.0.1:{self.port}/ws?token={token or self.token}",
-                            origin=origin or self.origin, max_size=None, open_timeout=30))
+        opened = ExitStack()
+        return Page(opened.enter_context(connect(
+            f"ws://127.0.0.1:{self.port}/ws?token={token or self.token}",
+            origin=origin or self.origin, max_size=None, open_timeout=30)), opened)
 
     def stop(self):
         self.process.terminate()
@@ -65,8 +68,8 @@ class Server:
 class Page:
     """The page's side of the websocket: send requests, read replies."""
 
-    def __init__(self, websocket):
-        self.websocket = websocket
+    def __init__(self, websocket, opened: ExitStack):
+        self.websocket, self.opened = websocket, opened
         self.seq = 0
 
     def send(self, kind: str, **fields) -> int:
@@ -86,7 +89,7 @@ class Page:
                 return message
 
     def close(self):
-        self.websocket.close()
+        self.opened.close()
 
 
 def served_copy(tmp_path: Path, source: Path) -> Path:

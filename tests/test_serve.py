@@ -283,3 +283,21 @@ def test_without_the_extra_it_says_what_to_install(tmp_path):
     assert done.returncode == 2
     assert done.stderr == ("error: blocksim serve needs the serve extra (starlette is not "
                            "installed); pip install 'blocksim[serve]'\n")
+
+
+def test_a_repeated_change_gets_the_same_result_and_an_edit_drops_values_it_removed(server):
+    page = server.socket()
+    try:
+        text = page.until("diagram")["text"]
+        first = page.until("result", page.send("set", values={"Gamma": "7", "period": "4"}))
+        again = page.until("result", page.send("set", values={"Gamma": "7", "period": "4"}))
+        assert again["seq"] == first["seq"] + 1 and again["plots"] == first["plots"]
+        fixed = text.replace("  period: 5\n", "").replace("period: period", "period: 5")
+        shown = page.until("diagram", page.send("edit", text=fixed))["parameters"]
+        assert [p["name"] for p in shown] == ["Gamma"]
+        result = page.until("result")  # run with Gamma = 7; period's value is dropped
+        assert result["status"] == "ok" and law_error(result, 7.0) < 1e-5
+        errors = page.until("errors", page.send("set", values={"Gama": "7"}))["errors"]
+        assert "Gama" in errors[0]["message"]  # a name never in the text is still an error
+    finally:
+        page.close()

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import DiagramError, DiagramErrors
 from ..present.figures import plots, stride
+from ..solvers import SOLVERS
 
 MAX_POINTS = 1000  # samples per trace on the page (about its width in pixels); export gives all
 DIGITS = 6
@@ -77,7 +78,7 @@ def diagram_message(spec, diagram, svg: str, text: str, client: str, seq: int) -
             "text": text, "svg": svg, "parameters": parameters(spec, diagram),
             "blocks": blocks(spec, diagram),
             "settings": {"t_final": settings.t_final, "dt": settings.dt,
-                         "solver": settings.solver}}
+                         "solver": settings.solver}, "solvers": list(SOLVERS)}
 
 
 def errors_message(error: DiagramError, seq: int) -> dict:

@@ -139,6 +139,8 @@ class Session:
         self._checked = None   # the last text checked
         self._good = None      # (text, spec, diagram) of the last valid text
         self._ran = None       # the request of the last run
+        self._shown = None     # the last result message
+        self._named = set()    # every parameter of a valid text so far
         self.result = None     # the last run's
 
     def want(self, **request) -> None:
@@ -157,6 +159,7 @@ class Session:
                 self.send(errors_message(error, seq))
             else:
                 self._good = (wanted["text"], spec, diagram)
+                self._named |= set(spec.parameters)
                 self.send(diagram_message(spec, diagram, svg(diagram), wanted["text"],
                                           self.client, seq))
         if wanted["save"] is not None:
@@ -164,10 +167,19 @@ class Session:
             self._save(wanted["text"], wanted["save"])
         if self._good is None:
             return
-        request = (self._good[0], wanted["values"], wanted["settings"])
+        request = (self._good[0], self._values(wanted["values"]), wanted["settings"])
         if request != self._ran:
             self._ran = request
             self._run(request, seq)
+        elif (self._shown is not None and seq > self._shown["seq"]
+              and wanted["text"] == self._good[0]):  # nothing new: the same result again
+            self._shown = {**self._shown, "seq": seq}
+            self.send(self._shown)
+
+    def _values(self, values: dict) -> dict:
+        """The page's values without those of parameters an edit has taken out of the text."""
+        current = self._good[1].parameters
+        return {k: v for k, v in values.items() if k in current or k not in self._named}
 
     def _save(self, text: str, seq: int) -> None:
         if self._good is None or text != self._good[0]:
@@ -181,7 +193,7 @@ class Session:
 
     def _replaced(self, request) -> bool:
         wanted = self._wanted
-        return (wanted["values"], wanted["settings"]) != request[1:] or (
+        return (self._values(wanted["values"]), wanted["settings"]) != request[1:] or (
             wanted["text"] != request[0] and wanted["text"] != self._checked)
 
     def _run(self, request, seq: int) -> None:
@@ -227,12 +239,13 @@ class Session:
                            "run (blocksim serve --max-seconds); the traces end there")
         finally:
             self.worker.running = 0
-        if result is None:
+        if status == "cancelled" or result is None:  # nothing to draw
             self.send({"type": "result", "seq": seq, "status": status, "message": message,
                        "plots": [], "t": [], "samples": 0})
             return
         self.result = result
-        self.send(result_message(result, seq, status, message))
+        self._shown = result_message(result, seq, status, message)
+        self.send(self._shown)
 
     def export(self) -> bytes | None:
         """The last run as a zip: traces.csv, traces.npz, run.json and report.html."""

@@ -15,7 +15,7 @@
     scope: "No Scope blocks.",
     wire: "No signals.",
   };
-  const PLOT_CONFIG = {displaylogo: false, responsive: true,
+  const PLOT_CONFIG = {displaylogo: false, responsive: true, displayModeBar: "hover",
                        modeBarButtonsToRemove: ["select2d", "lasso2d"]};
   const EDIT_DELAY = 150;   // ms, editor → "edit"
   const BOX_DELAY = 300;    // ms, overrides / array / settings boxes → "set"
@@ -302,7 +302,7 @@
     drawDiagram(message.svg || "");
     const dropped = buildParams(Array.isArray(message.parameters) ? message.parameters : []);
     lastDiagramSeq = message.seq;
-    showSettings(message.settings || {});
+    showSettings(message.settings || {}, message.solvers);
 
     const connectMessage = message.seq === 0 || fileText === null;
     if (connectMessage) {
@@ -360,6 +360,11 @@
       }
     }
     const svg = document.importNode(root, true);
+    // as wide as the card allows, but a small diagram no larger than drawn
+    const width = svg.getAttribute("width");
+    if (width && /^\s*[\d.]+\s*(pt|px|mm|cm|in)?\s*$/.test(width)) {
+      svg.style.maxWidth = /[a-z]/i.test(width) ? width.trim() : `${width.trim()}px`;
+    }
     svg.removeAttribute("width");
     svg.removeAttribute("height");
     svg.setAttribute("role", "img");
@@ -640,12 +645,17 @@
     return row;
   }
 
-  function showSettings(settings) {
+  function showSettings(settings, solvers) {
     for (const key of ["t_final", "dt"]) {
       const value = settings[key];
       ui.settings[key].placeholder = value !== undefined && value !== null ? `${fmt(value)} (file)` : "file's";
     }
     const solver = ui.settings.solver;
+    for (const name of solvers || []) {
+      if (!Array.from(solver.options).some((o) => o.value === name)) {
+        solver.append(el("option", {value: name, text: name}));
+      }
+    }
     const fileSolver = settings.solver ? String(settings.solver) : "";
     solver.options[0].textContent = fileSolver ? `${fileSolver} (file)` : "file's";
     if (fileSolver && !Array.from(solver.options).some((o) => o.value === fileSolver)) {
@@ -887,8 +897,8 @@
     const text = message.message ? String(message.message) : "";
     ui.runMessage.hidden = !text;
     ui.runMessage.classList.toggle("failed", failed);
-    ui.runMessage.textContent = failed && message.t_end !== undefined
-      ? `${text}\n(traces up to t = ${fmt(message.t_end)} s)` : text;
+    ui.runMessage.textContent = failed && Number(message.t_end) > 0
+      ? `${text}\n(the plots show the traces up to t = ${fmt(Number(message.t_end))} s)` : text;
   }
 
   const plotEntries = {error: new Map(), scope: new Map(), wire: new Map()};
@@ -1046,6 +1056,10 @@
   });
 
   // ---------------------------------------------------------------- start
+  const header = document.querySelector("header.top");
+  const headerHeight = () => document.documentElement.style.setProperty(
+    "--header", `${Math.ceil(header.getBoundingClientRect().height)}px`);
+  if (header && typeof ResizeObserver !== "undefined") new ResizeObserver(headerHeight).observe(header);
   ui.save.disabled = true;
   updateExport();
   updateGutter();
