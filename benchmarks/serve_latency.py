@@ -75,7 +75,10 @@ def main() -> None:
             wait(chrome, f"window.blocksim.lastDrawn >= {last}")
             dragged = json.loads(chrome.evaluate("JSON.stringify(window.blocksim.latencies)"))[before:]
             if args.screenshot:
-                chrome.evaluate("window.blocksim.setParam('Gamma', 5)")
+                chrome.call("Emulation.setDeviceMetricsOverride", width=1400, height=1500,
+                            deviceScaleFactor=1, mobile=False)
+                seq = chrome.evaluate("window.blocksim.setParam('Gamma', 8)")
+                wait(chrome, f"window.blocksim.lastDrawn >= {seq}")
                 time.sleep(0.5)
                 shot = chrome.call("Page.captureScreenshot", format="png")["data"]
                 args.screenshot.parent.mkdir(parents=True, exist_ok=True)

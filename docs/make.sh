@@ -21,3 +21,5 @@ im = Image.open('$out/plots/robot.gif')
 im.seek(0); im.convert('RGB').save('docs/puma560_computed_torque_first.png')
 im.seek(im.n_frames - 1); im.convert('RGB').save('docs/puma560_computed_torque_last.png')"
 rm -r "$out"
+# The explorer (blocksim serve) in headless Chromium, Gamma moved to 8.
+.venv/bin/python benchmarks/serve_latency.py --moves 5 --screenshot docs/explorer.png
