@@ -170,6 +170,7 @@ class Explorer:
             pass
         finally:
             sender.cancel()
+            session.close()
             self.sessions.pop(client, None)
 
 

@@ -141,6 +141,7 @@ class Session:
         self._ran = None       # the request of the last run
         self._shown = None     # the last result message
         self._named = set()    # every parameter of a valid text so far
+        self._closed = False   # the page has gone: stop, do nothing more
         self.result = None     # the last run's
 
     def want(self, **request) -> None:
@@ -148,7 +149,13 @@ class Session:
         self._wanted = {**self._wanted, **request}
         self.worker.schedule(self.refresh)
 
+    def close(self) -> None:
+        """The page has gone: its run stops at its next progress call, nothing more runs."""
+        self._closed = True
+
     def refresh(self) -> None:
+        if self._closed:
+            return
         wanted = self._wanted
         seq = wanted["seq"]
         if wanted["text"] != self._checked:
@@ -192,9 +199,11 @@ class Session:
                    "backup": backup.name})
 
     def _replaced(self, request) -> bool:
+        """Whether the page has asked for something else since `request` began (or gone)."""
         wanted = self._wanted
-        return (self._values(wanted["values"]), wanted["settings"]) != request[1:] or (
-            wanted["text"] != request[0] and wanted["text"] != self._checked)
+        changed = (self._values(wanted["values"]), wanted["settings"]) != request[1:]
+        edited = wanted["text"] != request[0] and wanted["text"] != self._checked
+        return self._closed or changed or edited
 
     def _run(self, request, seq: int) -> None:
         _, values, given = request
