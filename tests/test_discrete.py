@@ -253,7 +253,7 @@ def test_a_sweep_over_lambda_equals_its_single_runs():
 @pytest.mark.parametrize("sweep", [
     {"k.gain": np.array([1.0, 2.0, 3.0]), "integ.x0": np.array([[0.0, 0.0], [1.0, 1.0], [2, 3.0]])},
     {"delay.x0": np.array([[0.0, 0.0], [0.5, -0.5]])},
-    {"delay.sample_time": np.array([0.05, 0.1])},   # its hits differ: run one by one
+    {"delay.sample_time": np.array([0.05, 0.1])},   # its hits differ: a pass per rate
 ])
 def test_a_sweep_of_discrete_blocks_equals_its_single_runs(write_diagram, sweep):
     diagram = blocksim.load(write_diagram(TWO_RATES))
@@ -262,6 +262,33 @@ def test_a_sweep_of_discrete_blocks_equals_its_single_runs(write_diagram, sweep)
                for i in range(count)]
     assert_variants_equal_single_runs(diagram, sweep, singles)
     assert_variants_equal_single_runs(diagram, sweep, singles, solver="rk45", t_final=0.5)
+
+
+@pytest.mark.parametrize("engine", ["numpy", "fused"])
+def test_a_sweep_over_sample_times_runs_one_batched_pass_per_rate(write_diagram, monkeypatch,
+                                                                   engine):
+    """Variants grouped by their hits: 6 variants at 2 sample times are 2 passes of 3, each
+    variant equal to its own single run to 1e-12."""
+    if engine == "fused":
+        pytest.importorskip("numba")
+    from blocksim.backends import engine as engines
+    diagram = blocksim.load(write_diagram(TWO_RATES))
+    times, gains = np.array([0.05, 0.1] * 3), np.repeat([1.0, 2.0, 3.0], 2)
+    passes, run = [], engines.run
+
+    def counted(diagram, *args, **kwargs):
+        passes.append(diagram.batch)
+        return run(diagram, *args, **kwargs)
+    monkeypatch.setattr(engines, "run", counted)
+    swept = diagram.run(set={"delay.sample_time": times, "k.gain": gains}, engine=engine)
+    assert passes == [(6,), (3,), (3,)]  # the sweep, then a pass for each sample time
+    monkeypatch.undo()
+    assert swept.engine == engine
+    for j in range(6):
+        single = diagram.run(set={"delay.sample_time": times[j], "k.gain": gains[j]},
+                             engine="numpy")
+        for name in single.names:
+            np.testing.assert_allclose(swept[name][:, j], single[name], rtol=0, atol=1e-12)
 
 
 @pytest.fixture

@@ -20,6 +20,7 @@ import warnings
 import numpy as np
 
 from ..errors import DiagramError, Interrupted, SimulationError
+from ..framework.block import bound
 from ..simulation.result import Result
 from ..simulation.traces import Traces
 from ..solvers import FIXED_STEP, TABLEAUX
@@ -50,8 +51,10 @@ def run(diagram, settings, kept, engine: str = "auto", progress=None) -> Result:
         raise DiagramError(f"unknown engine {engine!r}", file=diagram.file,
                            hint=f"engines: {', '.join(ENGINES)}")
     fixed = settings.solver in FIXED_STEP
-    if diagram.batch and (not fixed or diagram._rates_differ):
+    if diagram.batch and not fixed:
         return _one_by_one(diagram, settings, kept, engine, progress)
+    if diagram.batch and diagram._rates_differ:
+        return _by_rates(diagram, settings, kept, engine, progress)
     program = choose(diagram, settings, kept, engine)
     if program is not None:
         result = _fused(diagram, program, settings, kept, progress)
@@ -149,10 +152,53 @@ def _fused(diagram, program, settings, kept, progress) -> Result | None:
     raise error
 
 
+def _by_rates(diagram, settings, kept, engine, progress) -> Result:
+    """The variants of a batch grouped by their blocks' sample times and offsets (their hits),
+    each group in one batched pass, their traces put back in variant order. A group whose
+    blocks cannot batch (rule 11) runs one by one."""
+    started = time.perf_counter()
+    names = [s.name for s in kept]
+    swept = list(diagram._variants[0])  # the blocks the sweep made for every variant
+    groups: dict[tuple, list[int]] = {}
+    for j, blocks in enumerate(diagram._variants):
+        key = tuple((blocks[name].sample_time, blocks[name].offset) for name in swept)
+        groups.setdefault(key, []).append(j)
+    grid = settings.grid()
+    stacked = {s.name: np.empty((len(Traces(kept, grid, settings.log_every).times),
+                                 math.prod(diagram.batch)) + s.shape) for s in kept}
+    engines, done = set(), 0
+    for members in groups.values():
+        variants = [diagram._variants[j] for j in members]
+        blocks = {name: bound(variants[0][name].batched, diagram.signatures[name])(
+                      [v[name] for v in variants], (len(members),)) for name in swept}
+        if all(block is not None for block in blocks.values()):
+            runs = [(members, diagram.batched(blocks, (len(members),), variants))]
+        else:  # a block that cannot batch: the group's variants one by one
+            runs = [([j], diagram.batched(v, ())) for j, v in zip(members, variants)]
+        for indices, part in runs:
+            try:
+                ran = part.run(settings.t_final, settings.dt, settings.solver, None,
+                               settings.rtol, settings.atol, settings.log_every, signals=names,
+                               engine=engine)
+            except SimulationError as error:
+                error.message = f"variants {', '.join(map(str, indices))}: {error.message}"
+                raise
+            for name in names:
+                stacked[name][:, indices] = ran[name].reshape(stacked[name][:, indices].shape)
+            engines.add(ran.engine)
+        done += len(members)
+        if progress is not None:
+            progress(done, len(diagram._variants))
+    traces = Traces(kept, grid, settings.log_every)
+    traces.extend([stacked[s.name].reshape((len(traces.times),) + diagram.batch + s.shape)
+                   for s in kept], check=False)
+    return Result(diagram, settings, traces, time.perf_counter() - started,
+                  engine=engines.pop() if len(engines) == 1 else "numpy")
+
+
 def _one_by_one(diagram, settings, kept, engine, progress) -> Result:
     """The variants of a batch one by one, their traces stacked; a failure names the variant.
-    (Adaptive solvers: a shared step size would tie every variant's error to the rest; and
-    variants whose sample times differ have their own hits.)"""
+    (Adaptive solvers: a shared step size would tie every variant's error to the rest.)"""
     started = time.perf_counter()
     names = [s.name for s in kept]
     runs = []

@@ -68,7 +68,8 @@ class Diagram:
         the shape of the batch axes their parameters carry in front (see blocksim.sweep).
         `variants` holds each variant's own blocks, in C order over `batch`: adaptive solvers
         run those one by one (a shared step size would tie every variant's error to the rest),
-        and so does every solver when the variants' sample times differ (so do their hits).
+        and fixed-step solvers group them by their sample times when those differ (so do
+        their hits), one batched pass per group.
         """
         other = copy.copy(self)
         other.blocks = {**self.blocks, **blocks}
