@@ -192,12 +192,15 @@ def test_a_swept_planner_runs_fused_its_tables_per_variant():
                        diagram.run(set=sweep, engine="numpy", **SHORT))
 
 
-def test_a_block_that_runs_variant_by_variant_in_the_loop_is_refused():
-    with pytest.raises(DiagramError, match=r"task_space_control.yaml:24: block 'robot' "
-                                           r"\(RobotKinematics\) runs variant by variant in this "
+def test_a_block_that_runs_variant_by_variant_in_the_loop_is_refused(monkeypatch):
+    """A block that cannot batch what is swept (a DH arm's rows, say; here a Gain made so)
+    runs its variants one after another, which the compiled loop cannot."""
+    from blocksim.library.math import Gain
+    monkeypatch.setattr(Gain, "batched", lambda self, variants, batch, sig: None)
+    with pytest.raises(DiagramError, match=r"task_space_control.yaml:21: block 'gamma' "
+                                           r"\(Gain\) runs variant by variant in this "
                                            r"sweep .*; sweep it without fused"):
-        blocksim.load(TASK).run(set={"arm.links": np.array([[1.0, 0.8], [1.0, 0.9]])},
-                                fused=True, **SHORT)
+        blocksim.load(TASK).run(set={"gamma.gain": np.array([1.0, 2.0])}, fused=True, **SHORT)
 
 
 MIXED = """

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..errors import ParameterError, ShapeError
 from ..framework.block import Block, Param, Port
+from ..robotics.robots import batched_robot
 
 
 class Integrator(Block):
@@ -107,10 +108,13 @@ class RobotKinematics(Block):
         return u["qdot"]
 
     def batched(self, variants, batch):
-        """The initial joint positions stacked over the batch axes (one robot for all)."""
-        if any(v.robot is not self.robot for v in variants):
+        """The initial joint positions stacked over the batch axes, on the one model of the
+        variants' robots (blocksim.robotics.robots.batched_robot)."""
+        robot = batched_robot([v.robot for v in variants], batch)
+        if robot is None:
             return None
         block = copy.copy(self)
+        block.robot = robot
         block.q0 = np.stack([v.q0 for v in variants]).reshape(batch + self.q0.shape)
         return block
 

@@ -8,7 +8,7 @@ from ..errors import ParameterError, ShapeError, SimulationError
 from ..framework.block import Block, Param, Port
 from ..robotics.robots import Planar
 from ..robotics.rotations import rotation_error, rotation_matrix
-from .robot import ROBOT, TASK, check_task, too_few_joints
+from .robot import ROBOT, TASK, check_task, on_batched_robot, too_few_joints
 
 BRANCHES = ("down", "up")
 
@@ -87,13 +87,17 @@ class InverseKinematics(Block):
         return {"q": self._levenberg_marquardt(u["mu"])}
 
     def _planar_2r(self, mu):
-        l1, l2 = self.robot.links
+        links = self.robot.links  # (2,), or (*batch, 2) for a batch of arms
+        l1, l2 = links[..., 0], links[..., 1]
         x, y = mu[..., 0], mu[..., 1]
         c2 = (x * x + y * y - l1 * l1 - l2 * l2) / (2 * l1 * l2)
-        if np.any(np.abs(c2) > 1 + 1e-12):
-            reach = float(np.max(np.hypot(x, y)[np.abs(c2) > 1 + 1e-12]))
-            raise SimulationError(f"mu is out of reach: |mu| = {reach:.6g} is outside "
-                                  f"[{abs(l1 - l2):g}, {l1 + l2:g}]", port="q",
+        far = np.abs(c2) > 1 + 1e-12
+        if np.any(far):
+            distance = np.where(far, np.hypot(x, y), -np.inf)
+            worst = np.unravel_index(np.argmax(distance), distance.shape)
+            a, b = (float(np.broadcast_to(length, distance.shape)[worst]) for length in (l1, l2))
+            raise SimulationError(f"mu is out of reach: |mu| = {distance[worst]:.6g} is outside "
+                                  f"[{abs(a - b):g}, {a + b:g}]", port="q",
                                   hint="keep the desired path inside the workspace")
         c2 = np.clip(c2, -1.0, 1.0)
         s2 = self.sign * np.sqrt(1.0 - c2 * c2)
@@ -112,32 +116,52 @@ class InverseKinematics(Block):
                                rotation_error(R_desired, T[..., :3, :3])), axis=-1), J
 
     def _levenberg_marquardt(self, mu):
+        """Each element of a batch iterates until its own |e| < tol (or its iterations are
+        spent) and then keeps its q, so its answer does not depend on the rest of the batch."""
         R_desired = rotation_matrix(mu[..., 3:]) if self.spatial_pose else None
-        q = np.broadcast_to(self.q0, mu.shape[:-1] + self.q0.shape)
+        n = self.robot.n
+        q = np.broadcast_to(self.q0, np.broadcast_shapes(mu.shape[:-1], self.q0.shape[:-1]) + (n,))
         e, J = self._errors(mu, R_desired, q)
         E = _dot(e, e)
+        tol2 = self.tol * self.tol
         lam = np.full(E.shape, 1e-3)
-        identity = np.eye(self.robot.n)
-        for _ in range(self.iterations):
-            if np.all(E < self.tol * self.tol):
-                return q
+        identity = np.eye(n)
+        for count in range(int(np.max(self.iterations))):
+            active = (E >= tol2) & (count < self.iterations)
+            if not active.any():
+                break
             JT = np.swapaxes(J, -1, -2)
             step = np.linalg.solve(JT @ J + lam[..., None, None] * identity, JT @ e[..., None])
             trial = q + step[..., 0]
             e_trial, J_trial = self._errors(mu, R_desired, trial)
             E_trial = _dot(e_trial, e_trial)
-            better = E_trial < E
+            better = active & (E_trial < E)
             q = np.where(better[..., None], trial, q)
             e = np.where(better[..., None], e_trial, e)
             J = np.where(better[..., None, None], J_trial, J)
             E = np.where(better, E_trial, E)
-            lam = np.where(better, np.maximum(lam * 0.1, 1e-12), lam * 10.0)
-        if np.all(E < self.tol * self.tol):
+            lam = np.where(better, np.maximum(lam * 0.1, 1e-12), np.where(active, lam * 10.0, lam))
+        failed = ~(E < tol2)
+        if not failed.any():
             return q
+        worst = np.unravel_index(np.argmax(np.where(failed, E, -1.0)), E.shape)
         raise SimulationError(f"inverse kinematics did not converge: |mu - k(q)| = "
-                              f"{np.sqrt(np.max(E)):.3g} after {self.iterations} iterations from q0",
-                              port="q", hint="mu may be out of reach; give a q0 nearer a solution, "
-                                             "or a larger tol")
+                              f"{np.sqrt(E[worst]):.3g} after "
+                              f"{np.broadcast_to(self.iterations, E.shape)[worst]} iterations "
+                              f"from q0", port="q",
+                              hint="mu may be out of reach; give a q0 nearer a solution, "
+                                   "or a larger tol")
+
+    def batched(self, variants, batch):
+        """q0, tol and iterations stacked over the batch axes, on the one model of the
+        variants' robots."""
+        block = on_batched_robot(self, variants, batch)
+        if block is None:
+            return None
+        block.q0 = np.stack([v.q0 for v in variants]).reshape(batch + self.q0.shape)
+        block.tol, block.iterations = (np.array([getattr(v, key) for v in variants]).reshape(batch)
+                                       for key in ("tol", "iterations"))
+        return block
 
     def label(self):
         return "IK\n$k^{-1}(\\mu)$"

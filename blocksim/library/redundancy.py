@@ -10,7 +10,7 @@ import numpy as np
 
 from ..errors import ParameterError, SimulationError
 from ..framework.block import Block, Param, Port
-from .robot import ROBOT, TASK, check_q, check_task, too_few_joints
+from .robot import ROBOT, TASK, check_q, check_task, on_batched_robot, too_few_joints
 
 
 class _Objective(Block):
@@ -54,6 +54,10 @@ class Manipulability(_Objective):
         P = np.linalg.solve(JJT, J)                                        # (J Jᵀ)^-1 J
         return {"w": w, "grad": w[..., None] * np.einsum("...rc,...irc->...i", P, H)}
 
+    def batched(self, variants, batch):
+        """On the one model of the variants' robots (a sweep of its links)."""
+        return on_batched_robot(self, variants, batch)
+
     def label(self):
         return "$w(q)$\nmanip."
 
@@ -90,6 +94,16 @@ class JointLimits(_Objective):
         s = (u["q"] - self._middle) * self._scale
         n = self.robot.n
         return {"w": -0.5 / n * np.einsum("...i,...i->...", s, s), "grad": -s * self._scale / n}
+
+    def batched(self, variants, batch):
+        """The limits stacked over the batch axes, on the one model of the variants' robots."""
+        block = on_batched_robot(self, variants, batch)
+        if block is None:
+            return None
+        for key in ("qlim", "_middle", "_scale"):
+            setattr(block, key, np.stack([getattr(v, key) for v in variants])
+                    .reshape(batch + getattr(self, key).shape))
+        return block
 
     def label(self):
         return "$w(q)$\nlimits"

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from ..backends.emit import ROUNDING, dot, matmul, matvec, solve, transpose
 from ..errors import ParameterError, ShapeError, SimulationError
 from ..framework.block import Block, Param, Port
+from ..robotics.robots import batched_robot
 
 ROBOT = Param("robot", "name of a model in robots:", kind="robot")
 TASK = Param("task", "position, or pose (adds orientation); default: the robot entry's task",
@@ -26,6 +29,16 @@ def check_q(robot, inputs, port: str = "q") -> None:
     if inputs[port] != (robot.n,):
         raise ShapeError(port, f"the robot has {robot.n} joints: {port} must have shape "
                                f"({robot.n},), got {inputs[port]}")
+
+
+def on_batched_robot(block: Block, variants: list[Block], batch: tuple[int, ...]) -> Block | None:
+    """A copy of `block` on the one model of its variants' robots (batched_robot), or None."""
+    robot = batched_robot([v.robot for v in variants], batch)
+    if robot is None:
+        return None
+    block = copy.copy(block)
+    block.robot = robot
+    return block
 
 
 def too_few_joints(robot, task: str, m: int, param: str, what: str) -> ParameterError:
@@ -66,6 +79,10 @@ class ForwardKinematics(Block):
         kinematics = self.robot.fused_kinematics(e, u["q"], self.task)
         return None if kinematics is None else {"mu": kinematics[0]}
 
+    def batched(self, variants, batch):
+        """On the one model of the variants' robots (a sweep of its links)."""
+        return on_batched_robot(self, variants, batch)
+
     def label(self):
         return "FK\n$k(q)$"
 
@@ -97,6 +114,10 @@ class Jacobian(Block):
     def fused(self, e, x, u):
         kinematics = self.robot.fused_kinematics(e, u["q"], self.task)
         return None if kinematics is None else {"J": [a for row in kinematics[1] for a in row]}
+
+    def batched(self, variants, batch):
+        """On the one model of the variants' robots (a sweep of its links)."""
+        return on_batched_robot(self, variants, batch)
 
     def label(self):
         return "$J(q)$"
@@ -279,13 +300,14 @@ class JacobianInverse(Block):
         The SVD runs only then, for the message: a sigma_min within rounding of zero is the
         plain singular J that a solver reports.
         """
-        tol = self.singular_tol
+        tol = self.singular_tol  # a float, or one per variant of a batch
         too_fast = tol * tol * _dot(qdot, qdot) > _dot(v, v)
-        if not tol or not (too_fast.any() if too_fast.ndim else too_fast):  # .any() of one: 2 us
+        if not (too_fast.any() if too_fast.ndim else too_fast):  # .any() of one: 2 us
             return qdot
         first = np.unravel_index(np.argmax(too_fast), too_fast.shape)
         J, v, qdot = (np.broadcast_to(x, too_fast.shape + x.shape[x.ndim - k:])[first]
                       for x, k in ((J, 2), (v, 1), (qdot, 1)))
+        tol = float(np.broadcast_to(tol, too_fast.shape)[first])
         sigma = np.linalg.svd(J, compute_uv=False)
         if sigma[-1] <= max(J.shape) * np.finfo(float).eps * sigma[0]:
             raise _singular()
@@ -328,10 +350,10 @@ class JacobianInverse(Block):
         return (np.swapaxes(J, -1, -2) @ v[..., None])[..., 0]
 
     def batched(self, variants, batch):
-        """The dampings (and thresholds) stacked over the batch axes; robot, method, task shared."""
-        shared = ("robot", "method", "task", "nullspace", "singular_tol")
-        if any(getattr(v, key) is not getattr(self, key) and getattr(v, key) != getattr(self, key)
-               for v in variants for key in shared):
+        """The dampings, thresholds and singular_tol stacked over the batch axes, on the one
+        model of the variants' robots."""
+        robot = batched_robot([v.robot for v in variants], batch)
+        if robot is None:
             return None
 
         def stacked(key):
@@ -339,8 +361,10 @@ class JacobianInverse(Block):
                 return None
             return np.stack([getattr(v, key) for v in variants]).reshape(batch + getattr(self, key).shape)
 
-        return JacobianInverse(self.robot, self.method, stacked("damping"), stacked("threshold"),
-                               self.singular_tol, self.nullspace, self.task)
+        block = JacobianInverse(robot, self.method, stacked("damping"), stacked("threshold"),
+                                self.singular_tol, self.nullspace, self.task)
+        block.singular_tol = np.array([v.singular_tol for v in variants]).reshape(batch)
+        return block
 
     def label(self):
         return {"inverse": "$J^{-1}(q)$", "pinv": "$J^{+}(q)$", "dls": "$J^{*}(q)$\ndamped",

@@ -1,6 +1,12 @@
-"""Sources: blocks with no inputs and no state, whose outputs are functions of t alone."""
+"""Sources: blocks with no inputs and no state, whose outputs are functions of t alone.
+
+Each batches its numeric parameters (block rule 11): a sweep's values stacked with the batch
+axes in front, and t, which then ends in one axis of 1 per batch axis, broadcast against them.
+"""
 
 from __future__ import annotations
+
+import copy
 
 import numpy as np
 
@@ -57,6 +63,13 @@ class TrajectoryPlanner(Block):
         pos, vel, acc = self.trajectory(t)
         return {"pos": pos, "vel": vel, "acc": acc}
 
+    def batched(self, variants, batch):
+        """The profile's values stacked over the batch axes (Profile.batched); its kind, a
+        choice, is the same for all."""
+        block = copy.copy(self)
+        block.trajectory = self.trajectory.batched([v.trajectory for v in variants], batch)
+        return block
+
     def label(self):
         return f"planner\n{self.profile}"
 
@@ -74,12 +87,20 @@ class Constant(Block):
 
     def __init__(self, value):
         self.value = np.asarray(value, dtype=float)
+        self.shape = self.value.shape  # of the output; value has batch axes in front when batched
 
     def shapes(self, inputs):
-        return {"out": self.value.shape}
+        return {"out": self.shape}
 
     def output(self, t, x, u):
-        return {"out": np.broadcast_to(self.value, np.shape(t) + self.value.shape)}
+        spread = np.shape(t) + (1,) * len(self.shape)
+        return {"out": np.broadcast_to(self.value, np.broadcast_shapes(spread, self.value.shape))}
+
+    def batched(self, variants, batch):
+        """The values stacked over the batch axes."""
+        block = copy.copy(self)
+        block.value = np.stack([v.value for v in variants]).reshape(batch + self.shape)
+        return block
 
     def label(self):
         return f"{float(self.value):g}" if self.value.ndim == 0 else "constant"
@@ -117,6 +138,15 @@ class Step(Block):
     def output(self, t, x, u):
         switched = np.asarray(t)[self._index] >= self.time
         return {"out": np.where(switched, self.after, self.before)}
+
+    def batched(self, variants, batch):
+        """before and after stacked over the batch axes, and time, spread over the output's."""
+        block = copy.copy(self)
+        shape = self.before.shape
+        block.before, block.after = (np.stack([getattr(v, name) for v in variants])
+                                     .reshape(batch + shape) for name in ("before", "after"))
+        block.time = np.array([v.time for v in variants]).reshape(batch + (1,) * len(shape))
+        return block
 
     def label(self):
         return f"step\nt = {self.time:g}"

@@ -22,6 +22,8 @@ Batch axes come first; every function broadcasts over them.
 Each model has `task` (the default task, from the `task:` key) and `configurations`, its named
 joint configurations (`qz`, `qr`, ...), also readable as attributes: `robot.qr`.
 `jacobian_hessian(q)` adds dJ/dq, in closed form (for gradients such as manipulability's).
+`batched_robot(robots, batch)` makes one model of a sweep's variants of one entry: planar arms
+without dynamics whose links differ, their links stacked with the batch axes in front.
 A model with `inertials` (masses, dh `dynamics:`, a preset's, a URDF file's) has its dynamics:
 M, C, g, inverse and forward dynamics (blocksim.robotics.dynamics). blocksim.robotics.entries
 makes a model from a `robots:` entry.
@@ -29,6 +31,7 @@ makes a model from a `robots:` entry.
 
 from __future__ import annotations
 
+import copy
 import difflib
 
 import numpy as np
@@ -37,7 +40,7 @@ from ..errors import ParameterError
 from .dynamics import Dynamics, Inertials, Scalars
 from .rotations import cross, rotation_matrix, rotation_vector, transform
 
-__all__ = ["Robot", "Planar", "Serial", "DH", "Chain", "PRESETS", "preset"]
+__all__ = ["Robot", "Planar", "Serial", "DH", "Chain", "PRESETS", "preset", "batched_robot"]
 
 TASKS = ("position", "pose")
 DEG = np.pi / 180
@@ -68,6 +71,10 @@ class Robot(Dynamics):
 
     def fused_kinematics(self, e, q, task: str | None = None):
         """(mu, J rows) as scalar expressions for the fused mode (block rule 9), or None."""
+        return None
+
+    def batched(self, robots: list["Robot"], batch: tuple[int, ...]) -> "Robot | None":
+        """One model computing every one of `robots` (variants of this one) at once, or None."""
         return None
 
     def task_size(self, task: str | None = None) -> int:
@@ -158,10 +165,25 @@ class Planar(Robot):
         self._cumsum = np.triu(np.ones((self.n, self.n)))            # c = q @ _cumsum
         self._tails = np.tril(np.ones((self.n, self.n))) * self.links[:, None]  # l_j for j >= i
 
+    def batched(self, robots, batch):
+        """This arm with the links of every one of `robots` (and their qlim) stacked over the
+        batch axes; None for arms with dynamics (their inertials follow their links)."""
+        if self.inertials is not None:
+            return None
+        arm = copy.copy(self)
+        arm.links = np.stack([r.links for r in robots]).reshape(batch + (self.n,))
+        arm._tails = np.tril(np.ones((self.n, self.n))) * arm.links[..., :, None]
+        if self.qlim is not None:
+            arm.qlim = np.stack([r.qlim for r in robots]).reshape(batch + self.qlim.shape)
+        return arm
+
     def task_value(self, q, task: str | None = None) -> np.ndarray:
         """[x, y] = [cos c; sin c] l, c = cumsum(q); "pose" appends phi = c_n."""
         c = q @ self._cumsum
-        if c.ndim == 1:
+        if self.links.ndim > 1:  # a batch of arms (a sweep of their links)
+            position = np.stack((np.einsum("...i,...i->...", np.cos(c), self.links),
+                                 np.einsum("...i,...i->...", np.sin(c), self.links)), axis=-1)
+        elif c.ndim == 1:
             position = np.cos(c[..., None, :] - _COS_SIN) @ self.links
         else:  # batch axes (a sweep, a trace's samples): cos and sin apart, each product written
             position = np.empty(c.shape[:-1] + (2,))  # into its place (fewer, longer numpy loops)
@@ -175,7 +197,10 @@ class Planar(Robot):
     def jacobian(self, q, task: str | None = None) -> np.ndarray:
         """dx/dq_i = -sum_{j>=i} l_j sin c_j, dy/dq_i = sum_{j>=i} l_j cos c_j; dphi/dq_i = 1."""
         c = q @ self._cumsum
-        if c.ndim == 1:
+        if self.links.ndim > 1:  # a batch of arms
+            jac = np.stack((np.einsum("...j,...ji->...i", np.sin(c), -self._tails),
+                            np.einsum("...j,...ji->...i", np.cos(c), self._tails)), axis=-2)
+        elif c.ndim == 1:
             jac = np.cos(c[..., None, :] - _MINUS_SIN_COS) @ self._tails
         else:  # batch axes: as in task_value
             jac = np.empty(c.shape[:-1] + (2, self.n))
@@ -204,7 +229,7 @@ class Planar(Robot):
 
     def _fused_angles(self, e, q):
         """The links, the summed angles q1 + ... + qi, their cosines and sines, on scalars."""
-        links = e.param(self.links, self.links.shape)
+        links = e.param(self.links, (self.n,))
         c = [q[0]]
         for angle in q[1:]:
             c.append(e.let(f"{c[-1]} + {angle}"))
@@ -482,6 +507,14 @@ class Chain(Serial):
         """z_i = R_i a_i through p_i, the origin of T_i."""
         moved = frames[..., 1:, :, :]
         return (moved[..., :3, :3] @ self.axes[:, :, None])[..., 0], moved[..., :3, 3]
+
+
+def batched_robot(robots: list[Robot], batch: tuple[int, ...]) -> Robot | None:
+    """The one model of a sweep's variants of a robot entry (one model kind, one size): the
+    robot itself when they share it, else `Robot.batched` (None: its blocks run variant by
+    variant)."""
+    first = robots[0]
+    return first if all(r is first for r in robots) else first.batched(robots, batch)
 
 
 def tensor(values) -> np.ndarray:

@@ -3,6 +3,8 @@
 `make_profile(name, **values)` checks the values once and returns a `Profile`; calling it,
 ``pos, vel, acc = profile(t)``, does no checking (it runs in the simulator's hot loop). `t` is a
 float or an array of any shape; each result has shape ``(*np.shape(t), profile.size)``.
+`batched(profiles, batch)` makes one profile of many (a sweep): its values carry the batch
+axes in front, and `t` then ends in one axis of 1 per batch axis.
 
 Vector values are per component and a scalar applies to every component. Rest-to-rest
 profiles hold `start` before t = 0 and `goal` from t = duration on; `via` holds its first
@@ -11,6 +13,8 @@ pose_quintic) move a spatial pose [x, y, z, theta r]; their vel is [p_dot, omega
 """
 
 from __future__ import annotations
+
+import copy
 
 import numpy as np
 
@@ -21,6 +25,11 @@ from .rotations import quaternion_from_vector, quaternion_multiply, vector_from_
 def _clip(x, low, high):
     """np.clip without its overhead (this runs in the hot loop)."""
     return np.minimum(np.maximum(x, low), high)
+
+
+def _column(t) -> np.ndarray:
+    """t with a trailing axis of 1, the axis of the profile's components."""
+    return np.asarray(t, dtype=float)[..., None]
 
 
 def _scalar(name: str, value, positive: bool = False) -> float:
@@ -52,7 +61,13 @@ def _vectors(**values) -> list[np.ndarray]:
 
 
 class Profile:
-    """pos, vel, acc = profile(t), each (*np.shape(t), size); vel and acc are exact derivatives."""
+    """pos, vel, acc = profile(t), each (*np.shape(t), size); vel and acc are exact derivatives.
+
+    `__call__` reads t with a trailing axis of 1, the components' axis, against which every
+    value broadcasts: a float, or a vector along the components (a pose's quaternion too);
+    so a batched profile's values, of shape (*batch, 1) or (*batch, k), give every variant at
+    once (`batched`; Via, whose values are per interval, has its own).
+    """
 
     required: tuple[str, ...] = ()
     optional: tuple[str, ...] = ()
@@ -60,6 +75,17 @@ class Profile:
 
     def __call__(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
+
+    def batched(self, profiles: list["Profile"], batch: tuple[int, ...]) -> "Profile":
+        """One profile of all `profiles` (this one's kind and size): each float and array
+        value stacked over the batch axes, a float as (*batch, 1)."""
+        combined = copy.copy(self)
+        for name, value in vars(self).items():
+            if isinstance(value, (float, np.ndarray)):
+                shape = np.shape(value) or (1,)
+                setattr(combined, name, np.stack([np.reshape(getattr(p, name), shape)
+                                                  for p in profiles]).reshape(batch + shape))
+        return combined
 
 
 class Setpoint(Profile):
@@ -90,7 +116,7 @@ class Sine(Profile):
         self._omega2 = self.omega ** 2
 
     def __call__(self, t):
-        angle = self.omega * np.asarray(t, dtype=float)[..., None] + self.phase
+        angle = self.omega * _column(t) + self.phase
         wave = self.amplitude * np.sin(angle)
         return self.offset + wave, self._velocity * np.cos(angle), -self._omega2 * wave
 
@@ -110,14 +136,16 @@ class Circle(Profile):
         self.radius = _scalar("radius", radius, positive=True)
         self.omega = 2 * np.pi / _scalar("period", period, positive=True)
         self.phase = _scalar("phase", phase)
-        self._x, self._y = self.radius * np.eye(2, self.size)
         self._omega2 = self.omega ** 2
 
     def __call__(self, t):
-        angle = self.omega * np.asarray(t, dtype=float) + self.phase
-        cos, sin = np.cos(angle)[..., None], np.sin(angle)[..., None]
-        radial = cos * self._x + sin * self._y
-        tangent = cos * self._y - sin * self._x
+        """The radial and tangent vectors made of their two moving components (a sweep's
+        arrays are large: every pass over them counts)."""
+        angle = self.omega * _column(t) + self.phase
+        x, y = self.radius * np.cos(angle), self.radius * np.sin(angle)
+        rest = np.zeros(x.shape[:-1] + (self.size - 2,))
+        radial = np.concatenate((x, y, rest), axis=-1)
+        tangent = np.concatenate((-y, x, rest), axis=-1)
         return self.center + radial, self.omega * tangent, -self._omega2 * radial
 
 
@@ -140,11 +168,11 @@ class _RestToRest(Profile):
         raise NotImplementedError
 
     def __call__(self, t):
-        t = np.asarray(t, dtype=float)
+        t = _column(t)
         moving = (t >= 0) & (t < self.duration)
         h, h1, h2 = self.shape(_clip(t / self.duration, 0.0, 1.0))
-        return (self.start + self._delta * h[..., None], self._velocity * (h1 * moving)[..., None],
-                self._acceleration * (h2 * moving)[..., None])
+        return (self.start + self._delta * h, self._velocity * (h1 * moving),
+                self._acceleration * (h2 * moving))
 
 
 class Line(_RestToRest):
@@ -219,14 +247,14 @@ class Trapezoid(Profile):
         self._acceleration = self._velocity / blend
 
     def __call__(self, t):
-        t = np.asarray(t, dtype=float)
+        t = _column(t)
         blend, end = self.blend, self.duration
         a = _clip(t, 0.0, blend)
         b = _clip(t - self._cruise, 0.0, blend)
         travel = (a * a - b * b) / (2 * blend) + _clip(t, blend, end) - blend
         speeding = ((t >= 0) & (t < blend)) * 1.0 - ((t >= self._cruise) & (t < end))
-        return (self.start + self._velocity * travel[..., None],
-                self._acceleration * (a - b)[..., None], self._acceleration * speeding[..., None])
+        return (self.start + self._velocity * travel, self._acceleration * (a - b),
+                self._acceleration * speeding)
 
 
 class Via(Profile):
@@ -264,17 +292,36 @@ class Via(Profile):
         from scipy.interpolate import CubicSpline  # here: importing scipy takes a third of a second
         c = CubicSpline(self.times, points, axis=0, bc_type="clamped").c  # (4, count - 1, size)
         derivatives = np.array([3.0, 2.0, 1.0, 6.0, 2.0])[:, None, None] * c[[0, 1, 2, 0, 1]]
-        self._coefficients = np.concatenate([c, derivatives])  # of pos, vel, acc, highest first
+        # one row per interval: its coefficients of pos, vel, acc (highest first), its start
+        self._coefficients = np.moveaxis(np.concatenate([c, derivatives]), 0, 1)
+        self._starts = self.times[:-1]
+        self._first = 0  # the row of the first interval (a batch's variants follow one another)
 
     def __call__(self, t):
         times = self.times
-        inside = ((t >= times[0]) & (t < times[-1]))[..., None]
-        t = _clip(t, times[0], times[-1])
-        i = np.minimum(np.searchsorted(times, t, side="right") - 1, times.size - 2)
-        dt = (t - times[i])[..., None]
-        p3, p2, p1, p0, v2, v1, v0, a1, a0 = self._coefficients[:, i]
+        inside = ((t >= times[..., 0]) & (t < times[..., -1]))[..., None]
+        t = _clip(t, times[..., 0], times[..., -1])
+        if times.ndim == 1:
+            i = np.minimum(np.searchsorted(times, t, side="right") - 1, times.size - 2)
+        else:  # a batch whose variants have their own times
+            i = (t[..., None] >= times[..., 1:-1]).sum(axis=-1)
+        row = self._first + i
+        dt = (t - self._starts[row])[..., None]
+        p3, p2, p1, p0, v2, v1, v0, a1, a0 = np.moveaxis(self._coefficients[row], -2, 0)
         return (((p3 * dt + p2) * dt + p1) * dt + p0, ((v2 * dt + v1) * dt + v0) * inside,
                 (a1 * dt + a0) * inside)
+
+    def batched(self, profiles, batch):
+        """The variants' intervals as rows one after another, each variant's from `_first`;
+        the times stacked over the batch axes unless all variants share them."""
+        combined = copy.copy(self)
+        if any(not np.array_equal(p.times, self.times) for p in profiles):
+            combined.times = np.stack([p.times for p in profiles]).reshape(batch + (-1,))
+        combined.points = np.stack([p.points for p in profiles]).reshape(batch + self.points.shape)
+        combined._coefficients = np.concatenate([p._coefficients for p in profiles])
+        combined._starts = np.concatenate([p._starts for p in profiles])
+        combined._first = (np.arange(len(profiles)) * len(self._starts)).reshape(batch)
+        return combined
 
 
 class PoseLine(Profile):
@@ -325,15 +372,15 @@ class PoseLine(Profile):
         self.duration = _scalar("duration", duration, positive=True)
 
     def __call__(self, t):
-        t = np.asarray(t, dtype=float)
+        t = _column(t)
         moving = (t >= 0) & (t < self.duration)
         h, h1, h2 = self.shape(_clip(t / self.duration, 0.0, 1.0))
-        h = np.asarray(h)[..., None]
-        turn = quaternion_from_vector(h * self._delta[3:])
-        pos = np.concatenate((self.start[:3] + h * self._delta[:3],
-                              vector_from_quaternion(quaternion_multiply(turn, self._Q0))), axis=-1)
-        return (pos, self._delta * ((h1 * moving) / self.duration)[..., None],
-                self._delta * ((h2 * moving) / self.duration ** 2)[..., None])
+        turn = quaternion_from_vector(h * self._delta[..., 3:])
+        position = self.start[..., :3] + h * self._delta[..., :3]
+        pos = np.concatenate((position, vector_from_quaternion(quaternion_multiply(turn, self._Q0))),
+                             axis=-1)
+        return (pos, self._delta * ((h1 * moving) / self.duration),
+                self._delta * ((h2 * moving) / self.duration ** 2))
 
 
 class PoseQuintic(PoseLine):
