@@ -7,8 +7,9 @@ figures are medians over the rounds. The cases: the lecture's task-space and joi
 diagrams (every wire logged) by the default engine, the numpy engine and the fused engine,
 against benchmarks/reference.py's numpy and scalar loops of the same equations; rk45 on the
 task-space diagram against its closed form; a sweep of 1000 gains of the task-space diagram
-in one batched run (the signals its metrics need), each variant checked against its own
-single run; `blocksim run --no-plots` as a command, against the same run in process, and
+in one batched run (the signals its metrics need), and a grid of 1000 (Gamma x qmax) of the
+redundant 3R scheme with a Saturation on qdot, each variant checked against its own single
+run; `blocksim run --no-plots` as a command, against the same run in process, and
 `blocksim run` with its plots against it. Peak memory is traced (tracemalloc) in a separate
 pass. In fresh processes (each its own empty cache of compiled modules, then the same cache
 again): case A, the default engine's first run of the task-space diagram; the 1000-gain
@@ -67,9 +68,26 @@ def one_core(run):
     return on_one
 
 
+def saturated_3r():
+    """The lecture's redundant 3R scheme (J+) with qdot clipped to [-qmax, qmax] (issue 13)."""
+    text = (DIAGRAMS / "task_space_redundant_3r.yaml").read_text()
+    text = text.replace("parameters:\n", "parameters:\n  qmax: 0.8\n", 1)
+    text = text.replace("  robot:   {type: RobotKinematics", "  clip:    {type: Saturation, lower: "
+                        "-qmax, upper: qmax}\n  robot:   {type: RobotKinematics", 1)
+    text = text.replace("  - jinv -> robot\n", "  - jinv -> clip\n  - clip -> robot\n", 1)
+    path = Path(tempfile.mkdtemp()) / "saturated_3r.yaml"
+    path.write_text(text)
+    return blocksim.load(path)
+
+
+THREE_R = {"Gamma": np.repeat(np.linspace(1.0, 40.0, 200), 5),  # --grid Gamma=1:40:200
+           "qmax": np.tile(np.linspace(0.3, 1.5, 5), 200)}      # --grid qmax=0.3:1.5:5
+THREE_R_SWEPT = ["error.out", "clip.out"]
+
+
 def cases():
     """name -> function running the case once and returning what it computed."""
-    task, joint = blocksim.load(TASK), blocksim.load(JOINT)
+    task, joint, three = blocksim.load(TASK), blocksim.load(JOINT), saturated_3r()
     gains = np.linspace(1.0, 20.0, VARIANTS)
     sweep = lambda **engine: task.run(set={"gamma.gain": gains}, signals=SWEPT, **engine)  # noqa: E731
     return {
@@ -82,6 +100,8 @@ def cases():
         "task sweep 1000": sweep,
         "task sweep 1000 numpy": lambda: sweep(engine="numpy"),
         "  fused on 1 core": one_core(lambda: sweep(engine="fused")),
+        "3R numpy engine": lambda: three.run(engine="numpy"),
+        "3R grid 1000": lambda: three.run(set=THREE_R, signals=THREE_R_SWEPT),
         "joint numpy loop": reference.joint_space_numpy,
         "joint scalar loop": reference.joint_space_scalar,
         "joint default": joint.run,
@@ -237,6 +257,14 @@ def checks(outputs) -> list[str]:
     gap = max(float(np.abs(default[n] - sweep[n]).max()) for n in SWEPT)
     lines.append(f"task sweep by the default engine ({default.engine}): agrees with the numpy "
                  f"sweep to {gap:.1e}")
+    grid, three = outputs["3R grid 1000"], saturated_3r()
+    gap = 0.0
+    for i in (0, 501, 999):
+        single = three.run(set={name: values[i] for name, values in THREE_R.items()},
+                           engine="numpy")
+        gap = max(gap, *(float(np.abs(grid[n][:, i] - single[n]).max()) for n in THREE_R_SWEPT))
+    lines.append(f"3R grid ({grid.engine}): variants 0, 501, 999 equal their own single runs to "
+                 f"{gap:.1e} (target 1e-12)")
     return lines
 
 
@@ -288,6 +316,9 @@ def main(argv=None) -> None:
           f"{median['task sweep 1000'] / one:.2f}x one numpy-engine run (target <= 1.5x); "
           f"numpy engine {median['task sweep 1000 numpy'] / one:.2f}x; fused on one core "
           f"{median['  fused on 1 core'] / one:.2f}x")
+    print(f"  3R pinv + Saturation grid of 1000, default engine ({outputs['3R grid 1000'].engine}): "
+          f"{median['3R grid 1000'] / median['3R numpy engine']:.2f}x one numpy-engine run "
+          f"(target <= 3x)")
     print(f"  `blocksim run --no-plots`: {wall:.3f} s as a command, {in_process:.3f} s in process: "
           f"+{wall - in_process:.3f} s (target <= 0.5 s)")
     print(f"  `blocksim run` with its plots: {plotted:.2f} s, {plotted / unplotted:.2f}x its "
