@@ -31,16 +31,6 @@ from serve_helpers import Server  # noqa: E402
 TASK = HERE.parent / "diagrams" / "lecture38" / "task_space_control.yaml"
 
 
-def wait(chrome, condition: str, timeout: float = 60.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = chrome.evaluate(f"(() => {{ try {{ return {condition}; }} catch (e) {{ return null; }} }})()")
-        if value:
-            return value
-        time.sleep(0.005)
-    raise TimeoutError(condition)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--moves", type=int, default=40)
@@ -52,18 +42,12 @@ def main() -> None:
         server = Server(Path(shutil.copy(TASK, folder / "served" / TASK.name)))
         chrome = DevTools(folder / "profile")
         try:
-            target = chrome.call("Target.createTarget", url="about:blank")["targetId"]
-            chrome.session = chrome.call("Target.attachToTarget", targetId=target,
-                                         flatten=True)["sessionId"]
-            chrome.call("Runtime.enable")
-            chrome.call("Emulation.setDeviceMetricsOverride", width=1400, height=1050,
-                        deviceScaleFactor=1, mobile=False)
-            chrome.call("Page.navigate", url=server.url)
-            wait(chrome, "window.blocksim && window.blocksim.ready === true")
+            chrome.open(server.url, 1400, 1050)
+            chrome.wait("window.blocksim && window.blocksim.ready === true", poll=0.005)
             for k in range(args.moves):
                 drawn = chrome.evaluate("window.blocksim.latencies.length")
                 chrome.evaluate(f"window.blocksim.setParam('Gamma', {2 + (k % 15)})")
-                wait(chrome, f"window.blocksim.latencies.length > {drawn}")
+                chrome.wait(f"window.blocksim.latencies.length > {drawn}", poll=0.005)
                 time.sleep(0.05)
             turns = json.loads(chrome.evaluate("JSON.stringify(window.blocksim.latencies)"))
             turns = turns[-args.moves:]
@@ -72,13 +56,12 @@ def main() -> None:
                 chrome.evaluate(f"window.blocksim.setParam('Gamma', {3 + k * 0.5})")
                 time.sleep(0.016)
             last = chrome.evaluate("window.blocksim.socket && Math.max(...Object.keys(window.blocksim.sent).map(Number))")
-            wait(chrome, f"window.blocksim.lastDrawn >= {last}")
+            chrome.wait(f"window.blocksim.lastDrawn >= {last}")
             dragged = json.loads(chrome.evaluate("JSON.stringify(window.blocksim.latencies)"))[before:]
             if args.screenshot:
-                chrome.call("Emulation.setDeviceMetricsOverride", width=1400, height=1500,
-                            deviceScaleFactor=1, mobile=False)
+                chrome.size(1400, 1500)
                 seq = chrome.evaluate("window.blocksim.setParam('Gamma', 8)")
-                wait(chrome, f"window.blocksim.lastDrawn >= {seq}")
+                chrome.wait(f"window.blocksim.lastDrawn >= {seq}")
                 time.sleep(0.5)
                 shot = chrome.call("Page.captureScreenshot", format="png")["data"]
                 args.screenshot.parent.mkdir(parents=True, exist_ok=True)

@@ -66,6 +66,32 @@ class DevTools:
         reply = self.call("Runtime.evaluate", expression=expression, returnByValue=True)
         return reply["result"].get("value")
 
+    def open(self, url: str, width: int, height: int) -> None:
+        """A new tab of width x height pixels on `url`, its console and log recorded."""
+        target = self.call("Target.createTarget", url="about:blank")["targetId"]
+        self.session = self.call("Target.attachToTarget", targetId=target,
+                                 flatten=True)["sessionId"]
+        for domain in ("Runtime.enable", "Log.enable", "Page.enable"):
+            self.call(domain)
+        self.size(width, height)
+        self.call("Page.navigate", url=url)
+
+    def size(self, width: int, height: int) -> None:
+        self.call("Emulation.setDeviceMetricsOverride", width=width, height=height,
+                  deviceScaleFactor=1, mobile=False)
+
+    def wait(self, condition: str, timeout: float = 60.0, poll: float = 0.05):
+        """The value of the JS expression `condition` once it is truthy (an exception counts
+        as false); TimeoutError after `timeout` s."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            value = self.evaluate(f"(() => {{ try {{ return {condition}; }} "
+                                  "catch (e) { return null; } })()")
+            if value:
+                return value
+            time.sleep(poll)
+        raise TimeoutError(f"the page never had {condition}")
+
     def close(self):
         self.process.kill()
         self.process.wait(10)

@@ -91,13 +91,7 @@ def test_report_opens_in_headless_chromium(report, tmp_path):
     result, path = report
     chrome = DevTools(tmp_path / "profile")
     try:
-        target = chrome.call("Target.createTarget", url="about:blank")["targetId"]
-        chrome.session = chrome.call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
-        for domain in ("Runtime.enable", "Log.enable", "Page.enable"):
-            chrome.call(domain)
-        chrome.call("Emulation.setDeviceMetricsOverride", width=1280, height=1600,
-                    deviceScaleFactor=1, mobile=False)
-        chrome.call("Page.navigate", url=path.as_uri())
+        chrome.open(path.as_uri(), 1280, 1600)
         drawn, deadline = None, time.monotonic() + 60
         while time.monotonic() < deadline:
             drawn = chrome.evaluate("""document.readyState === "complete" && JSON.stringify(

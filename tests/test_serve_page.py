@@ -6,7 +6,6 @@ import base64
 import io
 import json
 import subprocess
-import time
 
 import numpy as np
 import pytest
@@ -25,30 +24,12 @@ def page(tmp_path_factory):
     server = Server(served_copy(folder, LECTURE / "task_space_control.yaml"))
     chrome = DevTools(folder / "profile")
     try:
-        target = chrome.call("Target.createTarget", url="about:blank")["targetId"]
-        chrome.session = chrome.call("Target.attachToTarget", targetId=target,
-                                     flatten=True)["sessionId"]
-        for domain in ("Runtime.enable", "Log.enable", "Page.enable"):
-            chrome.call(domain)
-        chrome.call("Emulation.setDeviceMetricsOverride", width=1400, height=1000,
-                    deviceScaleFactor=1, mobile=False)
-        chrome.call("Page.navigate", url=server.url)
-        wait(chrome, "window.blocksim && window.blocksim.ready === true")
+        chrome.open(server.url, 1400, 1000)
+        chrome.wait("window.blocksim && window.blocksim.ready === true")
         yield server, chrome
     finally:
         chrome.close()
         server.stop()
-
-
-def wait(chrome, condition: str, timeout: float = 60.0):
-    """Poll the page until the JS `condition` is true; its value."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = chrome.evaluate(f"(() => {{ try {{ return {condition}; }} catch (e) {{ return null; }} }})()")
-        if value:
-            return value
-        time.sleep(0.05)
-    raise TimeoutError(f"the page never had {condition}")
 
 
 def error_plot(chrome) -> tuple[np.ndarray, np.ndarray]:
@@ -71,8 +52,8 @@ def test_moving_the_gamma_slider_redraws_the_error_with_the_new_law(page):
     drawn = chrome.evaluate("window.blocksim.lastDrawn")
     chrome.evaluate("window.blocksim.setParam('Gamma', 12)")
     assert chrome.evaluate('document.querySelector(\'input.slider[data-param="Gamma"]\').value') == "12"
-    wait(chrome, f"window.blocksim.lastDrawn > {drawn}")
-    wait(chrome, "document.querySelector('#status').dataset.state === 'ok'")
+    chrome.wait(f"window.blocksim.lastDrawn > {drawn}")
+    chrome.wait("document.querySelector('#status').dataset.state === 'ok'")
     t, norm = error_plot(chrome)
     assert law_error(t, norm, 12.0) < 1e-5 and law_error(t, norm, 5.0) > 0.5
     latency = chrome.evaluate("JSON.stringify(window.blocksim.latencies.at(-1))")
@@ -88,7 +69,7 @@ def test_an_unknown_block_type_typed_in_the_editor_shows_its_error_at_its_line(p
                     f"e.setSelectionRange({start}, {start + 4}); }})()")
     chrome.call("Input.insertText", text="Gian")
     line = text[:start].count("\n") + 1
-    marked = wait(chrome, f"document.querySelector('#gutter .line.error-line[data-line=\"{line}\"]')"
+    marked = chrome.wait(f"document.querySelector('#gutter .line.error-line[data-line=\"{line}\"]')"
                           " && document.querySelector('#errors li').textContent")
     wrong = tmp_path / server.diagram.name
     wrong.write_text(chrome.evaluate("document.querySelector('#editor').value"))
