@@ -301,3 +301,22 @@ def test_a_repeated_change_gets_the_same_result_and_an_edit_drops_values_it_remo
         assert "Gama" in errors[0]["message"]  # a name never in the text is still an error
     finally:
         page.close()
+
+
+def test_a_bug_of_blocksims_is_one_message_as_the_cli_gives_it(tmp_path, monkeypatch):
+    from blocksim.serve import session as sessions
+    from blocksim.serve.folder import Folder
+
+    def broken(text, file):
+        raise RuntimeError("boom")
+    monkeypatch.setattr(sessions, "check", broken)
+    path, sent = served_copy(tmp_path, TASK), []
+    worker = sessions.Worker()
+    try:
+        session = sessions.Session(Folder(path), path.name, "c", worker, sent.append, 30.0)
+        session.refresh()
+    finally:
+        worker.stop()
+    assert sent == [{"type": "errors", "seq": 0, "errors": [{
+        "line": None, "block": None, "message": "task_space_control.yaml: internal error: "
+        "RuntimeError: boom; please report it with the diagram file"}]}]

@@ -135,7 +135,8 @@ class Session:
         self.folder, self.file, self.client = folder, file, client
         self.worker, self.send, self.max_seconds = worker, send, max_seconds
         self._wanted = {"seq": 0, "text": folder.diagram.read_text(encoding="utf-8"),
-                        "values": {}, "settings": {}, "save": None}
+                        "values": {}, "settings": {}}
+        self._save_asked = self._save_done = -1  # the seqs of save requests: the loop's, ours
         self._checked = None   # the last text checked
         self._good = None      # (text, spec, diagram) of the last valid text
         self._ran = None       # the request of the last run
@@ -146,6 +147,8 @@ class Session:
 
     def want(self, **request) -> None:
         """A request from the page: text, values or settings, a save (its seq); `seq`."""
+        if "save" in request:
+            self._save_asked = request.pop("save")
         self._wanted = {**self._wanted, **request}
         self.worker.schedule(self.refresh)
 
@@ -154,9 +157,19 @@ class Session:
         self._closed = True
 
     def refresh(self) -> None:
+        """Catch up with the page's newest request (on the worker); a bug of blocksim's is
+        one message, as the CLI gives it."""
+        try:
+            self._catch_up()
+        except Exception as error:  # noqa: BLE001 (the page gets one line, never a traceback)
+            self.send(errors_message(DiagramError(
+                f"internal error: {type(error).__name__}: {error}", file=self.file,
+                hint="please report it with the diagram file"), self._wanted["seq"]))
+
+    def _catch_up(self) -> None:
         if self._closed:
             return
-        wanted = self._wanted
+        wanted, save = self._wanted, self._save_asked
         seq = wanted["seq"]
         if wanted["text"] != self._checked:
             self._checked = wanted["text"]
@@ -169,9 +182,9 @@ class Session:
                 self._named |= set(spec.parameters)
                 self.send(diagram_message(spec, diagram, svg(diagram), wanted["text"],
                                           self.client, seq))
-        if wanted["save"] is not None:
-            self._wanted = {**self._wanted, "save": None}
-            self._save(wanted["text"], wanted["save"])
+        if save > self._save_done:
+            self._save_done = save
+            self._save(wanted["text"], save)
         if self._good is None:
             return
         request = (self._good[0], self._values(wanted["values"]), wanted["settings"])
