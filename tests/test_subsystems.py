@@ -5,6 +5,7 @@ shows a subsystem as one box and `--expand` its inside, framed. Also the `sample
 `offset:` keys every block takes."""
 
 import csv
+import hashlib
 import json
 import xml.etree.ElementTree as ET
 
@@ -93,8 +94,10 @@ def test_the_cli_run_writes_the_inner_signals_by_their_flat_names(tmp_path):
     for flat_row, sub_row in zip(done["flat"], done["sub"]):
         for column, value in flat_row.items():
             assert float(sub_row[renamed(column)]) == pytest.approx(float(value), abs=1e-12)
-    used = json.loads((tmp_path / "sub" / "run.json").read_text())["parameters"]
-    assert used["plant.robot.q0"] == [0.5, 1.0]
+    info = json.loads((tmp_path / "sub" / "run.json").read_text())
+    assert info["parameters"]["plant.robot.q0"] == [0.5, 1.0]
+    part = ROOT / "diagrams" / "subsystems" / "arm_with_fk.yaml"  # its own sha256, beside the top's
+    assert info["includes"] == {"arm_with_fk.yaml": hashlib.sha256(part.read_bytes()).hexdigest()}
 
 
 def test_a_sweep_over_a_subsystem_diagram_equals_the_flat_sweep(tmp_path):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
+import os
 import platform
 from pathlib import Path
 
@@ -23,6 +24,20 @@ def _jsonable(value):
     if isinstance(value, (np.floating, np.integer)):
         return value.item()
     return value
+
+
+def _includes(spec, folder: Path | None = None) -> dict[str, str]:
+    """The sha256 of every subsystem file the diagram includes, directly or not, by its path
+    from the diagram's folder."""
+    folder = folder or Path(spec.file).resolve().parent
+    found = {}
+    for block in spec.blocks.values():
+        inner = getattr(block, "inner", None)
+        if inner is not None and block.params.get("file"):
+            path = os.path.relpath(Path(inner.file).resolve(), folder)
+            found[path] = hashlib.sha256((inner.text or "").encode("utf-8")).hexdigest()
+            found.update(_includes(inner, folder))
+    return found
 
 
 class Result:
@@ -66,7 +81,8 @@ class Result:
         return list(self.traces)
 
     def info(self) -> dict:
-        """What run.json holds: the diagram and its sha256, parameters, solver, steps, timing."""
+        """What run.json holds: the diagram and its sha256 (and its subsystem files'),
+        parameters, solver, steps, timing."""
         from ..version import __version__
         spec = self.diagram.spec
         text = spec.text if spec.text is not None else ""
@@ -74,6 +90,7 @@ class Result:
         return {
             "diagram": spec.file,
             "sha256": hashlib.sha256(text.encode("utf-8")).hexdigest(),
+            "includes": _includes(spec),
             "title": self.diagram.title,
             "parameters": {k: _jsonable(v) for k, v in self.diagram.parameters_used.items()},
             "solver": settings.solver,
