@@ -126,6 +126,10 @@ def own_shape(spec: DiagramSpec, base, name: str, full: str | None = None) -> tu
             raise DiagramError(f"sweep '{full}': robot '{head}' has no '{key}' in the file",
                                file=spec.file, line=spec.robots.line_of(head),
                                hint=suggest(key, entry) if isinstance(entry, dict) else None)
+        if isinstance(entry[key], dict):
+            raise DiagramError(f"sweep '{full}': '{key}' of robot '{head}' is a mapping, not a "
+                               "number", file=spec.file, line=entry.line_of(key),
+                               hint="sweep a parameter it uses, or give it as a 4x4 matrix")
         return np.shape(number(entry[key], base.parameters))
     raise DiagramError(f"sweep '{full}': the diagram has no parameter, block or robot '{head}'",
                        file=spec.file, hint=suggest(head, [*spec.parameters, *spec.blocks,

@@ -10,7 +10,8 @@ import numpy as np
 
 from ..errors import ParameterError, SimulationError
 from ..framework.block import Block, Param, Port
-from .robot import ROBOT, TASK, check_q, check_task
+from ..robotics.robots import batched_robot
+from .robot import ROBOT, TASK, check_q, check_task, on_batched_robot
 
 
 def _vector(robot, name: str, value) -> np.ndarray:
@@ -81,10 +82,13 @@ class RobotDynamics(Block):
         return None if qddot is None else x[n:] + qddot
 
     def batched(self, variants, batch):
-        """The initial states stacked over the batch axes (one robot for all)."""
-        if any(v.robot is not self.robot for v in variants):
+        """The initial states stacked over the batch axes, on the one model of the variants'
+        robots (blocksim.robotics.robots.batched_robot)."""
+        robot = batched_robot([v.robot for v in variants], batch)
+        if robot is None:
             return None
         block = copy.copy(self)
+        block.robot = robot
         block.q0 = np.stack([v.q0 for v in variants]).reshape(batch + self.q0.shape)
         block.qdot0 = np.stack([v.qdot0 for v in variants]).reshape(batch + self.qdot0.shape)
         return block
@@ -116,8 +120,8 @@ class _Memoryless(Block):
         return None if tau is None else {self.output_name: tau}
 
     def batched(self, variants, batch):
-        """Itself when every variant has its robot (nothing else to stack)."""
-        return self if all(v.robot is self.robot for v in variants) else None
+        """On the one model of the variants' robots (a sweep of its links, masses, ...)."""
+        return on_batched_robot(self, variants, batch)
 
 
 class InverseDynamics(_Memoryless):
@@ -234,8 +238,8 @@ class JacobianDot(Block):
         return None if out is None else {"out": out}
 
     def batched(self, variants, batch):
-        """Itself when every variant has its robot (nothing else to stack)."""
-        return self if all(v.robot is self.robot for v in variants) else None
+        """On the one model of the variants' robots (a sweep of its links, rows, ...)."""
+        return on_batched_robot(self, variants, batch)
 
     def label(self):
         return "$\\dot{J}(q, \\dot{q})\\,\\dot{q}$"

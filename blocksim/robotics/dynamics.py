@@ -25,15 +25,15 @@ The pass is written once over a vector algebra: `LINKS` (numpy, batch axes first
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from ..errors import ParameterError
 from .rotations import cross
 
-__all__ = ["Inertials", "Dynamics", "newton_euler", "motion", "LINKS", "Scalars", "merged", "constant",
-           "cholesky_solve"]
+__all__ = ["Inertials", "batched_inertials", "Dynamics", "newton_euler", "motion", "LINKS",
+           "Scalars", "merged", "constant", "cholesky_solve"]
 
 
 @dataclass(frozen=True)
@@ -69,6 +69,22 @@ class Inertials:
     def motor(self) -> np.ndarray:
         """G² Jm, each motor's inertia seen at its joint."""
         return self.G ** 2 * self.Jm
+
+
+def batched_inertials(inertials: list[Inertials | None],
+                      batch: tuple[int, ...]) -> Inertials | None:
+    """The inertials of a sweep's variants of one model: each parameter that differs between
+    them stacked over the batch axes, each that does not kept as it is (None: they have none)."""
+    first = inertials[0]
+    if first is None:
+        return None
+
+    def batched(name):
+        values = [getattr(each, name) for each in inertials]
+        if all(np.array_equal(value, values[0]) for value in values):
+            return values[0]
+        return np.stack(values).reshape(batch + values[0].shape)
+    return Inertials(**{field.name: batched(field.name) for field in fields(Inertials)})
 
 
 def merged(parts) -> tuple[float, np.ndarray, np.ndarray]:
@@ -284,10 +300,12 @@ class Dynamics:
         """(z, p, c, I) of every link in the base frame: (..., n, 3) and (..., n, 3, 3)."""
         inertials = self.require_dynamics()
         z, p, R, o = self._geometry(np.asarray(q, dtype=float))
-        return z, p, o + (R @ inertials.r[:, :, None])[..., 0], R @ inertials.I @ np.swapaxes(R, -1, -2)
+        centres = o + (R @ inertials.r[..., None])[..., 0]
+        return z, p, centres, R @ inertials.I @ np.swapaxes(R, -1, -2)
 
     def _rigid(self, q, qd, qdd, gravity) -> np.ndarray:
-        """tau (..., n) of the links alone; qd, qdd, gravity may carry rows that q has not."""
+        """tau (..., n) of the links alone; qd, qdd, gravity may carry rows that q has not,
+        in front of q's axes (`_passes`), so that a batch of models' parameters meet their q."""
         return newton_euler(LINKS, self._bodies(q), self.require_dynamics().m, self.prismatic,
                             np.asarray(qd, dtype=float), np.asarray(qdd, dtype=float),
                             np.asarray(gravity, dtype=float))
@@ -295,14 +313,20 @@ class Dynamics:
     def inertia(self, q) -> np.ndarray:
         """M(q), (..., n, n), symmetric positive definite."""
         q = np.asarray(q, dtype=float)
-        columns = self._rigid(q[..., None, :], 0.0, np.eye(self.n), np.zeros(3))
-        return np.swapaxes(columns, -1, -2) + np.diag(self.require_dynamics().motor)
+        columns = self._rigid(q, 0.0, _passes(np.eye(self.n), q.ndim), np.zeros(3))   # (j, ..., i)
+        return np.moveaxis(columns, 0, -1) + self._motor_matrix()
+
+    def _motor_matrix(self) -> np.ndarray:
+        """diag(G² Jm), (..., n, n) for a batch of models."""
+        return self.require_dynamics().motor[..., None] * np.eye(self.n)
 
     def coriolis(self, q, qd) -> np.ndarray:
         """C(q, qd), (..., n, n): Christoffel's, C qd the centripetal and Coriolis torques."""
         q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
         pairs = np.eye(self.n)[:, None, :] + np.eye(self.n)[None, :, :]          # e_i + e_j
-        h = self._rigid(q[..., None, None, :], pairs, 0.0, np.zeros(3))           # (..., i, j, k)
+        h = self._rigid(q, _passes(pairs.reshape(-1, self.n), q.ndim), 0.0, np.zeros(3))
+        h = np.moveaxis(h.reshape((self.n, self.n) + h.shape[1:]), (0, 1),
+                        (-3, -2))  # (..., i, j, k)
         own = np.diagonal(h, axis1=-3, axis2=-2).swapaxes(-1, -2) / 4             # (..., i, k)
         gamma = (h - own[..., :, None, :] - own[..., None, :, :]) / 2
         return np.einsum("...ijk,...i->...kj", gamma, qd)
@@ -319,7 +343,8 @@ class Dynamics:
         """G² B qd + |G| Tc (Tc+ for qd > 0, Tc- for qd < 0, 0 at rest), (..., n)."""
         inertials = self.require_dynamics()
         qd = np.asarray(qd, dtype=float)
-        coulomb = np.where(qd > 0, inertials.Tc[:, 0], np.where(qd < 0, inertials.Tc[:, 1], 0.0))
+        coulomb = np.where(qd > 0, inertials.Tc[..., 0],
+                           np.where(qd < 0, inertials.Tc[..., 1], 0.0))
         return inertials.G ** 2 * inertials.B * qd + np.abs(inertials.G) * coulomb
 
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
@@ -333,12 +358,13 @@ class Dynamics:
         inertials = self.require_dynamics()
         q, qd, tau = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (q, qd, tau)))
         n = self.n
-        rows = np.concatenate((qd[..., None, :], np.zeros(qd.shape[:-1] + (n, n))), axis=-2)
-        accelerations = np.concatenate((np.zeros((1, n)), np.eye(n)))
-        gravity = np.concatenate((inertials.gravity[None], np.zeros((n, 3))))
-        passes = self._rigid(q[..., None, :], rows, accelerations, gravity)      # (..., n + 1, n)
-        M = np.swapaxes(passes[..., 1:, :], -1, -2) + np.diag(inertials.motor)
-        rhs = tau - passes[..., 0, :] - self.friction(qd)
+        rows = np.concatenate((qd[None], np.zeros((n,) + qd.shape)))
+        accelerations = _passes(np.concatenate((np.zeros((1, n)), np.eye(n))), q.ndim)
+        gravity = np.zeros((n + 1,) + inertials.gravity.shape)
+        gravity[0] = inertials.gravity
+        passes = self._rigid(q, rows, accelerations, _passes(gravity, q.ndim))  # (n + 1, ..., n)
+        M = np.moveaxis(passes[1:], 0, -1) + self._motor_matrix()
+        rhs = tau - passes[0] - self.friction(qd)
         return np.linalg.solve(M, rhs[..., None])[..., 0]
 
     def jacobian_dot(self, q, qd, task: str | None = None) -> np.ndarray:
@@ -361,7 +387,7 @@ class Dynamics:
         """-sum_i m_i gravityᵀ c_i(q), (...): zero with every centre of mass at the base's height."""
         inertials = self.require_dynamics()
         _, _, c, _ = self._bodies(q)
-        return -(c @ inertials.gravity) @ inertials.m
+        return -np.einsum("...ik,...k,...i->...", c, inertials.gravity, inertials.m)
 
     def fused_geometry(self, e, q):
         """`_geometry` as the fused mode's names: per link z, p (3 names each), R (3 rows of
@@ -451,6 +477,13 @@ class Dynamics:
         v = Scalars(e)
         bias = self.fused_inverse_dynamics(e, q, qd, None, ("bias", "gravity", "friction"))
         return cholesky_solve(e, M, [v.minus(t, b) for t, b in zip(tau, bias)])
+
+
+def _passes(rows, ndim: int) -> np.ndarray:
+    """`rows` (passes, *own) as (passes, 1, ..., 1, *own), ndim + 1 axes: the passes in front
+    of q's ndim axes, so that the batch axes of a batch of models' parameters meet q's."""
+    rows = np.asarray(rows, dtype=float)
+    return rows.reshape(rows.shape[:1] + (1,) * (ndim - rows.ndim + 1) + rows.shape[1:])
 
 
 def constant(e, value, shape) -> list[str]:

@@ -23,7 +23,8 @@ Each model has `task` (the default task, from the `task:` key) and `configuratio
 joint configurations (`qz`, `qr`, ...), also readable as attributes: `robot.qr`.
 `jacobian_hessian(q)` adds dJ/dq, in closed form (for gradients such as manipulability's).
 `batched_robot(robots, batch)` makes one model of a sweep's variants of one entry: planar arms
-without dynamics whose links differ, their links stacked with the batch axes in front.
+whose links (masses, inertias) differ, DH chains whose rows, theta, offsets, base, tool, qlim
+or dynamics differ, their numbers stacked with the batch axes in front.
 A model with `inertials` (masses, dh `dynamics:`, a preset's, a URDF file's) has its dynamics:
 M, C, g, inverse and forward dynamics (blocksim.robotics.dynamics). blocksim.robotics.entries
 makes a model from a `robots:` entry.
@@ -37,7 +38,7 @@ import difflib
 import numpy as np
 
 from ..errors import ParameterError
-from .dynamics import Dynamics, Inertials, Scalars
+from .dynamics import Dynamics, Inertials, Scalars, batched_inertials
 from .rotations import cross, rotation_matrix, rotation_vector, transform
 
 __all__ = ["Robot", "Planar", "Serial", "DH", "Chain", "PRESETS", "preset", "batched_robot"]
@@ -166,15 +167,16 @@ class Planar(Robot):
         self._tails = np.tril(np.ones((self.n, self.n))) * self.links[:, None]  # l_j for j >= i
 
     def batched(self, robots, batch):
-        """This arm with the links of every one of `robots` (and their qlim) stacked over the
-        batch axes; None for arms with dynamics (their inertials follow their links)."""
-        if self.inertials is not None:
+        """This arm with the links of every one of `robots` (their qlim, their inertials)
+        stacked over the batch axes; None when some have limits or dynamics and some not."""
+        if any(not _alike(r, self) for r in robots):
             return None
         arm = copy.copy(self)
         arm.links = np.stack([r.links for r in robots]).reshape(batch + (self.n,))
         arm._tails = np.tril(np.ones((self.n, self.n))) * arm.links[..., :, None]
         if self.qlim is not None:
             arm.qlim = np.stack([r.qlim for r in robots]).reshape(batch + self.qlim.shape)
+        arm.inertials = batched_inertials([r.inertials for r in robots], batch)
         return arm
 
     def task_value(self, q, task: str | None = None) -> np.ndarray:
@@ -269,7 +271,8 @@ class Planar(Robot):
         Rz(c_i) at p_i, its x axis along the link."""
         c = q @ self._cumsum
         cos, sin = np.cos(c), np.sin(c)
-        steps = np.stack((cos * self.links, sin * self.links, np.zeros_like(c)), axis=-1)
+        x, y = cos * self.links, sin * self.links             # (*batch, n) for a batch of arms
+        steps = np.stack((x, y, np.zeros_like(x)), axis=-1)
         p = np.cumsum(steps, axis=-2) - steps
         R = np.zeros(c.shape + (3, 3))
         R[..., 0, 0] = R[..., 1, 1] = cos
@@ -377,9 +380,27 @@ class DH(Serial):
         self._C = self._coefficients()
         self.inertials = inertials
 
+    def batched(self, robots, batch):
+        """This chain with the numbers of every one of `robots` (rows, theta, offsets, base,
+        tool, qlim, inertials) stacked over the batch axes; None when their joints or
+        convention differ, or some have qlim or dynamics and some not (a sweep of numbers
+        keeps all of these)."""
+        if any(not isinstance(r, DH) or r.joint_types != self.joint_types
+               or r.modified != self.modified or not _alike(r, self) for r in robots):
+            return None
+        chain = copy.copy(self)
+        for key in ("d", "a", "alpha", "theta", "offsets", "base", "tool", "qlim"):
+            if getattr(self, key) is not None:
+                setattr(chain, key, np.stack([getattr(r, key) for r in robots])
+                        .reshape(batch + getattr(self, key).shape))
+        chain._ca, chain._sa = np.cos(chain.alpha), np.sin(chain.alpha)
+        chain._C = chain._coefficients()
+        chain.inertials = batched_inertials([r.inertials for r in robots], batch)
+        return chain
+
     def _coefficients(self) -> np.ndarray:
-        """C (4, n, 16): vec A_i = cos(theta_i) C_0 + sin(theta_i) C_1 + d_i C_2 + C_3."""
-        C = np.zeros((4, self.n, 4, 4))
+        """C (4, *batch, n, 16): vec A_i = cos(theta_i) C_0 + sin(theta_i) C_1 + d_i C_2 + C_3."""
+        C = np.zeros((4,) + self.a.shape + (4, 4))
         ca, sa, a, one = self._ca, self._sa, self.a, 1.0
         if self.modified:
             entries = {0: {(0, 0): one, (1, 1): ca, (2, 1): sa}, 1: {(0, 1): -one, (1, 0): ca, (2, 0): sa},
@@ -390,8 +411,8 @@ class DH(Serial):
                        2: {(2, 3): one}, 3: {(2, 1): sa, (2, 2): ca, (3, 3): one}}
         for k, cells in entries.items():
             for (row, column), value in cells.items():
-                C[k, :, row, column] = value
-        return C.reshape(4, self.n, 16)
+                C[k, ..., row, column] = value
+        return C.reshape((4,) + self.a.shape + (16,))
 
     def link_transforms(self, q) -> np.ndarray:
         """A_i(q_i) for every joint, shape (..., n, 4, 4); affine in cos theta, sin theta and d."""
@@ -418,7 +439,7 @@ class DH(Serial):
         if (task or self.task) != "position":
             return None
         frames = self._fused_frames(e, q)
-        tool = e.param(self.tool, self.tool.shape)
+        tool = e.param(self.tool, (4, 4))
         end = [e.let(" + ".join(f"{column[k]} * {tool[4 * m + 3]}"
                                 for m, column in enumerate(frames[-1]))) for k in range(3)]
         columns = []                                                      # as _jacobian_from
@@ -433,9 +454,9 @@ class DH(Serial):
 
     def _fused_frames(self, e, q) -> list[list[list[str]]]:
         """T_0 ... T_n on scalars, each as its columns x, y, z, p (rows 0-2)."""
-        d, a, theta, offsets, ca, sa = (e.param(v, v.shape) for v in (
+        d, a, theta, offsets, ca, sa = (e.param(v, (self.n,)) for v in (
             self.d, self.a, self.theta, self.offsets, self._ca, self._sa))
-        base = e.param(self.base, self.base.shape)
+        base = e.param(self.base, (4, 4))
 
         def mix(c, u, s, v, sign="+"):  # c u + s v (or c u - s v) for 3-vectors u, v
             return [e.let(f"{c} * {ui} {sign} {s} * {vi}") for ui, vi in zip(u, v)]
@@ -507,6 +528,13 @@ class Chain(Serial):
         """z_i = R_i a_i through p_i, the origin of T_i."""
         moved = frames[..., 1:, :, :]
         return (moved[..., :3, :3] @ self.axes[:, :, None])[..., 0], moved[..., :3, 3]
+
+
+def _alike(robot: Robot, other: Robot) -> bool:
+    """Whether both have joint limits or neither, and dynamics or neither (a sweep of numbers
+    keeps these)."""
+    return ((robot.qlim is None) == (other.qlim is None)
+            and (robot.inertials is None) == (other.inertials is None))
 
 
 def batched_robot(robots: list[Robot], batch: tuple[int, ...]) -> Robot | None:
