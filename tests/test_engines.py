@@ -85,6 +85,13 @@ EXAMPLES = {  # type: [(parameters, {input: shape}), ...]
     "Inertia": [({"robot": "heavy"}, Q2)],
     "Coriolis": [({"robot": "heavy"}, {"q": (2,), "qdot": (2,)})],
     "JacobianDot": [({"robot": "arm"}, {"q": (2,), "qdot": (2,)})],
+    "JointLimits": [({"robot": "arm3", "qlim": [[-1, 1], [-0.5, 1.5], [-2, 0.5]]}, Q3)],
+    "OrientationError": [({"form": form}, {"desired": desired, "actual": actual})
+                         for form in ("angle_axis", "sine", "quaternion")
+                         for desired, actual in (((3,), (3,)), ((4,), (3, 3)), ((3, 3), (4,)),
+                                                 ((3, 3), (3, 3)))],
+    "PoseError": [({"form": form}, {"desired": (6,), "actual": (6,)})
+                  for form in ("angle_axis", "sine", "quaternion")],
 }
 FUSED = sorted(name for name in CATALOGUE if CATALOGUE[name].origin == "blocksim" and any(
     getattr(CATALOGUE[name], m) is not getattr(Block, m)

@@ -16,9 +16,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..backends.emit import dot
 from ..errors import ShapeError
 from ..framework.block import Block, Param, Port
 from ..robotics.rotations import (
+    _PRODUCT,
+    _SHEPPERD_CONSTANT,
+    _SHEPPERD_LINEAR,
+    _TINY,
     quaternion_from_rotation,
     quaternion_from_vector,
     quaternion_multiply,
@@ -43,6 +48,56 @@ def orientation_error(Q_desired, Q, form: str) -> np.ndarray:
     if form == "sine":
         return 2.0 * Q_e[..., :1] * Q_e[..., 1:]
     return vector_from_quaternion(Q_e)
+
+
+def _fused_from_vector(e, v) -> list[str]:
+    """quaternion_from_vector on scalars: (cos(theta/2), sin(theta/2)/theta v), theta >= _TINY."""
+    theta = e.let(f"max(math.sqrt({dot(v, v)}), {_TINY!r})")
+    half = e.let(f"0.5 * {theta}")
+    scale = e.let(f"math.sin({half}) / {theta}")
+    return [e.let(f"math.cos({half})")] + [e.let(f"{scale} * {a}") for a in v]
+
+
+def _fused_from_rotation(e, R) -> list[str]:
+    """quaternion_from_rotation on scalars (R's 9 elements, C order): the row of K(R) with the
+    largest diagonal entry, the first of equal ones as argmax takes it, made unit with w >= 0."""
+    K = []
+    for k in range(16):
+        terms = [r if c > 0 else f"-{r}" for r, c in zip(R, _SHEPPERD_LINEAR[:, k]) if c]
+        K.append(e.let(f"({' + '.join(terms)}) + {float(_SHEPPERD_CONSTANT[k])!r}"))
+    best, largest = "0", K[0]
+    for k in range(1, 4):
+        best = e.let(f"{k} if {K[5 * k]} > {largest} else {best}")
+        largest = e.let(f"max({largest}, {K[5 * k]})")
+    Q = [e.let(f"{K[c]} if {best} == 0 else {K[4 + c]} if {best} == 1 else "
+               f"{K[8 + c]} if {best} == 2 else {K[12 + c]}") for c in range(4)]
+    unit = e.let(f"math.copysign(1.0, {Q[0]}) / math.sqrt({dot(Q, Q)})")
+    return [e.let(f"{a} * {unit}") for a in Q]
+
+
+_FUSED_TO_QUATERNION = {(3,): _fused_from_vector, (4,): lambda e, Q: list(Q),
+                        (3, 3): _fused_from_rotation}
+
+
+def fused_orientation_error(e, Q_desired, Q, form: str) -> list[str]:
+    """orientation_error on scalars: Q_e = Q_d * Q^-1 by L(Q_d), flipped to eta_e >= 0, then
+    e_O in `form`; theta = 0 takes the _TINY floor, as the numpy form does."""
+    L = [[next(p if c > 0 else f"-{p}" for p, c in zip(Q_desired, _PRODUCT[:, 4 * r + k]) if c)
+          for k in range(4)] for r in range(4)]                        # one +-entry of Q_d each
+    inverse = [Q[0]] + [e.let(f"-{a}") for a in Q[1:]]
+    # eta_e as numpy's matrix product sums it, from +0.0: never -0.0, whose copysign in
+    # vector_from_quaternion would turn theta r at theta = pi round
+    Q_e = [e.let(f"{dot(row, inverse)} + 0.0" if r == 0 else dot(row, inverse))
+           for r, row in enumerate(L)]
+    Q_e = [e.let(f"-{a} if {Q_e[0]} < 0.0 else {a}") for a in Q_e]
+    eta, eps = Q_e[0], Q_e[1:]
+    if form == "quaternion":
+        return eps
+    if form == "sine":
+        return [e.let(f"2.0 * {eta} * {a}") for a in eps]
+    s = e.let(f"max(math.sqrt({dot(eps, eps)}), {_TINY!r})")
+    factor = e.let(f"2.0 * math.atan2({s}, {eta}) / {s}")
+    return [e.let(f"{a} * {factor}") for a in eps]
 
 
 class _Difference(Block):
@@ -78,6 +133,11 @@ class OrientationError(_Difference):
         actual = _TO_QUATERNION[sig.inputs["actual"]](u["actual"])
         return {"out": orientation_error(desired, actual, self.form)}
 
+    def fused(self, e, x, u, sig):
+        desired = _FUSED_TO_QUATERNION[sig.inputs["desired"]](e, u["desired"])
+        actual = _FUSED_TO_QUATERNION[sig.inputs["actual"]](e, u["actual"])
+        return {"out": fused_orientation_error(e, desired, actual, self.form)}
+
     def label(self):
         return "$e_O$"
 
@@ -105,6 +165,12 @@ class PoseError(_Difference):
         e_O = orientation_error(quaternion_from_vector(desired[..., 3:]),
                                 quaternion_from_vector(actual[..., 3:]), self.form)
         return {"out": np.concatenate((desired[..., :3] - actual[..., :3], e_O), axis=-1)}
+
+    def fused(self, e, x, u):
+        desired, actual = u["desired"], u["actual"]
+        e_O = fused_orientation_error(e, _fused_from_vector(e, desired[3:]),
+                                      _fused_from_vector(e, actual[3:]), self.form)
+        return {"out": [e.let(f"{d} - {a}") for d, a in zip(desired[:3], actual[:3])] + e_O}
 
     def label(self):
         return "pose\n$[e_P; e_O]$"

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..backends.emit import dot
 from ..errors import ParameterError, SimulationError
 from ..framework.block import Block, Param, Port
 from .robot import ROBOT, TASK, check_q, check_task, on_batched_robot, too_few_joints
@@ -94,6 +95,14 @@ class JointLimits(_Objective):
         s = (u["q"] - self._middle) * self._scale
         n = self.robot.n
         return {"w": -0.5 / n * np.einsum("...i,...i->...", s, s), "grad": -s * self._scale / n}
+
+    def fused(self, e, x, u):
+        """The same math on scalars, the mid-range and 1/span read per variant (a qlim sweep)."""
+        n = self.robot.n
+        middle, scale = e.param(self._middle, (n,)), e.param(self._scale, (n,))
+        s = [e.let(f"({q} - {m}) * {c}") for q, m, c in zip(u["q"], middle, scale)]
+        return {"w": [e.let(f"-0.5 / {n} * ({dot(s, s)})")],
+                "grad": [e.let(f"-{a} * {c} / {n}") for a, c in zip(s, scale)]}
 
     def batched(self, variants, batch):
         """The limits stacked over the batch axes, on the one model of the variants' robots."""
