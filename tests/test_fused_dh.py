@@ -61,12 +61,6 @@ def test_fused_position_and_jacobian_are_the_models(robot):
         np.testing.assert_allclose(J, robot.jacobian(q, "position"), rtol=0, atol=1e-14)
 
 
-def test_the_pose_task_is_not_fused():
-    q = [f"q{i}" for i in range(6)]
-    assert preset("ur5").fused_kinematics(Emitter(()), q, "pose") is None
-    assert preset("ur5", task="pose").fused_kinematics(Emitter(()), q) is None
-
-
 def position_control(entry, q0):
     """ur5_position_control.yaml with another robot, circling near its start p(q0)."""
     center = make_robot(entry, lambda value: value).task_value(np.array(q0), "position")

@@ -156,6 +156,45 @@ def _solve(J, v):
     return qdot
 
 
+def _fused_solve(e, A, b, singular: bool) -> list[str]:
+    """A^-1 b on scalars: emit.solve's adjugate up to 3 rows, else _pivoted_solve."""
+    return solve(e, A, b, singular) if len(A) <= 3 else _pivoted_solve(e, A, b, singular)
+
+
+def _pivoted_solve(e, A, b, singular: bool) -> list[str]:
+    """A^-1 b by Gaussian elimination with partial pivoting, as LAPACK's getrf and getrs: at
+    column k the row of the largest |a_ik| (the first of equals, as idamax) is swapped up,
+    chosen by conditional expressions (the code stays one straight line); with `singular`,
+    the variant fails at a zero pivot, where LAPACK reports A singular."""
+    rows = [list(row) + [x] for row, x in zip(A, b)]                   # [A | b]
+    n = len(rows)
+    for k in range(n):
+        best, largest = str(k), e.let(f"abs({rows[k][k]})")
+        for i in range(k + 1, n):
+            size = e.let(f"abs({rows[i][k]})")
+            best = e.let(f"{i} if {size} > {largest} else {best}")
+            largest = e.let(f"max({largest}, {size})")
+        if k + 1 < n:
+            pivot_row = [e.let(" else ".join(f"{rows[i][c]} if {best} == {i}"
+                                             for i in range(k + 1, n)) + f" else {rows[k][c]}")
+                         for c in range(n + 1)]
+            rows[k + 1:] = [[e.let(f"{rows[k][c]} if {best} == {i} else {rows[i][c]}")
+                             for c in range(n + 1)] for i in range(k + 1, n)]
+            rows[k] = pivot_row
+        if singular:
+            e.check(f"{rows[k][k]} == 0.0")
+        for i in range(k + 1, n):
+            factor = e.let(f"{rows[i][k]} / {rows[k][k]}")
+            rows[i] = rows[i][:k + 1] + [e.let(f"{rows[i][c]} - {factor} * {rows[k][c]}")
+                                         for c in range(k + 1, n + 1)]
+    x = [""] * n
+    for k in reversed(range(n)):
+        known = " + ".join(f"{rows[k][c]} * {x[c]}" for c in range(k + 1, n))
+        x[k] = e.let(f"({rows[k][n]} - ({known})) / {rows[k][k]}" if known else
+                     f"{rows[k][n]} / {rows[k][k]}")
+    return x
+
+
 def _singular() -> SimulationError:
     return SimulationError("J(q) is singular", port="qdot",
                            hint="near singular configurations use method: dls (damped) or pinv")
@@ -264,11 +303,11 @@ class JacobianInverse(Block):
         return {"qdot": qdot0 + self._apply(J, v - (J @ qdot0[..., None])[..., 0])}
 
     def fused(self, e, x, u):
-        """The same math on scalars for m <= 3 (the adjugate stands in for LAPACK's solve); a
-        failed check, or a solve numpy would take otherwise, sends the run to the numpy loop."""
+        """The same math on scalars: for m <= 3 the adjugate, for more rows elimination with
+        partial pivoting (_pivoted_solve), stands in for LAPACK's solve; a failed check, or a
+        solve numpy would take otherwise, sends the run to the numpy loop."""
         kinematics = self.robot.fused_kinematics(e, u["q"], self.task)
         if (kinematics is None or hasattr(self, "threshold")
-                or self.method != "transpose" and self.m > 3
                 or self.method == "pinv" and self.m > self.robot.n):
             return None
         J, v = kinematics[1], u["v"]
@@ -279,14 +318,14 @@ class JacobianInverse(Block):
         if self.method == "transpose":
             qdot = matvec(e, JT, v)
         elif self.method == "inverse":
-            qdot = solve(e, J, v, singular=True)
+            qdot = _fused_solve(e, J, v, singular=True)
         else:
             gram = matmul(e, J, JT)
             if self.method == "dls":
                 k = e.param(self.damping, ())[0]
                 gram = [[e.let(f"{g} + {k} * {k}") if i == j else g for j, g in enumerate(row)]
                         for i, row in enumerate(gram)]
-            qdot = matvec(e, JT, solve(e, gram, v, singular=self.method == "pinv"))
+            qdot = matvec(e, JT, _fused_solve(e, gram, v, singular=self.method == "pinv"))
         if self.method in ("inverse", "pinv"):
             tol = e.param(np.asarray(self.singular_tol), ())[0]
             e.check(f"{tol} * {tol} * ({dot(qdot, qdot)}) > {dot(v, v)}")

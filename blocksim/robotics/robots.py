@@ -38,8 +38,14 @@ import difflib
 import numpy as np
 
 from ..errors import ParameterError
-from .dynamics import Dynamics, Inertials, Scalars, batched_inertials
-from .rotations import cross, rotation_matrix, rotation_vector, transform
+from .dynamics import Dynamics, Inertials, Scalars, batched_inertials, constant
+from .rotations import (
+    cross,
+    fused_rotation_vector,
+    rotation_matrix,
+    rotation_vector,
+    transform,
+)
 
 __all__ = ["Robot", "Planar", "Serial", "DH", "Chain", "PRESETS", "preset", "batched_robot"]
 
@@ -346,6 +352,38 @@ class Serial(Robot):
         z, p = self._axes(frames)
         return z, p, frames[..., 1:, :3, :3], frames[..., 1:, :3, 3]
 
+    has_fused_kinematics = True
+
+    def fused_kinematics(self, e, q, task: str | None = None):
+        """mu and the rows of J as `task_value` and `jacobian` compute them, on scalars, from
+        the subclass's `_fused_frames` (T_0 ... T_n, each as its columns x, y, z, p, rows 0-2:
+        no task reads row 3) and `_fused_axes`; "pose" adds theta r of R_n R_tool
+        (rotations.fused_rotation_vector) and the rows of omega."""
+        frames = self._fused_frames(e, q)
+        tool = e.param(self.tool, (4, 4))
+        end = [e.let(" + ".join(f"{column[k]} * {tool[4 * m + 3]}"
+                                for m, column in enumerate(frames[-1]))) for k in range(3)]
+        columns = []                                                      # as _jacobian_from
+        for i, (z, p) in enumerate(zip(*self._fused_axes(e, frames))):
+            if self.prismatic[i]:
+                columns.append(z + ["0.0"] * 3)
+                continue
+            r = [e.let(f"{ek} - {pk}") for ek, pk in zip(end, p)]        # p_e - p_i
+            columns.append([e.let(f"{z[(k + 1) % 3]} * {r[(k + 2) % 3]} - {z[(k + 2) % 3]} * "
+                                  f"{r[(k + 1) % 3]}") for k in range(3)] + z)  # z_i x r, as cross
+        rows = [list(row) for row in zip(*columns)]
+        if (task or self.task) == "position":
+            return end, rows[:3]
+        R = [[e.let(" + ".join(f"{frames[-1][m][k]} * {tool[4 * m + c]}" for m in range(3)))
+              for c in range(3)] for k in range(3)]
+        return end + fused_rotation_vector(e, R), rows
+
+    def fused_geometry(self, e, q):
+        """`_geometry` on scalars, from the frames of `fused_kinematics`."""
+        frames = self._fused_frames(e, q)
+        R = [[[frame[c][r] for c in range(3)] for r in range(3)] for frame in frames[1:]]
+        return (*self._fused_axes(e, frames), R, [frame[3] for frame in frames[1:]])
+
 
 class DH(Serial):
     """A serial chain, T(q) = base A_1(q_1) ... A_n(q_n) tool, from a DH table.
@@ -428,32 +466,16 @@ class DH(Serial):
         axes = frames[..., 1:, :, :] if self.modified else frames[..., :-1, :, :]
         return axes[..., :3, 2], axes[..., :3, 3]
 
-    has_fused_kinematics = True
-
-    def fused_kinematics(self, e, q, task: str | None = None):
-        """p_e and the position rows of J as `task_value` and `jacobian` compute them, on
-        scalars; None for "pose" (its rotation vector branches). A frame is its columns x, y,
-        z, p, rows 0-2 (no position reads row 3), and A_i is applied as the turns and shifts it
-        is made of: the zeros of its form cost nothing, and a link takes 48 operations instead
-        of the matrix product's 68. cos and sin of alpha are the model's own, as numpy's."""
-        if (task or self.task) != "position":
-            return None
-        frames = self._fused_frames(e, q)
-        tool = e.param(self.tool, (4, 4))
-        end = [e.let(" + ".join(f"{column[k]} * {tool[4 * m + 3]}"
-                                for m, column in enumerate(frames[-1]))) for k in range(3)]
-        columns = []                                                      # as _jacobian_from
-        for i, (_, _, z, p) in enumerate(frames[1:] if self.modified else frames[:-1]):
-            if self.prismatic[i]:
-                columns.append(z)
-                continue
-            r = [e.let(f"{ek} - {pk}") for ek, pk in zip(end, p)]        # p_e - p_i
-            columns.append([e.let(f"{z[(k + 1) % 3]} * {r[(k + 2) % 3]} - {z[(k + 2) % 3]} * "
-                                  f"{r[(k + 1) % 3]}") for k in range(3)])  # z_i x r, as cross
-        return end, [list(row) for row in zip(*columns)]
+    def _fused_axes(self, e, frames):
+        """z_i and p_i of joint i from the frames of `_fused_frames`, as `_axes`."""
+        axes = frames[1:] if self.modified else frames[:-1]
+        return [axis[2] for axis in axes], [axis[3] for axis in axes]
 
     def _fused_frames(self, e, q) -> list[list[list[str]]]:
-        """T_0 ... T_n on scalars, each as its columns x, y, z, p (rows 0-2)."""
+        """T_0 ... T_n on scalars, each as its columns x, y, z, p (rows 0-2). A_i is applied
+        as the turns and shifts it is made of: the zeros of its form cost nothing, and a link
+        takes 48 operations instead of the matrix product's 68. cos and sin of alpha are the
+        model's own, as numpy's."""
         d, a, theta, offsets, ca, sa = (e.param(v, (self.n,)) for v in (
             self.d, self.a, self.theta, self.offsets, self._ca, self._sa))
         base = e.param(self.base, (4, 4))
@@ -483,14 +505,6 @@ class DH(Serial):
             frames.append([x, y, z, p])
         return frames
 
-    def fused_geometry(self, e, q):
-        """`_geometry` on scalars, from the frames of `fused_kinematics`."""
-        frames = self._fused_frames(e, q)
-        axes = frames[1:] if self.modified else frames[:-1]
-        R = [[[frame[c][r] for c in range(3)] for r in range(3)] for frame in frames[1:]]
-        return ([axis[2] for axis in axes], [axis[3] for axis in axes], R,
-                [frame[3] for frame in frames[1:]])
-
 
 class Chain(Serial):
     """A serial chain of fixed transforms and joint motions about any axis, as a URDF file
@@ -515,11 +529,30 @@ class Chain(Serial):
         self.configurations = {"qz": np.zeros(self.n), **(configurations or {})}
         self.inertials = inertials
 
+    def batched(self, robots, batch):
+        """This chain with the numbers of every one of `robots` (origins, axes, base, tool,
+        qlim, inertials) stacked over the batch axes where they differ (a sweep of a tool
+        keeps the file's origins and axes one, and their zeros fold away in the fused code);
+        None when their joints differ, or some have qlim or dynamics and some not (a sweep of
+        numbers keeps all of these)."""
+        if any(not isinstance(r, Chain) or r.joint_types != self.joint_types
+               or not _alike(r, self) for r in robots):
+            return None
+        chain = copy.copy(self)
+        for key in ("origins", "axes", "base", "tool", "qlim"):
+            if getattr(self, key) is not None and any(
+                    not np.array_equal(getattr(r, key), getattr(self, key)) for r in robots):
+                setattr(chain, key, np.stack([getattr(r, key) for r in robots])
+                        .reshape(batch + getattr(self, key).shape))
+        chain.inertials = batched_inertials([r.inertials for r in robots], batch)
+        return chain
+
     def link_transforms(self, q) -> np.ndarray:
         """X_i M_i(q_i) for every joint, shape (..., n, 4, 4)."""
         q = np.asarray(q, dtype=float)
-        M = np.zeros(q.shape + (4, 4))
-        M[..., :3, :3] = rotation_matrix(self.axes * np.where(self.prismatic, 0.0, q)[..., None])
+        turn = self.axes * np.where(self.prismatic, 0.0, q)[..., None]
+        M = np.zeros(turn.shape[:-1] + (4, 4))
+        M[..., :3, :3] = rotation_matrix(turn)
         M[..., :3, 3] = self.axes * np.where(self.prismatic, q, 0.0)[..., None]
         M[..., 3, 3] = 1.0
         return self.origins @ M
@@ -527,7 +560,59 @@ class Chain(Serial):
     def _axes(self, frames) -> tuple[np.ndarray, np.ndarray]:
         """z_i = R_i a_i through p_i, the origin of T_i."""
         moved = frames[..., 1:, :, :]
-        return (moved[..., :3, :3] @ self.axes[:, :, None])[..., 0], moved[..., :3, 3]
+        return (moved[..., :3, :3] @ self.axes[..., None])[..., 0], moved[..., :3, 3]
+
+    def _fused_frames(self, e, q) -> list[list[list[str]]]:
+        """T_0 ... T_n on scalars, each as its columns x, y, z, p (rows 0-2): T_(i-1) X_i, then
+        turned by R(a_i, q_i) = I + sin q S(a) + 2 sin²(q/2) S(a)², the Rodrigues form of
+        rotation_matrix, or shifted by q_i a_i. The zeros and ones of X_i and a_i fold away
+        where every variant shares them (a joint about a coordinate axis, an origin without a
+        turn)."""
+        v = Scalars(e)
+        origins = constant(e, self.origins, (self.n, 4, 4))
+        axes = constant(e, self.axes, (self.n, 3))
+        base = constant(e, self.base, (4, 4))
+        frames = [[base[k::4][:3] for k in range(4)]]                     # T_0 = base
+        for i in range(self.n):
+            X, (a0, a1, a2) = origins[16 * i:16 * i + 16], axes[3 * i:3 * i + 3]
+            R, p = frames[-1][:3], frames[-1][3]
+            p = v.vector_add(p, _times(v, R, [[X[4 * m + 3]] for m in range(3)])[0])
+            R = _times(v, R, [X[4 * m:4 * m + 3] for m in range(3)])      # R_(i-1) X_R
+            if self.prismatic[i]:
+                p = v.vector_add(p, _times(v, R, [[v.times(a, q[i])] for a in (a0, a1, a2)])[0])
+            else:
+                sin, half = e.let(f"math.sin({q[i]})"), e.let(f"math.sin(0.5 * {q[i]})")
+                versine = e.let(f"2.0 * {half} * {half}")
+                S = [["0.0", v.minus("0.0", a2), a1], [a2, "0.0", v.minus("0.0", a0)],
+                     [v.minus("0.0", a1), a0, "0.0"]]
+                S2 = [[_sum(v, [v.times(S[r][m], S[m][c]) for m in range(3)]) for c in range(3)]
+                      for r in range(3)]
+                turn = [[v.plus(v.plus("1.0" if r == c else "0.0", v.times(sin, S[r][c])),
+                                v.times(versine, S2[r][c])) for c in range(3)] for r in range(3)]
+                R = _times(v, R, turn)
+            frames.append(R + [p])
+        return frames
+
+    def _fused_axes(self, e, frames):
+        """z_i = R_i a_i and p_i, as `_axes`."""
+        v, axes = Scalars(e), constant(e, self.axes, (self.n, 3))
+        return ([[_sum(v, [v.times(frame[m][k], axes[3 * i + m]) for m in range(3)])
+                  for k in range(3)] for i, frame in enumerate(frames[1:])],
+                [frame[3] for frame in frames[1:]])
+
+
+def _times(v, columns, M) -> list[list[str]]:
+    """The columns of R M, R given by its columns (3 lists of 3 names), M by its rows."""
+    return [[_sum(v, [v.times(x[k], M[m][c]) for m, x in enumerate(columns)]) for k in range(3)]
+            for c in range(len(M[0]))]
+
+
+def _sum(v, terms) -> str:
+    """The sum of names `terms`, its "0.0"s folded away (Scalars.plus)."""
+    total = "0.0"
+    for term in terms:
+        total = v.plus(total, term)
+    return total
 
 
 def _alike(robot: Robot, other: Robot) -> bool:

@@ -11,7 +11,7 @@ import numpy as np
 
 __all__ = ["transform", "cross", "rotation_matrix", "rotation_vector", "quaternion_from_rotation",
            "quaternion_from_vector", "vector_from_quaternion", "quaternion_multiply",
-           "rotation_error", "sine_error", "quaternion_error"]
+           "rotation_error", "sine_error", "quaternion_error", "fused_rotation_vector"]
 
 _TINY = 1e-300      # sin(x)/x in floating point is exact down to here; 0 is the one case to avoid
 
@@ -96,6 +96,35 @@ def quaternion_multiply(P, Q) -> np.ndarray:
 def rotation_vector(R) -> np.ndarray:
     """theta r, the angle-axis vector of R (..., 3, 3), theta in [0, pi]."""
     return vector_from_quaternion(quaternion_from_rotation(R))
+
+
+def fused_rotation_vector(e, R) -> list[str]:
+    """`rotation_vector` of R (rows of names) as the fused mode's names (blocksim.backends.emit):
+    Shepperd's row of K for the largest diagonal entry, the first of equals as argmax takes
+    it (the branch that keeps theta near pi well conditioned), normalised with w >= 0, then
+    theta r = eps 2 atan2(s, w) / s with s at least _TINY (the branch at theta = 0). K is
+    summed as its matrix product vec(R) A + K(0) sums it: its diagonal in that order, and
+    + 0.0 after the w column's differences, whose -0.0 would turn theta r round at theta = pi
+    through copysign."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+    wx, wy, wz = f"{r21} - {r12} + 0.0", f"{r02} - {r20} + 0.0", f"{r10} - {r01} + 0.0"
+    K = [[e.let(x) for x in row] for row in (
+        [f"{r00} + {r11} + {r22} + 1.0", wx, wy, wz],
+        [wx, f"{r00} - {r11} - {r22} + 1.0", f"{r01} + {r10}", f"{r02} + {r20}"],
+        [wy, f"{r01} + {r10}", f"-{r00} + {r11} - {r22} + 1.0", f"{r12} + {r21}"],
+        [wz, f"{r02} + {r20}", f"{r12} + {r21}", f"-{r00} - {r11} + {r22} + 1.0"])]
+    d = [K[k][k] for k in range(4)]
+    first = e.let(f"{d[0]} >= {d[1]} and {d[0]} >= {d[2]} and {d[0]} >= {d[3]}")
+    second = e.let(f"{d[1]} >= {d[2]} and {d[1]} >= {d[3]}")
+    third = e.let(f"{d[2]} >= {d[3]}")
+    Q = [e.let(f"({K[0][k]} if {first} else ({K[1][k]} if {second} else "
+               f"({K[2][k]} if {third} else {K[3][k]})))") for k in range(4)]
+    scale = e.let(f"math.copysign(1.0, {Q[0]}) / math.sqrt("
+                  + " + ".join(f"{x} * {x}" for x in Q) + ")")
+    w, *eps = [e.let(f"{x} * {scale}") for x in Q]   # w >= +0.0: no second sign to take
+    s = e.let(f"max(math.sqrt({' + '.join(f'{x} * {x}' for x in eps)}), {_TINY!r})")
+    angle = e.let(f"2.0 * math.atan2({s}, {w}) / {s}")
+    return [e.let(f"{x} * {angle}") for x in eps]
 
 
 def rotation_error(R_desired, R) -> np.ndarray:
