@@ -21,9 +21,9 @@ from ..errors import ShapeError
 from ..framework.block import Block, Param, Port
 from ..robotics.rotations import (
     _PRODUCT,
-    _SHEPPERD_CONSTANT,
-    _SHEPPERD_LINEAR,
     _TINY,
+    fused_quaternion_from_rotation,
+    fused_vector_from_quaternion,
     quaternion_from_rotation,
     quaternion_from_vector,
     quaternion_multiply,
@@ -58,25 +58,8 @@ def _fused_from_vector(e, v) -> list[str]:
     return [e.let(f"math.cos({half})")] + [e.let(f"{scale} * {a}") for a in v]
 
 
-def _fused_from_rotation(e, R) -> list[str]:
-    """quaternion_from_rotation on scalars (R's 9 elements, C order): the row of K(R) with the
-    largest diagonal entry, the first of equal ones as argmax takes it, made unit with w >= 0."""
-    K = []
-    for k in range(16):
-        terms = [r if c > 0 else f"-{r}" for r, c in zip(R, _SHEPPERD_LINEAR[:, k]) if c]
-        K.append(e.let(f"({' + '.join(terms)}) + {float(_SHEPPERD_CONSTANT[k])!r}"))
-    best, largest = "0", K[0]
-    for k in range(1, 4):
-        best = e.let(f"{k} if {K[5 * k]} > {largest} else {best}")
-        largest = e.let(f"max({largest}, {K[5 * k]})")
-    Q = [e.let(f"{K[c]} if {best} == 0 else {K[4 + c]} if {best} == 1 else "
-               f"{K[8 + c]} if {best} == 2 else {K[12 + c]}") for c in range(4)]
-    unit = e.let(f"math.copysign(1.0, {Q[0]}) / math.sqrt({dot(Q, Q)})")
-    return [e.let(f"{a} * {unit}") for a in Q]
-
-
 _FUSED_TO_QUATERNION = {(3,): _fused_from_vector, (4,): lambda e, Q: list(Q),
-                        (3, 3): _fused_from_rotation}
+                        (3, 3): fused_quaternion_from_rotation}
 
 
 def fused_orientation_error(e, Q_desired, Q, form: str) -> list[str]:
@@ -95,9 +78,7 @@ def fused_orientation_error(e, Q_desired, Q, form: str) -> list[str]:
         return eps
     if form == "sine":
         return [e.let(f"2.0 * {eta} * {a}") for a in eps]
-    s = e.let(f"max(math.sqrt({dot(eps, eps)}), {_TINY!r})")
-    factor = e.let(f"2.0 * math.atan2({s}, {eta}) / {s}")
-    return [e.let(f"{a} * {factor}") for a in eps]
+    return fused_vector_from_quaternion(e, Q_e)
 
 
 class _Difference(Block):

@@ -3,15 +3,21 @@
 Every function broadcasts over leading batch axes. A rotation vector is theta r (angle times
 unit axis), theta in [0, pi]; quaternions are returned with w >= 0. The orientation errors
 are those of Siciliano et al., "Robotics: Modelling, Planning and Control", section 3.7.3.
+The `fused_` functions write the same math, branches included, as scalar code for the fused
+engine (blocksim.backends.emit): one copy each, for the robots' pose task and the orientation
+errors.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..backends.emit import dot
+
 __all__ = ["transform", "cross", "rotation_matrix", "rotation_vector", "quaternion_from_rotation",
            "quaternion_from_vector", "vector_from_quaternion", "quaternion_multiply",
-           "rotation_error", "sine_error", "quaternion_error", "fused_rotation_vector"]
+           "rotation_error", "sine_error", "quaternion_error", "fused_quaternion_from_rotation",
+           "fused_vector_from_quaternion", "fused_rotation_vector"]
 
 _TINY = 1e-300      # sin(x)/x in floating point is exact down to here; 0 is the one case to avoid
 
@@ -98,33 +104,39 @@ def rotation_vector(R) -> np.ndarray:
     return vector_from_quaternion(quaternion_from_rotation(R))
 
 
+def fused_quaternion_from_rotation(e, R) -> list[str]:
+    """quaternion_from_rotation on scalars (blocksim.backends.emit; R's 9 elements, C order):
+    the row of K(R) with the largest diagonal entry, the first of equal ones as argmax takes
+    it (the branch that keeps theta near pi well conditioned), made unit with w >= 0. Each
+    entry of K is summed as vec(R) _SHEPPERD_LINEAR + _SHEPPERD_CONSTANT sums it: w's never
+    ends in -0.0, whose copysign would turn theta r round at theta = pi."""
+    K = []
+    for k in range(16):
+        terms = [r if c > 0 else f"-{r}" for r, c in zip(R, _SHEPPERD_LINEAR[:, k]) if c]
+        K.append(e.let(f"({' + '.join(terms)}) + {float(_SHEPPERD_CONSTANT[k])!r}"))
+    best, largest = "0", K[0]
+    for k in range(1, 4):
+        best = e.let(f"{k} if {K[5 * k]} > {largest} else {best}")
+        largest = e.let(f"max({largest}, {K[5 * k]})")
+    Q = [e.let(f"{K[c]} if {best} == 0 else {K[4 + c]} if {best} == 1 else "
+               f"{K[8 + c]} if {best} == 2 else {K[12 + c]}") for c in range(4)]
+    unit = e.let(f"math.copysign(1.0, {Q[0]}) / math.sqrt({dot(Q, Q)})")
+    return [e.let(f"{a} * {unit}") for a in Q]
+
+
+def fused_vector_from_quaternion(e, Q) -> list[str]:
+    """vector_from_quaternion on scalars, for w >= 0: theta r = eps 2 atan2(s, w) / s, with
+    s = |eps| at least _TINY (the branch at theta = 0)."""
+    w, eps = Q[0], Q[1:]
+    s = e.let(f"max(math.sqrt({dot(eps, eps)}), {_TINY!r})")
+    factor = e.let(f"2.0 * math.atan2({s}, {w}) / {s}")
+    return [e.let(f"{a} * {factor}") for a in eps]
+
+
 def fused_rotation_vector(e, R) -> list[str]:
-    """`rotation_vector` of R (rows of names) as the fused mode's names (blocksim.backends.emit):
-    Shepperd's row of K for the largest diagonal entry, the first of equals as argmax takes
-    it (the branch that keeps theta near pi well conditioned), normalised with w >= 0, then
-    theta r = eps 2 atan2(s, w) / s with s at least _TINY (the branch at theta = 0). K is
-    summed as its matrix product vec(R) A + K(0) sums it: its diagonal in that order, and
-    + 0.0 after the w column's differences, whose -0.0 would turn theta r round at theta = pi
-    through copysign."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
-    wx, wy, wz = f"{r21} - {r12} + 0.0", f"{r02} - {r20} + 0.0", f"{r10} - {r01} + 0.0"
-    K = [[e.let(x) for x in row] for row in (
-        [f"{r00} + {r11} + {r22} + 1.0", wx, wy, wz],
-        [wx, f"{r00} - {r11} - {r22} + 1.0", f"{r01} + {r10}", f"{r02} + {r20}"],
-        [wy, f"{r01} + {r10}", f"-{r00} + {r11} - {r22} + 1.0", f"{r12} + {r21}"],
-        [wz, f"{r02} + {r20}", f"{r12} + {r21}", f"-{r00} - {r11} + {r22} + 1.0"])]
-    d = [K[k][k] for k in range(4)]
-    first = e.let(f"{d[0]} >= {d[1]} and {d[0]} >= {d[2]} and {d[0]} >= {d[3]}")
-    second = e.let(f"{d[1]} >= {d[2]} and {d[1]} >= {d[3]}")
-    third = e.let(f"{d[2]} >= {d[3]}")
-    Q = [e.let(f"({K[0][k]} if {first} else ({K[1][k]} if {second} else "
-               f"({K[2][k]} if {third} else {K[3][k]})))") for k in range(4)]
-    scale = e.let(f"math.copysign(1.0, {Q[0]}) / math.sqrt("
-                  + " + ".join(f"{x} * {x}" for x in Q) + ")")
-    w, *eps = [e.let(f"{x} * {scale}") for x in Q]   # w >= +0.0: no second sign to take
-    s = e.let(f"max(math.sqrt({' + '.join(f'{x} * {x}' for x in eps)}), {_TINY!r})")
-    angle = e.let(f"2.0 * math.atan2({s}, {w}) / {s}")
-    return [e.let(f"{x} * {angle}") for x in eps]
+    """rotation_vector of R (rows of names) on scalars."""
+    return fused_vector_from_quaternion(e, fused_quaternion_from_rotation(
+        e, [x for row in R for x in row]))
 
 
 def rotation_error(R_desired, R) -> np.ndarray:
