@@ -8,7 +8,7 @@ import numpy as np
 
 from ..errors import ParameterError, ShapeError
 from ..framework.block import Block, Param, Port
-from ..robotics.robots import batched_robot
+from .robot import on_batched_robot
 
 
 class Integrator(Block):
@@ -109,12 +109,10 @@ class RobotKinematics(Block):
 
     def batched(self, variants, batch):
         """The initial joint positions stacked over the batch axes, on the one model of the
-        variants' robots (blocksim.robotics.robots.batched_robot)."""
-        robot = batched_robot([v.robot for v in variants], batch)
-        if robot is None:
+        variants' robots."""
+        block = on_batched_robot(self, variants, batch)
+        if block is None:
             return None
-        block = copy.copy(self)
-        block.robot = robot
         block.q0 = np.stack([v.q0 for v in variants]).reshape(batch + self.q0.shape)
         return block
 

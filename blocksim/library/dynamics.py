@@ -4,13 +4,11 @@ the J' qdot of task-space acceleration laws."""
 
 from __future__ import annotations
 
-import copy
 
 import numpy as np
 
 from ..errors import ParameterError, SimulationError
 from ..framework.block import Block, Param, Port
-from ..robotics.robots import batched_robot
 from .robot import ROBOT, TASK, check_q, check_task, on_batched_robot
 
 
@@ -83,12 +81,10 @@ class RobotDynamics(Block):
 
     def batched(self, variants, batch):
         """The initial states stacked over the batch axes, on the one model of the variants'
-        robots (blocksim.robotics.robots.batched_robot)."""
-        robot = batched_robot([v.robot for v in variants], batch)
-        if robot is None:
+        robots."""
+        block = on_batched_robot(self, variants, batch)
+        if block is None:
             return None
-        block = copy.copy(self)
-        block.robot = robot
         block.q0 = np.stack([v.q0 for v in variants]).reshape(batch + self.q0.shape)
         block.qdot0 = np.stack([v.qdot0 for v in variants]).reshape(batch + self.qdot0.shape)
         return block
