@@ -16,7 +16,8 @@ from test_fused import assert_same_traces
 import blocksim
 from blocksim.backends.emit import Emitter
 from blocksim.robotics.entries import make_robot
-from blocksim.robotics.robots import Chain, preset
+from blocksim.robotics.presets import preset
+from blocksim.robotics.robots import Chain
 from blocksim.robotics.rotations import (
     fused_rotation_vector,
     rotation_matrix,

@@ -12,7 +12,7 @@ from blocksim.library import (ForwardKinematics, InverseKinematics, Jacobian, Ja
                              Manipulability, OrientationError, PoseError, TrajectoryPlanner)
 from blocksim.library import ik as ik_module
 from blocksim.errors import ParameterError, ShapeError, SimulationError
-from blocksim.robotics.robots import PRESETS
+from blocksim.robotics.presets import PRESETS
 from blocksim.robotics.entries import make_robot
 from conftest import rodrigues
 

@@ -16,7 +16,8 @@ import numpy as np
 from ..errors import BlocksimError, ParameterError
 from . import urdf
 from .dynamics import Inertials
-from .robots import DH, PRESETS, TASKS, Chain, Planar, Robot, _choice_hint, preset, tensor
+from .presets import PRESETS, preset, tensor
+from .robots import DH, TASKS, Chain, Planar, Robot, _choice_hint
 from .rotations import transform
 
 
