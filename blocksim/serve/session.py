@@ -190,7 +190,7 @@ class Session:
         request = (self._good[0], self._values(wanted["values"]), wanted["settings"])
         if request != self._ran:
             self._ran = request
-            self._run(request, seq)
+            self._run(request, seq, wanted)
         elif (self._shown is not None and seq > self._shown["seq"]
               and wanted["text"] == self._good[0]):  # nothing new: the same result again
             self._shown = {**self._shown, "seq": seq}
@@ -218,7 +218,8 @@ class Session:
         edited = wanted["text"] != request[0] and wanted["text"] != self._checked
         return self._closed or changed or edited
 
-    def _run(self, request, seq: int) -> None:
+    def _run(self, request, seq: int, asked: dict) -> None:
+        """Run `request`, made from the page's request `asked`."""
         _, values, given = request
         spec = self._good[1]
         try:
@@ -236,8 +237,8 @@ class Session:
         deadline = time.monotonic() + self.max_seconds
         stopped = []
 
-        def progress(k, total):
-            if self._replaced(request):
+        def progress(k, total):  # each step of a numpy run: compare only once the page asks anew
+            if (self._wanted is not asked or self._closed) and self._replaced(request):
                 stopped.append("replaced")
                 raise KeyboardInterrupt
             if time.monotonic() > deadline:
