@@ -35,8 +35,7 @@ FUSED_LINE = 1e-9        # a line of the fused stage, per variant and stage, on 
 NUMBA_START = 0.6        # importing numba and its first use in a process
 CACHED = 0.06            # loading a module's machine code from numba's cache
 COMPILE = 1.0            # compiling a module: about this, and this per line of stage and hit
-COMPILE_LINE = 4e-3
-PARALLEL = 1.2           # and this more for the parallel loop over the variants
+COMPILE_LINE = 4e-3      # (as written: a stage for four variants at once has four times more)
 TRIVIAL = 0.01           # a numpy run this short is not worth generating code for
 MAX_LINES = 4000         # a stage longer than this is not compiled (it would take over 20 s)
 
@@ -116,7 +115,7 @@ def fused_time(program, settings) -> float:
     if status == "cached":
         start += CACHED
     elif status == "new":
-        start += COMPILE + program.lines * COMPILE_LINE + (PARALLEL if variants > 1 else 0.0)
+        start += COMPILE + program.lines * program.width * COMPILE_LINE
     steps = (len(settings.grid()) - 1) * len(program.tableau.c)
     cores = min(variants, os.cpu_count() or 1)
     return start + steps * variants * max(program.lines, 1) * FUSED_LINE / cores

@@ -5,8 +5,11 @@ engine instead asks every block on the way (rule 12) for its math as straight-li
 scalars (blocksim.backends.emit) and writes one Python module, which numba compiles: stage(),
 f at one stage of a step (and, at a sample, the kept signals into the log); hit(), the blocks
 with a sample time at a hit (blocksim.simulation.hits); run(), the solver's steps over a
-chunk of the grid for every variant in parallel, taken from the method's tableau
-(blocksim.solvers.tableau), the same arithmetic as the numpy loop's. Signals of time alone
+chunk of the grid for the variants it is given, taken from the method's tableau
+(blocksim.solvers.tableau), the same arithmetic as the numpy loop's. A sweep's variants are
+shared among threads, each calling run() on its part (it releases the GIL; numba's own
+parallel loops would take a second more to compile), and a stage with sin or cos takes four
+variants a call where the processor can (blocksim.backends.lanes). Signals of time alone
 still come from numpy, vectorised over the stage times of a chunk of steps; parameters are
 arrays the compiled code reads, so one module serves every value of them, and numba's disk
 cache serves later processes.
@@ -26,13 +29,17 @@ engine, which names the block, the signal and the time exactly as always.
 
 from __future__ import annotations
 
+import itertools
 import math
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import nullcontext
 
 import numpy as np
 
 from ..errors import DiagramError, Interrupted, SimulationError
 from ..framework.block import bound
 from ..solvers import TABLEAUX
+from . import lanes
 from .emit import Emitter
 from .modules import load, status
 
@@ -41,8 +48,11 @@ WORK = 1 << 20   # variant-steps per compiled call: progress, interrupts and tab
 PART = 250       # lines of one generated function before the stage is cut into parts
 INLINE = 150     # lines of a stage numba inlines into the loop: faster steps, but each copy
                  # costs compile time
+WIDE = 150       # lines of a stage at most written for four variants a call (lanes): numba's
+                 # compile time grows faster than the lines (1054 lines: 14 s, widened 98 s)
 BLOCK = 16       # variants a thread steps together: their stages' chains of dependent
                  # operations overlap in the processor (1.4x faster than one by one)
+assert BLOCK % lanes.WIDTH == 0  # a stage's four lanes never reach into the next BLOCK
 STAGE = "j, r, i, q, log, t, x, W, Z, P, Q, T, U, L, S, s"  # what stage() reads,
 PARTS = "j, r, i, q, t, x, W, Z, P, Q, T, U, L, S, s"       # its parts
 HIT = "j, r, t, x, W, Z, G, P, Q, T, U, S"                   # and hit() and its parts
@@ -91,10 +101,10 @@ class Program:
         self.looked_up = [k for s in plan.timed for _, k in s.outputs if k in need]
         scratch: list = [None] * len(plan.signals)  # which signals of time alone are swept
         plan.evaluate(np.zeros((1,) + (1,) * len(plan.batch)), None, scratch, steps=plan.timed)
-        self.tables, widths = {}, [0, 0]  # slot -> "T[r, " or "U[r, j, ", its first element
+        self.tables, widths = {}, [0, 0]  # slot -> "T[r, " or "U[j, r, ", its first element
         for k in self.looked_up:
             swept = any(n > 1 for n in np.shape(scratch[k])[1:1 + len(plan.batch)])
-            self.tables[k] = ("U[r, j, " if swept else "T[r, ", widths[swept])
+            self.tables[k] = ("U[j, r, " if swept else "T[r, ", widths[swept])
             widths[swept] += _size(plan.signals[k].shape)
         self.table_widths = tuple(widths)
         self.source, self.lines, arrays = self._generate(cut=False)
@@ -117,7 +127,11 @@ class Program:
                             [("update", s) for s in self.hits.discrete]], cut)
                  if self.hits.rates else [[]])
         lines = sum(map(len, stage.parts + hit.parts) if cut else map(len, (body, log, held)))
-        code = ["import math", "import numpy as np", "from numba import njit, prange", "",
+        self.width = lanes.WIDTH if (self.variants >= lanes.WIDTH and lines <= WIDE
+                                     and lanes.pays(body + log)) else 1
+        stage.wide = self.width > 1
+        code = ["import math", "import numpy as np", "from numba import njit",
+                *(["from blocksim.backends.lanes import sin4, cos4"] if stage.wide else []), "",
                 *stage.functions(), *hit.functions(),
                 *stage.function(body, ["if log:", *(log or ["    pass"])],
                                 "always" if lines <= INLINE else "never")]
@@ -126,11 +140,12 @@ class Program:
         return "\n".join(code + self._run()), lines, e.arrays()
 
     def _run(self) -> list[str]:
-        """run(): steps k0 .. k1-1 of every variant, BLOCK variants at a time (the blocks in
-        parallel), their samples logged variant by variant into L (fast to write) and then
-        copied to O, the traces' layout (sample, variant, element). X, W and Z hold each
-        variant's state, held outputs and discrete states from one call to the next; rate g
-        hits at the steps A[g] + m B[g] up to K.
+        """run(): steps k0 .. k1-1 of the variants given, BLOCK at a time, their samples
+        logged variant by variant into L (fast to write) and then copied to O, the traces'
+        layout (sample, variant, element), from its column v0. X, W and Z hold each variant's
+        state, held outputs and discrete states from one call to the next; rate g hits at the
+        steps A[g] + m B[g] up to K. It releases the GIL: threads run it at once, each on its
+        part of the variants, given as the arrays' rows v0 .. v1-1 (Program._call).
 
         A step is the tableau's (C, D: its c and a, R: each stage's row of stage times), in
         the numpy loop's order of operations, with one call of stage() for all its stages:
@@ -150,14 +165,13 @@ class Program:
         return [f"C = np.array({list(tableau.c)!r})",
                 f"D = np.array({table!r})",
                 f"R = np.array({[tableau.row(q) for q in range(stages)]!r})", "", "",
-                f"@njit(cache=True, parallel={self.variants > BLOCK})",
+                "@njit(cache=True, nogil=True, error_model=\"numpy\")",
                 "def run(X, W, Z, grid, k0, k1, every, i0, rows, last, failed, A, B, K, P, Q, "
-                "T, U, L, O):",
+                "T, U, L, O, v0):",
                 f"    y = np.empty((X.shape[0], {n}))",
                 f"    s = np.empty((X.shape[0], {stages}, {n}))",
                 f"    S = np.empty((X.shape[0], {self.scratch}))",
-                f"    for b in prange((X.shape[0] + {BLOCK - 1}) // {BLOCK}):",
-                f"        j0 = {BLOCK} * b",
+                f"    for j0 in range(0, X.shape[0], {BLOCK}):",
                 f"        j1 = min(X.shape[0], j0 + {BLOCK})",
                 f"        G = np.zeros({len(self.hits.rates)}, dtype=np.bool_)",
                 "        ok = True",
@@ -176,6 +190,7 @@ class Program:
                       "            if D[q, p] != 0.0:",
                       "                v = v + (D[q, p] * h) * s[j, p, m]",
                       "        y[j, m] = v", indent=16),
+                f"                for j in range(j0, j1, {self.width}):",
                 "                    ok &= stage(j, r, i, q, log, tq, y, W, Z, P, Q, T, U, L, S, "
                 "s)",
                 "            if final or not ok:",
@@ -188,11 +203,11 @@ class Program:
                 "                failed[j0] = k",
                 "                break",
                 *each("        X[j, m] = y[j, m]"),
-                "    for b in prange((rows + 15) // 16):  # 16 samples at a time: 16 rows of O",
-                "        for j in range(X.shape[0]):       # written in step, L read in order",
+                "    for b in range((rows + 15) // 16):  # 16 samples at a time: 16 rows of O",
+                "        for j in range(X.shape[0]):      # written in step, L read in order",
                 "            for i in range(16 * b, min(rows, 16 * b + 16)):",
                 "                for e in range(L.shape[2]):",
-                "                    O[i0 + i, j, e] = L[j, i, e]", ""]
+                "                    O[i0 + i, v0 + j, e] = L[j, i, e]", ""]
 
     def _hit_call(self, rows) -> list[str]:
         """The lines of run()'s loop that call hit() at step k where a rate hits there."""
@@ -247,19 +262,21 @@ class Program:
         log = np.empty((samples, self.variants, self.log_width))  # the traces keep views of it
         chunk = max(1, WORK // self.variants)
         buffer = np.empty((self.variants, min(chunk, last) // every + 2, self.log_width))
-        count = 0
+        count, parts = 0, self._parts()
         try:
-            for k0 in range(0, last, chunk):
-                k1 = min(last, k0 + chunk)
-                final = k1 == last and last % every == 0
-                rows = (k1 - 1) // every + 1 + final - count
-                failed = self._call(run, grid, k0, k1, every, count, rows, final, buffer,
-                                    memory, log)
-                if (failed >= 0).any():
-                    raise SimulationError("a fused step failed", time=float(grid[failed.max()]))
-                count += rows
-                if progress is not None:
-                    progress(k1, last)
+            with ThreadPoolExecutor(len(parts)) if len(parts) > 1 else nullcontext() as pool:
+                for k0 in range(0, last, chunk):
+                    k1 = min(last, k0 + chunk)
+                    final = k1 == last and last % every == 0
+                    rows = (k1 - 1) // every + 1 + final - count
+                    failed = self._call(run, grid, k0, k1, every, count, rows, final, buffer,
+                                        memory, log, pool, parts)
+                    if (failed >= 0).any():
+                        raise SimulationError("a fused step failed",
+                                              time=float(grid[failed.max()]))
+                    count += rows
+                    if progress is not None:
+                        progress(k1, last)
         except KeyboardInterrupt:
             self._fill(traces, log, count)
             raise Interrupted("interrupted", time=float(traces.times[count - 1])
@@ -278,24 +295,46 @@ class Program:
         return [self._per_variant(plan.x0), self._per_variant(memory.held),
                 self._per_variant(states), *lattice]
 
-    def _call(self, run, grid, k0, k1, every, i0, rows, final, buffer, memory, log=None):
-        """One compiled call over steps k0 .. k1-1; each variant's failed step, or -1."""
+    def _parts(self) -> list[tuple[int, int]]:
+        """The variants v0 .. v1-1 of each thread: whole BLOCKs, as many parts as numba has
+        threads (NUMBA_NUM_THREADS, numba.set_num_threads) and there are blocks."""
+        blocks = -(-self.variants // BLOCK)
+        if blocks == 1:
+            return [(0, self.variants)]
+        import numba
+        threads = min(blocks, numba.get_num_threads())
+        edges = [min(self.variants, BLOCK * (blocks * t // threads)) for t in range(threads + 1)]
+        return list(itertools.pairwise(edges))
+
+    def _call(self, run, grid, k0, k1, every, i0, rows, final, buffer, memory, log=None,
+              pool=None, parts=None):
+        """One compiled call over steps k0 .. k1-1, on the threads of `pool` for the variants'
+        `parts` (or here for all); each variant's failed step, or -1."""
         failed = np.full(self.variants, -1, dtype=np.int64)
         X, W, Z, A, B, K = memory
         T, U = self._tables(grid, k0, k1)
         log = np.empty((0, self.variants, self.log_width)) if log is None else log
-        run(X, W, Z, grid, k0, k1, every, i0, rows, final, failed, A, B, K, self.P, self.Q,
-            T, U, buffer, log)
+
+        def call(v0, v1):
+            rows_of = slice(v0, v1)
+            run(X[rows_of], W[rows_of], Z[rows_of], grid, k0, k1, every, i0, rows, final,
+                failed[rows_of], A, B, K, self.P, self.Q[rows_of], T, U[rows_of],
+                buffer[rows_of], log, v0)
+        if pool is None:
+            call(0, self.variants)
+        else:
+            for done in [pool.submit(call, v0, v1) for v0, v1 in parts]:
+                done.result()
         return failed
 
     def _tables(self, grid, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray]:
         """The looked-up signals of time alone at every stage time of steps k0 .. k1-1 and at
         grid[k1]: rows R (k - k0) + s, as the compiled loop reads them; T those shared by
-        every variant, U the swept ones (row, variant, element)."""
+        every variant, U the swept ones (variant, row, element)."""
         plan = self.plan
         times = np.append(self.tableau.stage_times(grid[k0:k1 + 1]).ravel(), grid[k1])
         T = np.empty((len(times), self.table_widths[0]))
-        U = np.empty((len(times), self.variants, self.table_widths[1]))
+        U = np.empty((self.variants, len(times), self.table_widths[1]))
         if self.looked_up:
             scratch: list = [None] * len(plan.signals)
             plan.evaluate(times.reshape((-1,) + (1,) * len(plan.batch)), None, scratch,
@@ -305,9 +344,12 @@ class Program:
                 swept = array.startswith("U")
                 axes = plan.batch if swept else (1,) * len(plan.batch)
                 value = np.broadcast_to(scratch[k], (len(times),) + axes + shape)
-                target = U[..., start:start + _size(shape)] if swept else \
-                    T[:, start:start + _size(shape)]
-                target[...] = value.reshape(target.shape)
+                size = _size(shape)
+                if swept:
+                    U[..., start:start + size] = value.reshape(
+                        len(times), self.variants, size).transpose(1, 0, 2)
+                else:
+                    T[:, start:start + size] = value.reshape(len(times), size)
         return T, U
 
     def _per_variant(self, value) -> np.ndarray:
@@ -349,6 +391,7 @@ class _Parts:
         self.here: dict[int, list[str]] = {}  # slot -> its element names in this function
         self.stored: set[int] = set()       # slots kept in S
         self.count = 0                      # names made up here (h0, h1, ...)
+        self.wide = False                   # written for four variants a call (lanes)
 
     def write(self, sections, cut: bool) -> list[list[str]]:
         """The body of each of `sections` (lists of (kind, step or signal)): "out" a step's
@@ -381,12 +424,14 @@ class _Parts:
             [f"    {line}" for line in lines], name=f"{self.name}_part{n}")]
 
     def function(self, body, tail=(), inline="never", name=None) -> list[str]:
-        """The njit function `name` (a part; stage() or hit() by default) of `body`, `tail`."""
+        """The njit function `name` (a part; stage() or hit() by default) of `body`, `tail`;
+        for the lanes j .. j+3 when `wide` (blocksim.backends.lanes)."""
         arguments = self.part_arguments if name else self.arguments
-        return [f"@njit(cache=True, inline={inline!r})", f"def {name or self.name}({arguments}):",
-                "    ok = True", "    f = 0.0",
-                *(f"    {line}" for line in self.header), *body,
-                *(f"    {line}" for line in tail), "    return ok", ""]
+        code = [*(f"    {line}" for line in self.header), *body, *(f"    {line}" for line in tail)]
+        if self.wide:
+            code = lanes.widen(code, "x.shape[0] - 1")
+        return [f"@njit(cache=True, error_model=\"numpy\", inline={inline!r})", f"def {name or self.name}({arguments}):",
+                "    ok = True", "    f = 0.0", *code, "    return ok", ""]
 
     def _cut(self, later: set) -> str:
         """End this part, the slots computed here that `later` reads kept in S; its call."""
