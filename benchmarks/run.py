@@ -9,7 +9,8 @@ against benchmarks/reference.py's numpy and scalar loops of the same equations; 
 task-space diagram against its closed form; a sweep of 1000 gains of the task-space diagram
 in one batched run (the signals its metrics need), and a grid of 1000 (Gamma x qmax) of the
 redundant 3R scheme with a Saturation on qdot, each variant checked against its own single
-run; `blocksim run --no-plots` as a command, against the same run in process, and
+run; a sweep of 1000 planner radii (the planner then computed in the compiled stage);
+`blocksim run --no-plots` as a command, against the same run in process, and
 `blocksim run` with its plots against it. Peak memory is traced (tracemalloc) in a separate
 pass. In fresh processes (each its own empty cache of compiled modules, then the same cache
 again): case A, the default engine's first run of the task-space diagram; the 1000-gain
@@ -88,7 +89,7 @@ THREE_R_SWEPT = ["error.out", "clip.out"]
 def cases():
     """name -> function running the case once and returning what it computed."""
     task, joint, three = blocksim.load(TASK), blocksim.load(JOINT), saturated_3r()
-    gains = np.linspace(1.0, 20.0, VARIANTS)
+    gains, radii = np.linspace(1.0, 20.0, VARIANTS), np.linspace(0.1, 0.4, VARIANTS)
     sweep = lambda **engine: task.run(set={"gamma.gain": gains}, signals=SWEPT, **engine)  # noqa: E731
     return {
         "task numpy loop": reference.task_space_numpy,
@@ -100,6 +101,7 @@ def cases():
         "task sweep 1000": sweep,
         "task sweep 1000 numpy": lambda: sweep(engine="numpy"),
         "  fused on 1 core": one_core(lambda: sweep(engine="fused")),
+        "task radius sweep 1000": lambda: task.run(set={"planner.radius": radii}, signals=SWEPT),
         "3R numpy engine": lambda: three.run(engine="numpy"),
         "3R grid 1000": lambda: three.run(set=THREE_R, signals=THREE_R_SWEPT),
         "joint numpy loop": reference.joint_space_numpy,
@@ -246,7 +248,7 @@ def checks(outputs) -> list[str]:
     law = task_space_law(outputs["task rk45"])
     lines.append(f"task rk45: largest error against the closed form {law:.1e} (target <= 5e-7)")
     sweep, task = outputs["task sweep 1000 numpy"], blocksim.load(TASK)
-    gains = np.linspace(1.0, 20.0, VARIANTS)
+    gains, radii = np.linspace(1.0, 20.0, VARIANTS), np.linspace(0.1, 0.4, VARIANTS)
     gap = 0.0
     for i in (0, VARIANTS // 2, VARIANTS - 1):
         single = task.run(set={"gamma.gain": gains[i]}, engine="numpy")
@@ -316,6 +318,9 @@ def main(argv=None) -> None:
           f"{median['task sweep 1000'] / one:.2f}x one numpy-engine run (target <= 1.5x); "
           f"numpy engine {median['task sweep 1000 numpy'] / one:.2f}x; fused on one core "
           f"{median['  fused on 1 core'] / one:.2f}x")
+    print(f"  task sweep of {VARIANTS} planner radii, default engine "
+          f"({outputs['task radius sweep 1000'].engine}): "
+          f"{median['task radius sweep 1000'] / one:.2f}x one numpy-engine run")
     print(f"  3R pinv + Saturation grid of 1000, default engine ({outputs['3R grid 1000'].engine}): "
           f"{median['3R grid 1000'] / median['3R numpy engine']:.2f}x one numpy-engine run "
           f"(target <= 3x)")

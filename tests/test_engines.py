@@ -92,6 +92,12 @@ EXAMPLES = {  # type: [(parameters, {input: shape}), ...]
                                                  ((3, 3), (3, 3)))],
     "PoseError": [({"form": form}, {"desired": (6,), "actual": (6,)})
                   for form in ("angle_axis", "sine", "quaternion")],
+    "TrajectoryPlanner": [({"profile": "circle", "center": [1.0, 0.5], "radius": 0.3,
+                            "period": 5.0}, {}),
+                          ({"profile": "quintic", "start": [0.0, 1.0], "goal": [1.0, -1.0],
+                            "duration": 1.5}, {}),
+                          ({"profile": "trapezoid", "start": [0.0, 1.0], "goal": [1.0, -1.0],
+                            "duration": 1.5, "blend": 0.4}, {})],
 }
 FUSED = sorted(name for name in CATALOGUE if CATALOGUE[name].origin == "blocksim" and any(
     getattr(CATALOGUE[name], m) is not getattr(Block, m)

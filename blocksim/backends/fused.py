@@ -68,7 +68,15 @@ class Program:
                                hint="use solver: rk4, or run without fused")
         plan = diagram.plan
         self.diagram, self.plan, self.tableau = diagram, plan, TABLEAUX[solver]
-        self.timed = timed = {s.name for s in plan.timed}
+        self.hits = hits = plan.hits
+        self.hit_steps = ([step for step, _ in hits.plan(tuple(range(len(hits.rates))))[0]]
+                          if hits.rates else [])  # every rate's blocks, in order
+        scratch: list = [None] * len(plan.signals)  # which signals of time alone are swept
+        plan.evaluate(np.zeros((1,) + (1,) * len(plan.batch)), None, scratch, steps=plan.timed)
+        swept = {k for k, value in enumerate(scratch) if value is not None
+                 and any(n > 1 for n in np.shape(value)[1:1 + len(plan.batch)])}
+        self.staged = self._staged(swept)
+        self.timed = timed = {s.name for s in plan.timed} - {s.name for s in self.staged}
         fed = {s.name for s in plan.path} | {s.name for s in plan.stateful}
         produced = {k for s in plan.steps if s.name not in timed for _, k in s.outputs}
         self.logged = [s for s in kept if s.slot in produced]
@@ -78,13 +86,11 @@ class Program:
             if step.name not in timed and any(k in need for _, k in step.outputs):
                 fed.add(step.name)
                 need.update(k for _, k in step.inputs)
-        path = {s.name for s in plan.path}  # the late steps: fed, off the path, with outputs
-        self.late = [s for s in plan.steps if s.name in fed - path and s.block.outputs]
+        path = {s.name for s in [*plan.path, *self.staged]}  # the late steps: fed, off the
+        self.late = [s for s in plan.steps  # path, with outputs
+                     if s.name in fed - path and s.block.outputs]
         self.size = plan.x0.shape[-1]
         self.variants = max(1, math.prod(plan.batch))
-        self.hits = hits = plan.hits
-        self.hit_steps = ([step for step, _ in hits.plan(tuple(range(len(hits.rates))))[0]]
-                          if hits.rates else [])  # every rate's blocks, in order
         self.discrete, width = {}, 0  # block -> the first column of its discrete state in Z
         for step in hits.discrete:
             self.discrete[step.name], width = width, width + hits.sizes[step.name]
@@ -96,28 +102,44 @@ class Program:
         for s in self.logged:
             self.logs[s.slot], width = width, width + _size(s.shape)
         self.log_width = width
-        steps = [*plan.path, *plan.stateful, *self.late, *self.hit_steps]
+        steps = [*self.staged, *plan.path, *plan.stateful, *self.late, *self.hit_steps]
         need = {k for s in steps for _, k in s.inputs}
-        self.looked_up = [k for s in plan.timed for _, k in s.outputs if k in need]
-        scratch: list = [None] * len(plan.signals)  # which signals of time alone are swept
-        plan.evaluate(np.zeros((1,) + (1,) * len(plan.batch)), None, scratch, steps=plan.timed)
+        self.tabled_steps = [s for s in plan.timed if s.name in timed]
+        self.looked_up = [k for s in self.tabled_steps for _, k in s.outputs if k in need]
         self.tables, widths = {}, [0, 0]  # slot -> "T[r, " or "U[j, r, ", its first element
         for k in self.looked_up:
-            swept = any(n > 1 for n in np.shape(scratch[k])[1:1 + len(plan.batch)])
-            self.tables[k] = ("U[j, r, " if swept else "T[r, ", widths[swept])
-            widths[swept] += _size(plan.signals[k].shape)
+            self.tables[k] = ("U[j, r, " if k in swept else "T[r, ", widths[k in swept])
+            widths[k in swept] += _size(plan.signals[k].shape)
         self.table_widths = tuple(widths)
         self.source, self.lines, arrays = self._generate(cut=False)
         if self.lines > PART:
             self.source, self.lines, arrays = self._generate(cut=True)
         self.P, self.Q = arrays["P"], arrays["Q"]
 
+    def _staged(self, swept: set) -> list:
+        """The swept blocks of time alone computed in the stage from its time t (rule 12):
+        those with a fused form whose outputs no block of time alone left to numpy reads, nor
+        a block at a hit. (numpy would evaluate them for every variant at every stage time.)"""
+        plan, probe = self.plan, Emitter(self.plan.batch)
+        staged = [s for s in plan.timed if any(k in swept for _, k in s.outputs)
+                  and bound(s.block.fused, s.sig)(probe, None, {
+                      port: [f"u{m}" for m in range(_size(plan.signals[k].shape))]
+                      for port, k in s.inputs}) is not None]
+        hit_reads = {k for s in self.hit_steps for _, k in s.inputs}
+        while True:
+            names = {s.name for s in staged}
+            reads = hit_reads | {k for s in plan.timed if s.name not in names for _, k in s.inputs}
+            kept = [s for s in staged if not any(k in reads for _, k in s.outputs)]
+            if len(kept) == len(staged):
+                return kept
+            staged = kept
+
     def _generate(self, cut: bool):
         """The module's source, the lines of its stage and hit, and the parameter arrays;
         `cut`: into parts of about PART lines."""
         e = Emitter(self.plan.batch)
         stage = _Parts(e, self, "stage", STAGE, PARTS)
-        body, log = stage.write([[("out", s) for s in self.plan.path] +
+        body, log = stage.write([[("out", s) for s in [*self.staged, *self.plan.path]] +
                                  [("rate", s) for s in self.plan.stateful],
                                  [("out", s) for s in self.late] +
                                  [("log", s) for s in self.logged]], cut)
@@ -338,7 +360,7 @@ class Program:
         if self.looked_up:
             scratch: list = [None] * len(plan.signals)
             plan.evaluate(times.reshape((-1,) + (1,) * len(plan.batch)), None, scratch,
-                          steps=plan.timed)
+                          steps=self.tabled_steps)
             for k in self.looked_up:
                 shape, (array, start) = plan.signals[k].shape, self.tables[k]
                 swept = array.startswith("U")

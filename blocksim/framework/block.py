@@ -37,8 +37,9 @@ Rules every block follows (the simulator relies on each):
    `u` maps each input to the names of its elements (C order), `x` lists the state's; they
    return the output (or derivative, or next state) elements as expressions on those names,
    made with `e.let`, numbers read with `e.param` and checks with `e.check`. Only names,
-   `math.` functions and numbers the block's own code writes go into an expression. None (the
-   default): the block has no fused form.
+   `math.` functions and numbers the block's own code writes go into an expression; a block
+   of time alone (no inputs, no state) may read the time as the name `t`. None (the default):
+   the block has no fused form.
 13. `roles` names what the block is, for the analysis and the pictures (laws, metrics,
    notation, drawing), which ask for a role, never for a type name: see ROLES. `symbols`
    names outputs in the lecture's notation, for the wire labels of a drawn diagram.

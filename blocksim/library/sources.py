@@ -63,6 +63,11 @@ class TrajectoryPlanner(Block):
         pos, vel, acc = self.trajectory(t)
         return {"pos": pos, "vel": vel, "acc": acc}
 
+    def fused(self, e, x, u):
+        """The profile's expressions of the stage time t (a swept planner: rule 12)."""
+        values = self.trajectory.fused(e, "t")
+        return None if values is None else dict(zip(("pos", "vel", "acc"), values))
+
     def batched(self, variants, batch):
         """The profile's values stacked over the batch axes (Profile.batched); its kind, a
         choice, is the same for all."""

@@ -27,6 +27,37 @@ def _clip(x, low, high):
     return np.minimum(np.maximum(x, low), high)
 
 
+def _names(e, value) -> list[str]:
+    """A profile's value on scalars (blocksim.backends.emit): per variant where it has the
+    sweep's axes in front, as a batched profile's values all have."""
+    shape = np.shape(value)
+    batched = e.batch and shape[:len(e.batch)] == e.batch
+    return e.param(value, shape[len(e.batch):] if batched else shape)
+
+
+class _Name:
+    """An expression on names, made by the arithmetic that works on arrays: a shape function
+    given a _Name writes its own formula as code for the fused engine."""
+
+    def __init__(self, code: str):
+        self.code = code
+
+    def __str__(self) -> str:
+        return self.code
+
+    def _apply(self, operator: str, other, mirrored: bool = False) -> "_Name":
+        a, b = (other, self) if mirrored else (self, other)
+        return _Name(f"({a} {operator} {b})")
+
+    def __add__(self, other): return self._apply("+", other)
+    def __radd__(self, other): return self._apply("+", other, True)
+    def __sub__(self, other): return self._apply("-", other)
+    def __rsub__(self, other): return self._apply("-", other, True)
+    def __mul__(self, other): return self._apply("*", other)
+    def __rmul__(self, other): return self._apply("*", other, True)
+    def __pow__(self, other): return self._apply("**", other)
+
+
 def _column(t) -> np.ndarray:
     """t with a trailing axis of 1, the axis of the profile's components."""
     return np.asarray(t, dtype=float)[..., None]
@@ -76,6 +107,11 @@ class Profile:
     def __call__(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
 
+    def fused(self, e, t: str) -> tuple[list, list, list] | None:
+        """pos, vel, acc at the time named `t` as scalar expressions (the fused engine's
+        stage, for a swept planner), the same arithmetic as `__call__`; or None."""
+        return None
+
     def batched(self, profiles: list["Profile"], batch: tuple[int, ...]) -> "Profile":
         """One profile of all `profiles` (this one's kind and size): each float and array
         value stacked over the batch axes, a float as (*batch, 1)."""
@@ -101,6 +137,9 @@ class Setpoint(Profile):
         zero = np.zeros(np.shape(t) + (self.size,))
         return self.value + zero, zero, zero
 
+    def fused(self, e, t):
+        return _names(e, self.value), ["0.0"] * self.size, ["0.0"] * self.size
+
 
 class Sine(Profile):
     """pos = offset + amplitude sin(omega t + phase), per component; offset, phase default 0."""
@@ -119,6 +158,18 @@ class Sine(Profile):
         angle = self.omega * _column(t) + self.phase
         wave = self.amplitude * np.sin(angle)
         return self.offset + wave, self._velocity * np.cos(angle), -self._omega2 * wave
+
+    def fused(self, e, t):
+        pos, vel, acc = [], [], []
+        for offset, amplitude, omega, phase, velocity, omega2 in zip(*(_names(e, v) for v in (
+                self.offset, self.amplitude, self.omega, self.phase, self._velocity,
+                self._omega2))):
+            angle = e.let(f"{omega} * {t} + {phase}")
+            wave = e.let(f"{amplitude} * {e.let(f'math.sin({angle})')}")
+            pos.append(e.let(f"{offset} + {wave}"))
+            vel.append(e.let(f"{velocity} * {e.let(f'math.cos({angle})')}"))
+            acc.append(e.let(f"-{omega2} * {wave}"))
+        return pos, vel, acc
 
 
 class Circle(Profile):
@@ -148,6 +199,18 @@ class Circle(Profile):
         tangent = np.concatenate((-y, x, rest), axis=-1)
         return self.center + radial, self.omega * tangent, -self._omega2 * radial
 
+    def fused(self, e, t):
+        center = _names(e, self.center)
+        (omega,), (phase,), (radius,), (omega2,) = (_names(e, v) for v in (
+            self.omega, self.phase, self.radius, self._omega2))
+        angle = e.let(f"{omega} * {t} + {phase}")
+        x = e.let(f"{radius} * {e.let(f'math.cos({angle})')}")
+        y = e.let(f"{radius} * {e.let(f'math.sin({angle})')}")
+        rest = ["0.0"] * (self.size - 2)
+        return ([e.let(f"{center[0]} + {x}"), e.let(f"{center[1]} + {y}"), *center[2:]],
+                [e.let(f"{omega} * -{y}"), e.let(f"{omega} * {x}"), *rest],
+                [e.let(f"-{omega2} * {x}"), e.let(f"-{omega2} * {y}"), *rest])
+
 
 class _RestToRest(Profile):
     """pos = start + (goal - start) h(s), s = clip(t / duration, 0, 1); vel, acc by the chain rule."""
@@ -164,7 +227,7 @@ class _RestToRest(Profile):
 
     @staticmethod
     def shape(s):
-        """h(s), h'(s), h''(s)."""
+        """h(s), h'(s), h''(s), of an array s or, as expressions, of the name s."""
         raise NotImplementedError
 
     def __call__(self, t):
@@ -173,6 +236,16 @@ class _RestToRest(Profile):
         h, h1, h2 = self.shape(_clip(t / self.duration, 0.0, 1.0))
         return (self.start + self._delta * h, self._velocity * (h1 * moving),
                 self._acceleration * (h2 * moving))
+
+    def fused(self, e, t):
+        (duration,) = _names(e, self.duration)
+        moving = e.let(f"(1.0 if {t} >= 0.0 and {t} < {duration} else 0.0)")
+        s = e.let(f"min(max({t} / {duration}, 0.0), 1.0)")
+        h, h1, h2 = (e.let(str(f)) for f in self.shape(_Name(s)))
+        return ([e.let(f"{a} + {d} * {h}") for a, d in zip(_names(e, self.start),
+                                                          _names(e, self._delta))],
+                [e.let(f"{v} * ({h1} * {moving})") for v in _names(e, self._velocity)],
+                [e.let(f"{a} * ({h2} * {moving})") for a in _names(e, self._acceleration)])
 
 
 class Line(_RestToRest):
@@ -255,6 +328,21 @@ class Trapezoid(Profile):
         speeding = ((t >= 0) & (t < blend)) * 1.0 - ((t >= self._cruise) & (t < end))
         return (self.start + self._velocity * travel, self._acceleration * (a - b),
                 self._acceleration * speeding)
+
+    def fused(self, e, t):
+        (blend,), (end,), (cruise,) = (_names(e, v) for v in (self.blend, self.duration,
+                                                              self._cruise))
+        a = e.let(f"min(max({t}, 0.0), {blend})")
+        b = e.let(f"min(max({t} - {cruise}, 0.0), {blend})")
+        travel = e.let(f"({a} * {a} - {b} * {b}) / (2 * {blend}) + min(max({t}, {blend}), "
+                       f"{end}) - {blend}")
+        speeding = e.let(f"(1.0 if {t} >= 0.0 and {t} < {blend} else 0.0) - "
+                         f"(1.0 if {t} >= {cruise} and {t} < {end} else 0.0)")
+        acceleration = _names(e, self._acceleration)
+        return ([e.let(f"{p} + {v} * {travel}") for p, v in zip(_names(e, self.start),
+                                                               _names(e, self._velocity))],
+                [e.let(f"{c} * ({a} - {b})") for c in acceleration],
+                [e.let(f"{c} * {speeding}") for c in acceleration])
 
 
 class Via(Profile):
