@@ -14,6 +14,7 @@ import sys
 
 import numpy as np
 import pytest
+import yaml
 from click.testing import CliRunner
 
 import blocksim
@@ -22,6 +23,7 @@ from blocksim.backends.emit import Emitter
 from blocksim.backends.engine import EngineWarning
 from blocksim.backends.fused import Program
 from blocksim.cli import main
+from blocksim.errors import DiagramError
 from blocksim.framework.block import Block, bound
 from blocksim.library import CATALOGUE
 from blocksim.solvers import StiffWarning
@@ -86,6 +88,7 @@ EXAMPLES = {  # type: [(parameters, {input: shape}), ...]
     "Coriolis": [({"robot": "heavy"}, {"q": (2,), "qdot": (2,)})],
     "JacobianDot": [({"robot": "arm"}, {"q": (2,), "qdot": (2,)})],
     "JointLimits": [({"robot": "arm3", "qlim": [[-1, 1], [-0.5, 1.5], [-2, 0.5]]}, Q3)],
+    "Manipulability": [({"robot": "arm3"}, Q3), ({"robot": "ur5"}, Q6), ({"robot": "puma"}, Q6)],
     "OrientationError": [({"form": form}, {"desired": desired, "actual": actual})
                          for form in ("angle_axis", "sine", "quaternion")
                          for desired, actual in (((3,), (3,)), ((4,), (3, 3)), ((3, 3), (4,)),
@@ -209,8 +212,15 @@ def test_auto_runs_a_short_run_in_numpy_and_compiles_where_it_pays(cache):
 
 
 def test_auto_without_numba_or_a_fused_form_or_a_fixed_step_runs_numpy(cache, monkeypatch):
-    diagram = blocksim.load(ROOT / "diagrams" / "toolbox" / "redundant_3r_manipulability.yaml")
-    assert diagram.run(t_final=60, signals=["manip.w"]).engine == "numpy"  # no fused form
+    # TASK (fused at t_final=60 above) with a disturbance from a block without a fused form
+    noisy = yaml.safe_load(TASK.read_text(encoding="utf-8"))
+    noisy["blocks"]["noise"] = {"type": "Noise", "sample_time": 0.01, "std": 0.01, "shape": [2]}
+    noisy["blocks"]["command"]["signs"] = "+++"
+    noisy["wires"].append("noise -> command.in3")
+    diagram = blocksim.load(noisy)
+    with pytest.raises(DiagramError, match="block 'noise' \\(Noise\\) has no fused form"):
+        diagram.run(engine="fused")
+    assert diagram.run(t_final=60, signals=["jinv.qdot"]).engine == "numpy"
     assert blocksim.load(TASK).run(t_final=5, solver="rk45").engine == "numpy"
     monkeypatch.setitem(sys.modules, "numba", None)
     monkeypatch.setattr(engine.importlib.util, "find_spec", lambda name: None)

@@ -115,14 +115,16 @@ def test_a_failing_run_reports_as_the_numpy_loop_does(write_diagram):
         np.testing.assert_array_equal(first[name], second[name])
 
 
-def test_a_block_without_a_fused_form_is_named_with_its_line():
-    diagram = blocksim.load(ROOT / "diagrams" / "toolbox" / "redundant_3r_manipulability.yaml")
+def test_a_block_without_a_fused_form_is_named_with_its_line(write_diagram):
+    text = TASK.read_text().replace('signs: "++"}', 'signs: "+++"}').replace(
+        "  scope:", "  noise:   {type: Noise, std: 0.01, shape: [2], sample_time: 0.01}\n  scope:")
+    diagram = blocksim.load(write_diagram(text + "  - noise -> command.in3\n"))
     line = next(i for i, text in enumerate(diagram.spec.text.splitlines(), 1)
-                if text.strip().startswith("manip:"))
+                if text.strip().startswith("noise:"))
     with pytest.raises(DiagramError) as caught:
         diagram.run(fused=True)
     assert str(caught.value) == (
-        f"{diagram.file}:{line}: block 'manip' (Manipulability) has no fused form; run it "
+        f"{diagram.file}:{line}: block 'noise' (Noise) has no fused form; run it "
         "with --engine numpy (engine=\"numpy\"), which runs every block")
 
 

@@ -131,6 +131,30 @@ class Robot(Dynamics):
         H = np.swapaxes(np.concatenate((linear, angular), axis=-1), -1, -2)   # (..., i, 6, j)
         return geometric[..., rows, :], H[..., rows, :]
 
+    def fused_jacobian_hessian(self, e, q, task: str | None = None):
+        """`jacobian_hessian` on scalars (block rule 12): J's rows and H[i][r][j] = dJ_rj/dq_i,
+        from the columns [z_j x (p_e - p_j); z_j] (R) or [z_j; 0] (P) of `fused_geometry`'s
+        axes; None where the model has no fused geometry."""
+        geometry = self.fused_geometry(e, q)
+        if geometry is None:
+            return None
+        v, (z, p, _, _) = Scalars(e), geometry
+        end = (self.fused_kinematics(e, q, "position")[0] + ["0.0"])[:3]  # planar: z = 0
+        linear = [z_i if self.prismatic[i] else
+                  v.vector_cross(z_i, [v.minus(a, b) for a, b in zip(end, p[i])])
+                  for i, z_i in enumerate(z)]
+        angular = [v.zero if self.prismatic[i] else z_i for i, z_i in enumerate(z)]
+        rows = self._rows[self._check_task(task)]
+        rows = range(6)[rows] if isinstance(rows, slice) else rows
+
+        def task_rows(columns):  # the task's rows of the 6 x n matrix of (linear, angular) columns
+            return [[(lin + ang)[r] for lin, ang in columns] for r in rows]
+
+        H = [task_rows([(v.vector_cross(angular[min(i, j)], linear[max(i, j)]),
+                         v.vector_cross(angular[i], angular[j]) if i < j else v.zero)
+                        for j in range(self.n)]) for i in range(self.n)]
+        return task_rows(list(zip(linear, angular))), H
+
     def __getattr__(self, key):
         configurations = self.__dict__.get("configurations", {})
         if key in configurations:
