@@ -86,6 +86,22 @@ class InverseKinematics(Block):
             return {"q": self._planar_2r(u["mu"])}
         return {"q": self._levenberg_marquardt(u["mu"])}
 
+    def fused(self, e, x, u):
+        """`_planar_2r` on scalars, the links read per variant (a sweep of them); an mu out of
+        reach fails the variant, for the numpy engine to say so. Levenberg-Marquardt loops:
+        it has no fused form."""
+        if not self.closed_form:
+            return None
+        l1, l2 = e.param(self.robot.links, (2,))
+        x, y = u["mu"]
+        c2 = e.let(f"({x} * {x} + {y} * {y} - {l1} * {l1} - {l2} * {l2}) / (2 * {l1} * {l2})")
+        e.check(f"abs({c2}) > 1 + 1e-12")
+        c2 = e.let(f"min(max({c2}, -1.0), 1.0)")
+        s2 = e.let(f"{'-' if self.sign < 0 else ''}math.sqrt(1.0 - {c2} * {c2})")
+        q1 = e.let(f"math.atan2({y}, {x}) - math.atan2({l2} * {s2}, {l1} + {l2} * {c2})")
+        return {"q": [e.let(f"({q1} + math.pi) % (2 * math.pi) - math.pi"),
+                      e.let(f"math.atan2({s2}, {c2})")]}
+
     def _planar_2r(self, mu):
         links = self.robot.links  # (2,), or (*batch, 2) for a batch of arms
         l1, l2 = links[..., 0], links[..., 1]

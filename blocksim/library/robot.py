@@ -304,11 +304,13 @@ class JacobianInverse(Block):
 
     def fused(self, e, x, u):
         """The same math on scalars: for m <= 3 the adjugate, for more rows elimination with
-        partial pivoting (_pivoted_solve), stands in for LAPACK's solve; a failed check, or a
-        solve numpy would take otherwise, sends the run to the numpy loop."""
+        partial pivoting (_pivoted_solve), stands in for LAPACK's solve. With more rows than
+        joints pinv and the variable damping solve (Jᵀ J + k² I) qdot = Jᵀ v, as the numpy
+        form does (pinv by its SVD); the variable damping finds sigma_min² in closed form, on
+        a Gram matrix of at most 3 rows (_fused_damping). A failed check, or a solve numpy
+        would take otherwise, sends the run to the numpy loop."""
         kinematics = self.robot.fused_kinematics(e, u["q"], self.task)
-        if (kinematics is None or hasattr(self, "threshold")
-                or self.method == "pinv" and self.m > self.robot.n):
+        if kinematics is None or hasattr(self, "threshold") and min(self.m, self.robot.n) > 3:
             return None
         J, v = kinematics[1], u["v"]
         if self.nullspace:
@@ -320,18 +322,38 @@ class JacobianInverse(Block):
         elif self.method == "inverse":
             qdot = _fused_solve(e, J, v, singular=True)
         else:
-            gram = matmul(e, J, JT)
+            tall = self._tall()
+            gram = matmul(e, JT, J) if tall else matmul(e, J, JT)
             if self.method == "dls":
-                k = e.param(self.damping, ())[0]
-                gram = [[e.let(f"{g} + {k} * {k}") if i == j else g for j, g in enumerate(row)]
+                k2 = self._fused_damping(e, gram)
+                gram = [[e.let(f"{g} + {k2}") if i == j else g for j, g in enumerate(row)]
                         for i, row in enumerate(gram)]
-            qdot = matvec(e, JT, _fused_solve(e, gram, v, singular=self.method == "pinv"))
+            solved = _fused_solve(e, gram, matvec(e, JT, v) if tall else v,
+                                  singular=self.method == "pinv")
+            qdot = solved if tall else matvec(e, JT, solved)
         if self.method in ("inverse", "pinv"):
             tol = e.param(np.asarray(self.singular_tol), ())[0]
             e.check(f"{tol} * {tol} * ({dot(qdot, qdot)}) > {dot(v, v)}")
         if self.nullspace:
             qdot = [e.let(f"{a} + {b}") for a, b in zip(qdot0, qdot)]
         return {"qdot": qdot}
+
+    def _tall(self) -> bool:
+        """Whether J# v is (Jᵀ J + k² I)^-1 Jᵀ v (more rows than joints: pinv, the variable
+        damping), rather than Jᵀ (J Jᵀ + k² I)^-1 v."""
+        return self.m > self.robot.n and (self.method == "pinv" or hasattr(self, "threshold"))
+
+    def _fused_damping(self, e, gram) -> str:
+        """k² on scalars: damping², or with a threshold eps _dls_variable's (1 - sigma_min² /
+        eps²) damping² while sigma_min < eps, sigma_min² the smallest eigenvalue of `gram`
+        (the smaller of J Jᵀ and Jᵀ J), as there."""
+        k = e.param(self.damping, ())[0]
+        if not hasattr(self, "threshold"):
+            return e.let(f"{k} * {k}")
+        sigma2 = e.let(f"max({_smallest_eigenvalue(e, gram)}, 0.0)")
+        eps = e.param(self.threshold, ())[0]
+        eps2 = e.let(f"{eps} * {eps}")
+        return e.let(f"(1.0 - {sigma2} / {eps2}) * ({k} * {k}) if {sigma2} < {eps2} else 0.0")
 
     def _checked(self, J, v, qdot):
         """qdot, unless |qdot| > |v| / singular_tol, which proves sigma_min(J) < singular_tol.
@@ -376,13 +398,18 @@ class JacobianInverse(Block):
         return (JT @ np.linalg.solve(J @ JT + self._k2, v[..., None]))[..., 0]
 
     def _dls_variable(self, J, v):
+        """k² from sigma_min², the smallest eigenvalue of the smaller of J Jᵀ and Jᵀ J; with
+        more rows than joints (Jᵀ J + k² I)^-1 Jᵀ v, the same J# v, which stays solvable
+        where k² = 0 (J Jᵀ is singular there: J+ v)."""
         JT = np.swapaxes(J, -1, -2)
-        JJT = J @ JT
-        gram = JJT if self.m <= self.robot.n else JT @ J
+        tall = self._tall()
+        gram = JT @ J if tall else J @ JT
         sigma2 = np.maximum(np.linalg.eigvalsh(gram)[..., 0], 0.0)
         eps2 = self.threshold ** 2
         k2 = np.where(sigma2 < eps2, (1.0 - sigma2 / eps2) * self.damping ** 2, 0.0)
-        damped = JJT + k2[..., None, None] * np.eye(self.m)
+        damped = gram + k2[..., None, None] * np.eye(gram.shape[-1])
+        if tall:
+            return np.linalg.solve(damped, JT @ v[..., None])[..., 0]
         return (JT @ np.linalg.solve(damped, v[..., None]))[..., 0]
 
     def _transpose(self, J, v):
@@ -408,3 +435,30 @@ class JacobianInverse(Block):
     def label(self):
         return {"inverse": "$J^{-1}(q)$", "pinv": "$J^{+}(q)$", "dls": "$J^{*}(q)$\ndamped",
                 "transpose": "$J^{T}(q)$"}[self.method]
+
+
+# --- the smallest eigenvalue on scalars, for the fused variable damping -------------------
+
+def _smallest_eigenvalue(e, A) -> str:
+    """The smallest eigenvalue of a symmetric A of at most 3 rows, in closed form and without
+    branches, for eigvalsh's: 2 x 2 the mean of the diagonal less sqrt(((a - c) / 2)² + b²)
+    (trace and determinant, tr²/4 - det written as that sum of squares: no cancellation);
+    3 x 3 by Smith's trigonometric formula (1961), acos's argument clamped to [-1, 1]."""
+    if len(A) == 1:
+        return A[0][0]
+    if len(A) == 2:
+        (a, b), (_, c) = A
+        half = e.let(f"({a} - {c}) / 2")
+        return e.let(f"({a} + {c}) / 2 - math.sqrt({half} * {half} + {b} * {b})")
+    mean = e.let(f"({A[0][0]} + {A[1][1]} + {A[2][2]}) / 3")
+    B = [[e.let(f"{a} - {mean}") if i == j else a for j, a in enumerate(row)]
+         for i, row in enumerate(A)]                                     # A - mean I
+    squares = " + ".join(f"{B[i][j]} * {B[i][j]}" for i in range(3) for j in range(3))
+    p = e.let(f"math.sqrt(({squares}) / 6)")                             # |B|_F / sqrt 6
+    det = e.let(f"{B[0][0]} * ({B[1][1]} * {B[2][2]} - {B[1][2]} * {B[2][1]}) - "
+                f"{B[0][1]} * ({B[1][0]} * {B[2][2]} - {B[1][2]} * {B[2][0]}) + "
+                f"{B[0][2]} * ({B[1][0]} * {B[2][1]} - {B[1][1]} * {B[2][0]})")
+    cube = e.let(f"{p} * {p} * {p}")
+    r = e.let(f"min(max({det} / (2 * {cube}), -1.0), 1.0) if {cube} > 0.0 else 0.0")
+    cosine = e.let(f"math.cos(math.acos({r}) / 3 + 2 * math.pi / 3)")   # of the smallest
+    return e.let(f"{mean} + 2 * {p} * {cosine}")
