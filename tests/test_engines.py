@@ -18,7 +18,7 @@ import yaml
 from click.testing import CliRunner
 
 import blocksim
-from blocksim.backends import engine, fused, modules
+from blocksim.backends import engine, modules, stage
 from blocksim.backends.emit import Emitter
 from blocksim.backends.engine import EngineWarning
 from blocksim.backends.fused import Program
@@ -322,7 +322,7 @@ def test_each_generated_function_compiles_once(cache):
 def test_a_stage_cut_into_parts_runs_as_the_numpy_engine(cache, monkeypatch, path):
     """Parts of a few lines each, the signals between them kept in the scratch array."""
     pytest.importorskip("numba")
-    monkeypatch.setattr(fused, "PART", 8)
+    monkeypatch.setattr(stage, "PART", 8)
     diagram = blocksim.load(path)
     program = engine._program(diagram, "rk4", diagram.signals)
     assert "stage_part3(" in program.source

@@ -15,11 +15,10 @@ arrays the compiled code reads, so one module serves every value of them, and nu
 cache serves later processes.
 
 Compile time, about linear in the number of blocks on the way: numba's grows faster than
-the length of one function, so a long stage is cut into parts of about PART lines, each its
-own function, and a signal computed in one part and read in a later one crosses in a scratch
-array of slots (S); the code branches only where a held output may change at a hit; no call
-passes a constant (numba compiles a function anew for every constant argument) or more than
-30 arguments (CPython passes those as a tuple, which numba cannot compile).
+the length of one function, so a long stage is cut into parts (blocksim.backends.stage); the
+code branches only where a held output may change at a hit; no call passes a constant (numba
+compiles a function anew for every constant argument) or more than 30 arguments (CPython
+passes those as a tuple, which numba cannot compile).
 
 The generated source holds only names we make up, slot numbers, shapes and the tableau's
 numbers: nothing of the diagram file. A variant whose step fails in any way (a block's check,
@@ -42,10 +41,10 @@ from ..solvers import TABLEAUX
 from . import lanes
 from .emit import Emitter
 from .modules import load, status
+from .stage import Parts, elements, too_long
 
 WORK = 1 << 20   # variant-steps per compiled call: progress, interrupts and tables go by these
                  # (each call waits for its slowest thread: on a busy machine, milliseconds)
-PART = 250       # lines of one generated function before the stage is cut into parts
 INLINE = 150     # lines of a stage numba inlines into the loop: faster steps, but each copy
                  # costs compile time
 WIDE = 150       # lines of a stage at most written for four variants a call (lanes): numba's
@@ -96,11 +95,11 @@ class Program:
             self.discrete[step.name], width = width, width + hits.sizes[step.name]
         self.slots, width = {}, 0  # slot -> its first element in S, the scratch of signals
         for s in plan.signals:
-            self.slots[s.slot], width = width, width + _size(s.shape)
+            self.slots[s.slot], width = width, width + elements(s.shape)
         self.scratch = width
         self.logs, width = {}, 0  # slot -> its first element in L, the log
         for s in self.logged:
-            self.logs[s.slot], width = width, width + _size(s.shape)
+            self.logs[s.slot], width = width, width + elements(s.shape)
         self.log_width = width
         steps = [*self.staged, *plan.path, *plan.stateful, *self.late, *self.hit_steps]
         need = {k for s in steps for _, k in s.inputs}
@@ -109,10 +108,10 @@ class Program:
         self.tables, widths = {}, [0, 0]  # slot -> "T[r, " or "U[j, r, ", its first element
         for k in self.looked_up:
             self.tables[k] = ("U[j, r, " if k in swept else "T[r, ", widths[k in swept])
-            widths[k in swept] += _size(plan.signals[k].shape)
+            widths[k in swept] += elements(plan.signals[k].shape)
         self.table_widths = tuple(widths)
         self.source, self.lines, arrays = self._generate(cut=False)
-        if self.lines > PART:
+        if too_long(self.lines):
             self.source, self.lines, arrays = self._generate(cut=True)
         self.P, self.Q = arrays["P"], arrays["Q"]
 
@@ -123,7 +122,7 @@ class Program:
         plan, probe = self.plan, Emitter(self.plan.batch)
         staged = [s for s in plan.timed if any(k in swept for _, k in s.outputs)
                   and bound(s.block.fused, s.sig)(probe, None, {
-                      port: [f"u{m}" for m in range(_size(plan.signals[k].shape))]
+                      port: [f"u{m}" for m in range(elements(plan.signals[k].shape))]
                       for port, k in s.inputs}) is not None]
         hit_reads = {k for s in self.hit_steps for _, k in s.inputs}
         while True:
@@ -136,14 +135,14 @@ class Program:
 
     def _generate(self, cut: bool):
         """The module's source, the lines of its stage and hit, and the parameter arrays;
-        `cut`: into parts of about PART lines."""
+        `cut`: into parts (blocksim.backends.stage)."""
         e = Emitter(self.plan.batch)
-        stage = _Parts(e, self, "stage", STAGE, PARTS)
+        stage = Parts(e, self, "stage", STAGE, PARTS)
         body, log = stage.write([[("out", s) for s in [*self.staged, *self.plan.path]] +
                                  [("rate", s) for s in self.plan.stateful],
                                  [("out", s) for s in self.late] +
                                  [("log", s) for s in self.logged]], cut)
-        hit = _Parts(e, self, "hit", HIT, HIT, [f"g{n} = G[{n}]"
+        hit = Parts(e, self, "hit", HIT, HIT, [f"g{n} = G[{n}]"
                                                 for n in range(len(self.hits.rates))])
         held, = (hit.write([[("hit", s) for s in self.hit_steps] +
                             [("update", s) for s in self.hits.discrete]], cut)
@@ -366,7 +365,7 @@ class Program:
                 swept = array.startswith("U")
                 axes = plan.batch if swept else (1,) * len(plan.batch)
                 value = np.broadcast_to(scratch[k], (len(times),) + axes + shape)
-                size = _size(shape)
+                size = elements(shape)
                 if swept:
                     U[..., start:start + size] = value.reshape(
                         len(times), self.variants, size).transpose(1, 0, 2)
@@ -390,174 +389,13 @@ class Program:
         for s in traces.signals:
             if s.slot in self.logs:
                 start = self.logs[s.slot]
-                arrays.append(log[..., start:start + _size(s.shape)].reshape(shape + s.shape))
+                arrays.append(log[..., start:start + elements(s.shape)].reshape(shape + s.shape))
                 continue
             column = np.array(next(timed))
             if not np.isfinite(column[:count]).all():
                 raise SimulationError(f"signal '{s.name}' is not finite", block=s.block)
             arrays.append(column)
         traces.adopt(arrays, count)
-
-
-class _Parts:
-    """One generated function's straight-line code, from the blocks' fused forms; cut (when
-    `cut`) into parts of about PART lines, each a function `<name>_part<n>` of the same
-    arguments, the values a later part reads kept in the scratch array S."""
-
-    def __init__(self, e: Emitter, program: Program, name: str, arguments: str, parts: str,
-                 header=()):
-        self.e, self.program, self.name, self.arguments = e, program, name, arguments
-        self.part_arguments = parts         # the parts' arguments (the function's, but `log`)
-        self.header = list(header)          # the first lines of the function and its parts
-        self.parts: list[list[str]] = []    # the parts' lines
-        self.here: dict[int, list[str]] = {}  # slot -> its element names in this function
-        self.stored: set[int] = set()       # slots kept in S
-        self.count = 0                      # names made up here (h0, h1, ...)
-        self.wide = False                   # written for four variants a call (lanes)
-
-    def write(self, sections, cut: bool) -> list[list[str]]:
-        """The body of each of `sections` (lists of (kind, step or signal)): "out" a step's
-        outputs, "rate" its derivative into s[j, q], "log" a signal into the log, "hit" a step
-        at a hit, "update" its discrete state. Each body is the code itself, or (`cut`) the
-        calls of its parts, a new part at least for every section."""
-        items = [(n, kind, item) for n, section in enumerate(sections) for kind, item in section]
-        reads = [self._reads(kind, item) for _, kind, item in items]
-        bodies: list[list[str]] = [[] for _ in sections]
-        finite, done = False, 0
-        for index, (n, kind, item) in enumerate(items):
-            getattr(self, f"_{kind}")(item)
-            finite |= kind == "log"
-            end = index + 1 == len(items) or items[index + 1][0] != n
-            if end or (cut and len(self.e.lines) >= PART):
-                if finite:
-                    self.e.lines.append("ok = ok & math.isfinite(f)")
-                    finite = False
-                if cut:
-                    bodies[n].append(self._cut(set().union(*reads[index + 1:])))
-                elif end:
-                    bodies[n], done = self.e.lines[done:], len(self.e.lines)
-        if not cut:
-            self.e.function()
-        return [[f"    {line}" for line in body] for body in bodies]
-
-    def functions(self) -> list[str]:
-        """The parts as njit functions."""
-        return [line for n, lines in enumerate(self.parts) for line in self.function(
-            [f"    {line}" for line in lines], name=f"{self.name}_part{n}")]
-
-    def function(self, body, tail=(), inline="never", name=None) -> list[str]:
-        """The njit function `name` (a part; stage() or hit() by default) of `body`, `tail`;
-        for the lanes j .. j+3 when `wide` (blocksim.backends.lanes)."""
-        arguments = self.part_arguments if name else self.arguments
-        code = [*(f"    {line}" for line in self.header), *body, *(f"    {line}" for line in tail)]
-        if self.wide:
-            code = lanes.widen(code, "x.shape[0] - 1")
-        return [f"@njit(cache=True, error_model=\"numpy\", inline={inline!r})", f"def {name or self.name}({arguments}):",
-                "    ok = True", "    f = 0.0", *code, "    return ok", ""]
-
-    def _cut(self, later: set) -> str:
-        """End this part, the slots computed here that `later` reads kept in S; its call."""
-        e, slots = self.e, self.program.slots
-        for k, names in self.here.items():
-            if k in later and k not in self.stored and k not in self.program.hits.columns \
-                    and k not in self.program.tables:
-                e.lines += [f"S[j, {slots[k] + m}] = {name}" for m, name in enumerate(names)]
-                self.stored.add(k)
-        self.parts.append(e.function())
-        self.here = {}
-        return f"ok &= {self.name}_part{len(self.parts) - 1}({self.part_arguments})"
-
-    def read(self, k) -> list[str]:
-        """The element names of slot k here: computed in this function, or read from the held
-        outputs (W), the tables of time alone (T, U) or the scratch (S)."""
-        if k not in self.here:
-            program, let = self.program, self.e.let
-            size = _size(program.plan.signals[k].shape)
-            if k in program.hits.columns:
-                columns = program.hits.columns[k][0]
-                self.here[k] = [let(f"W[j, {m}]") for m in range(columns.start, columns.stop)]
-            elif k in program.tables:
-                array, start = program.tables[k]
-                self.here[k] = [let(f"{array}{start + m}]") for m in range(size)]
-            elif k in self.stored:
-                self.here[k] = [let(f"S[j, {program.slots[k] + m}]") for m in range(size)]
-            else:
-                raise KeyError(f"slot {k} is read before it is computed")
-        return self.here[k]
-
-    def _reads(self, kind, item) -> set:
-        if kind == "log":
-            return {item.slot}
-        if kind in ("out", "hit") and not item.block.feedthrough:
-            return set()
-        return {k for _, k in item.inputs}
-
-    def _state(self, step) -> list[str] | None:
-        """The names of the step's state: its continuous state (x), or its discrete one (Z)."""
-        if step.name in self.program.discrete:
-            start = self.program.discrete[step.name]
-            return [self.e.let(f"Z[j, {start + m}]")
-                    for m in range(self.program.hits.sizes[step.name])]
-        if step.state is None:
-            return None
-        return [self.e.let(f"x[j, {m}]") for m in range(step.state.start, step.state.stop)]
-
-    def _out(self, step) -> None:
-        u = {port: self.read(k) for port, k in step.inputs} if step.block.feedthrough else {}
-        out = bound(step.block.fused, step.sig)(self.e, self._state(step), u)
-        if out is None:
-            raise self.program.unfused(step)
-        for port, k in step.outputs:
-            self.here[k] = list(out[port])
-
-    def _rate(self, step) -> None:
-        u = {port: self.read(k) for port, k in step.inputs}
-        rate = bound(step.block.fused_derivative, step.sig)(self.e, self._state(step), u)
-        if rate is None:
-            raise self.program.unfused(step)
-        self.e.lines += [f"s[j, q, {step.state.start + m}] = {value}"
-                         for m, value in enumerate(rate)]
-
-    def _log(self, signal) -> None:
-        start = self.program.logs[signal.slot]
-        for m, name in enumerate(self.read(signal.slot)):
-            self.e.lines += [f"L[j, i, {start + m}] = {name}", f"f = f + 0.0 * {name}"]
-
-    def _hit(self, step) -> None:
-        """A step at a hit: one without a sample time as always; one with, its new outputs
-        kept in W where its rate hits (flag g<rate>), and read back (new or held) after."""
-        if step.name in self.program.timed:
-            return
-        self._out(step)
-        if step.block.sample_time is None:
-            return
-        flag = f"g{self.program.hits.group[step.name]}"
-        for _, k in step.outputs:
-            columns = range(*self.program.hits.columns[k][0].indices(self.program.hits.width))
-            self.e.lines.append(f"if {flag}:")
-            self.e.lines += [f"    W[j, {m}] = {name}" for m, name in zip(columns, self.here[k])]
-            self.here[k] = [self._fresh(f"W[j, {m}]") for m in columns]
-
-    def _update(self, step) -> None:
-        """A discrete state's next value, kept in Z where the block's rate hits."""
-        u = {port: self.read(k) for port, k in step.inputs}
-        new = bound(step.block.fused_update, step.sig)(self.e, self._state(step), u)
-        if new is None:
-            raise self.program.unfused(step)
-        start = self.program.discrete[step.name]
-        self.e.lines.append(f"if g{self.program.hits.group[step.name]}:")
-        self.e.lines += [f"    Z[j, {start + m}] = {value}" for m, value in enumerate(new)]
-
-    def _fresh(self, expression: str) -> str:
-        """A new name for `expression`, never shared (it is read after a write)."""
-        name = f"h{self.count}"
-        self.count += 1
-        self.e.lines.append(f"{name} = {expression}")
-        return name
-
-
-def _size(shape) -> int:
-    return max(1, math.prod(shape))
 
 
 __all__ = ["Program"]
