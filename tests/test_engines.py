@@ -30,11 +30,13 @@ from blocksim.solvers import StiffWarning
 from conftest import LECTURE, ROOT
 
 ROBOTS = {
+    "one": {"model": "planar", "links": [1.3]},
     "arm": {"model": "planar", "links": [1.0, 0.8]},
     "arm3": {"model": "planar", "links": [1.0, 0.8, 0.5]},
     "heavy": {"model": "planar", "links": [1.0, 0.8], "masses": [1.2, 0.7]},
     "ur5": {"model": "ur5"},
     "puma": {"model": "puma560"},
+    "scara": {"model": "scara"},
 }
 Q2, Q3, Q6 = {"q": (2,)}, {"q": (3,)}, {"q": (6,)}
 EXAMPLES = {  # type: [(parameters, {input: shape}), ...]

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 from conftest import ROOT
-from test_engines import assert_close, named
+from test_engines import ROBOTS, assert_close, made, named
 from test_fused_blocks import assert_fused_as_numpy
 
 import blocksim
@@ -19,13 +19,6 @@ from blocksim.framework.block import bound
 from blocksim.library.robot import _smallest_eigenvalue
 from blocksim.robotics.entries import make_robot
 
-ROBOTS = {
-    "one": {"model": "planar", "links": [1.3]},
-    "arm": {"model": "planar", "links": [1.0, 0.8]},
-    "arm3": {"model": "planar", "links": [1.0, 0.8, 0.5]},
-    "scara": {"model": "scara"},
-    "ur5": {"model": "ur5"},
-}
 RNG = np.random.default_rng(29)
 
 
@@ -36,17 +29,6 @@ def model(name):
 def sizes(name, task):
     """(n, m): the joints of robot `name` and the components of its `task`."""
     return model(name).n, model(name).task_size(task)
-
-
-def made(type_name, params, inputs):
-    """The block and its Signature, built as a diagram file builds it (inputs from Constants)."""
-    blocks = {"b": {"type": type_name, **params}}
-    for port, shape in inputs.items():
-        blocks[f"in_{port}"] = {"type": "Constant", "value": np.zeros(shape).tolist()}
-    diagram = blocksim.load({"robots": ROBOTS, "blocks": blocks,
-                             "wires": [f"in_{port} -> b.{port}" for port in inputs],
-                             "simulation": {"t_final": 1.0, "dt": 0.01}})
-    return diagram.blocks["b"], diagram.signatures["b"]
 
 
 def fused_values(block, sig, inputs):
