@@ -111,3 +111,22 @@ def test_a_sweep_on_three_threads_equals_it_on_one_to_the_bit(monkeypatch):
         runs.append(diagram.run(set=sweep, engine="fused", t_final=0.5))
     for name in runs[0].names:
         np.testing.assert_array_equal(runs[1][name], runs[0][name], err_msg=name)
+
+
+@vector
+def test_a_module_of_four_lanes_compiles_with_the_slp_vectorizer(tmp_path, monkeypatch):
+    """Its lanes' arithmetic in packed AVX instructions (four doubles in a ymm register);
+    numba's global setting as it was, after."""
+    from numba.core import config
+
+    from blocksim.backends import modules
+    monkeypatch.setenv("BLOCKSIM_CACHE", str(tmp_path))  # compiled here, not loaded
+    monkeypatch.setattr(modules, "_MODULES", {})
+    was = config.SLP_VECTORIZE
+    swept = blocksim.load(TASK).run(set={"gamma.gain": np.linspace(1.0, 20.0, 8)},
+                                    engine="fused", t_final=0.01)
+    program, = swept.diagram._programs.values()
+    run = modules.load(program.source).run
+    packed = [line for line in run.inspect_asm(run.signatures[0]).splitlines()
+              if any(f"{op}pd" in line for op in ("vmul", "vadd", "vsub", "vdiv")) and "ymm" in line]
+    assert packed and config.SLP_VECTORIZE == was

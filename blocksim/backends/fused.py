@@ -152,7 +152,8 @@ class Program:
                                      and lanes.pays(body + log)) else 1
         stage.wide = self.width > 1
         code = ["import math", "import numpy as np", "from numba import njit",
-                *(["from blocksim.backends.lanes import sin4, cos4"] if stage.wide else []), "",
+                *(["from blocksim.backends.lanes import sin4, cos4  # compiled with numba's SLP "
+                   "vectorizer on (lanes.vectorizing)"] if stage.wide else []), "",
                 *stage.functions(), *hit.functions(),
                 *stage.function(body, ["if log:", *(log or ["    pass"])],
                                 "always" if lines <= INLINE else "never")]
@@ -270,8 +271,11 @@ class Program:
         """Compile the module (or load it from numba's cache) by a run of no steps; whatever
         numba raises comes through (the caller falls back to the numpy engine)."""
         grid = settings.grid()
-        self._call(load(self.source).run, grid, 0, 0, 1, 0, 0, False,
-                   np.zeros((self.variants, 0, self.log_width)), self._memory(grid, settings.dt))
+        run = load(self.source).run
+        with lanes.vectorizing(self.width > 1):
+            self._call(run, grid, 0, 0, 1, 0, 0, False,
+                       np.zeros((self.variants, 0, self.log_width)),
+                       self._memory(grid, settings.dt))
 
     def run(self, settings, traces, progress=None) -> None:
         """Fill `traces`; SimulationError (the caller then runs the numpy loop) when a variant

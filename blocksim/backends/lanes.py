@@ -15,6 +15,7 @@ variant of a sweep agrees with its single run to 1e-12, not to the bit.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import platform
 import re
@@ -50,14 +51,14 @@ def pays(lines: list[str]) -> bool:
 
 
 def widen(lines: list[str], bound: str) -> list[str]:
-    """The lines of a function's body for the lanes j .. j+WIDTH-1 (j + l at most `bound`,
+    """The lines of a function's body for the lanes j .. j+WIDTH-1 (j + k at most `bound`,
     the last variant); their branches are on no lane's value (`pays`). A line that reads no
     lane's value (a parameter shared by all, a table of time) is written once."""
-    out = [f"    j_{l} = min(j + {l}, {bound})" for l in range(WIDTH)]
+    out = [f"    j_{k} = min(j + {k}, {bound})" for k in range(WIDTH)]
     shared: set[str] = set()  # names whose value is the same in every lane
 
-    def lane(code: str, l: int) -> str:
-        return _NAME.sub(lambda m: m[1] if m[1] in shared else f"{m[1]}_{l}", code)
+    def lane(code: str, k: int) -> str:
+        return _NAME.sub(lambda m: m[1] if m[1] in shared else f"{m[1]}_{k}", code)
 
     for line in lines:
         trig = _TRIG.match(line)
@@ -69,12 +70,26 @@ def widen(lines: list[str], bound: str) -> list[str]:
                 shared.add(target)
         elif trig and _balanced(trig[4]):
             indent, name, function, argument = trig.groups()
-            names = ", ".join(lane(name, l) for l in range(WIDTH))
-            values = ", ".join(lane(argument, l) for l in range(WIDTH))
+            names = ", ".join(lane(name, k) for k in range(WIDTH))
+            values = ", ".join(lane(argument, k) for k in range(WIDTH))
             out.append(f"{indent}{names} = {function}4({values})")
         else:
-            out += [lane(line, l) for l in range(WIDTH)]
+            out += [lane(line, k) for k in range(WIDTH)]
     return out
+
+
+@contextlib.contextmanager
+def vectorizing(wide: bool):
+    """numba's SLP vectorizer on (it is off by default) while a module of four lanes
+    compiles: it does the lanes' arithmetic as one vector's, 1.2x faster (measured on the
+    1000-gain sweep); the setting is numba's global, put back after."""
+    from numba.core import config
+    was = config.SLP_VECTORIZE
+    config.SLP_VECTORIZE = 1 if wide else was
+    try:
+        yield
+    finally:
+        config.SLP_VECTORIZE = was
 
 
 def _balanced(code: str) -> bool:
