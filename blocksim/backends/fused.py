@@ -86,8 +86,7 @@ class Program:
                 fed.add(step.name)
                 need.update(k for _, k in step.inputs)
         path = {s.name for s in [*plan.path, *self.staged]}  # the late steps: fed, off the
-        self.late = [s for s in plan.steps  # path, with outputs
-                     if s.name in fed - path and s.block.outputs]
+        self.late = [s for s in plan.steps if s.name in fed - path and s.block.outputs]  # way
         self.size = plan.x0.shape[-1]
         self.variants = max(1, math.prod(plan.batch))
         self.discrete, width = {}, 0  # block -> the first column of its discrete state in Z
@@ -143,7 +142,7 @@ class Program:
                                  [("out", s) for s in self.late] +
                                  [("log", s) for s in self.logged]], cut)
         hit = Parts(e, self, "hit", HIT, HIT, [f"g{n} = G[{n}]"
-                                                for n in range(len(self.hits.rates))])
+                                               for n in range(len(self.hits.rates))])
         held, = (hit.write([[("hit", s) for s in self.hit_steps] +
                             [("update", s) for s in self.hits.discrete]], cut)
                  if self.hits.rates else [[]])

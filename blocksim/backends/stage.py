@@ -72,7 +72,8 @@ class Parts:
         code = [*(f"    {line}" for line in self.header), *body, *(f"    {line}" for line in tail)]
         if self.wide:
             code = lanes.widen(code, "x.shape[0] - 1")
-        return [f"@njit(cache=True, error_model=\"numpy\", inline={inline!r})", f"def {name or self.name}({arguments}):",
+        return [f"@njit(cache=True, error_model=\"numpy\", inline={inline!r})",
+                f"def {name or self.name}({arguments}):",
                 "    ok = True", "    f = 0.0", *code, "    return ok", ""]
 
     def _cut(self, later: set) -> str:
