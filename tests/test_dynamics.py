@@ -17,7 +17,7 @@ from blocksim.backends.emit import Emitter
 from blocksim.errors import ParameterError
 from blocksim.library import CATALOGUE
 from blocksim.robotics.dynamics import Inertials
-from blocksim.robotics.robots import DH
+from blocksim.robotics.serial import DH
 from blocksim.robotics.entries import make_robot
 from blocksim.robotics.rotations import transform
 

@@ -17,7 +17,7 @@ import blocksim
 from blocksim.backends.emit import Emitter
 from blocksim.robotics.entries import make_robot
 from blocksim.robotics.presets import preset
-from blocksim.robotics.robots import Chain
+from blocksim.robotics.serial import Chain
 from blocksim.robotics.rotations import (
     fused_rotation_vector,
     rotation_matrix,

@@ -11,7 +11,7 @@ import blocksim
 from blocksim.backends.emit import Emitter
 from blocksim.backends.fused import Program
 from blocksim.robotics.presets import PRESETS, preset
-from blocksim.robotics.robots import DH
+from blocksim.robotics.serial import DH
 from blocksim.robotics.entries import make_robot
 from blocksim.robotics.rotations import transform
 

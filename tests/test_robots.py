@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 
 from blocksim.errors import ParameterError
 from blocksim.robotics.presets import PRESETS
-from blocksim.robotics.robots import DH, Planar
+from blocksim.robotics.robots import Planar
+from blocksim.robotics.serial import DH
 from blocksim.robotics.entries import make_robot
 from blocksim.robotics.rotations import (cross, quaternion_error, quaternion_from_rotation, quaternion_from_vector,
                                 quaternion_multiply, rotation_error, rotation_matrix, rotation_vector,

@@ -25,7 +25,8 @@ ROLES = ("robot", "robot_dynamics")   # the robot blocks: their output q is the 
 
 def arms(diagram) -> list[str]:
     """The robot blocks of planar and spatial arms; DiagramError when there are none."""
-    from ..robotics.robots import Planar, Serial
+    from ..robotics.robots import Planar
+    from ..robotics.serial import Serial
     found = [name for name, block in diagram.blocks.items()
              if any(role in block.roles for role in ROLES)
              and isinstance(block.robot, (Planar, Serial))]

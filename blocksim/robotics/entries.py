@@ -17,8 +17,9 @@ from ..errors import BlocksimError, ParameterError
 from . import urdf
 from .dynamics import Inertials
 from .presets import PRESETS, preset, tensor
-from .robots import DH, TASKS, Chain, Planar, Robot, _choice_hint
+from .robots import TASKS, Planar, Robot, _choice_hint
 from .rotations import transform
+from .serial import DH, Chain
 
 
 def _numbers(spec: dict, key: str, evaluate, shape=None, what: str = "", param: str = "") -> np.ndarray:

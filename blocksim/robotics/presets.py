@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from .dynamics import Inertials
-from .robots import DH
 from .rotations import transform
+from .serial import DH
 
 __all__ = ["PRESETS", "preset", "tensor"]
 

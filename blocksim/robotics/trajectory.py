@@ -20,42 +20,12 @@ import numpy as np
 
 from ..errors import ParameterError
 from .rotations import quaternion_from_vector, quaternion_multiply, vector_from_quaternion
+from .scalars import Expression, names_of
 
 
 def _clip(x, low, high):
     """np.clip without its overhead (this runs in the hot loop)."""
     return np.minimum(np.maximum(x, low), high)
-
-
-def _names(e, value) -> list[str]:
-    """A profile's value on scalars (blocksim.backends.emit): per variant where it has the
-    sweep's axes in front, as a batched profile's values all have."""
-    shape = np.shape(value)
-    batched = e.batch and shape[:len(e.batch)] == e.batch
-    return e.param(value, shape[len(e.batch):] if batched else shape)
-
-
-class _Name:
-    """An expression on names, made by the arithmetic that works on arrays: a shape function
-    given a _Name writes its own formula as code for the fused engine."""
-
-    def __init__(self, code: str):
-        self.code = code
-
-    def __str__(self) -> str:
-        return self.code
-
-    def _apply(self, operator: str, other, mirrored: bool = False) -> "_Name":
-        a, b = (other, self) if mirrored else (self, other)
-        return _Name(f"({a} {operator} {b})")
-
-    def __add__(self, other): return self._apply("+", other)
-    def __radd__(self, other): return self._apply("+", other, True)
-    def __sub__(self, other): return self._apply("-", other)
-    def __rsub__(self, other): return self._apply("-", other, True)
-    def __mul__(self, other): return self._apply("*", other)
-    def __rmul__(self, other): return self._apply("*", other, True)
-    def __pow__(self, other): return self._apply("**", other)
 
 
 def _column(t) -> np.ndarray:
@@ -138,7 +108,7 @@ class Setpoint(Profile):
         return self.value + zero, zero, zero
 
     def fused(self, e, t):
-        return _names(e, self.value), ["0.0"] * self.size, ["0.0"] * self.size
+        return names_of(e, self.value), ["0.0"] * self.size, ["0.0"] * self.size
 
 
 class Sine(Profile):
@@ -161,7 +131,7 @@ class Sine(Profile):
 
     def fused(self, e, t):
         pos, vel, acc = [], [], []
-        for offset, amplitude, omega, phase, velocity, omega2 in zip(*(_names(e, v) for v in (
+        for offset, amplitude, omega, phase, velocity, omega2 in zip(*(names_of(e, v) for v in (
                 self.offset, self.amplitude, self.omega, self.phase, self._velocity,
                 self._omega2))):
             angle = e.let(f"{omega} * {t} + {phase}")
@@ -200,8 +170,8 @@ class Circle(Profile):
         return self.center + radial, self.omega * tangent, -self._omega2 * radial
 
     def fused(self, e, t):
-        center = _names(e, self.center)
-        (omega,), (phase,), (radius,), (omega2,) = (_names(e, v) for v in (
+        center = names_of(e, self.center)
+        (omega,), (phase,), (radius,), (omega2,) = (names_of(e, v) for v in (
             self.omega, self.phase, self.radius, self._omega2))
         angle = e.let(f"{omega} * {t} + {phase}")
         x = e.let(f"{radius} * {e.let(f'math.cos({angle})')}")
@@ -238,14 +208,14 @@ class _RestToRest(Profile):
                 self._acceleration * (h2 * moving))
 
     def fused(self, e, t):
-        (duration,) = _names(e, self.duration)
+        (duration,) = names_of(e, self.duration)
         moving = e.let(f"(1.0 if {t} >= 0.0 and {t} < {duration} else 0.0)")
         s = e.let(f"min(max({t} / {duration}, 0.0), 1.0)")
-        h, h1, h2 = (e.let(str(f)) for f in self.shape(_Name(s)))
-        return ([e.let(f"{a} + {d} * {h}") for a, d in zip(_names(e, self.start),
-                                                          _names(e, self._delta))],
-                [e.let(f"{v} * ({h1} * {moving})") for v in _names(e, self._velocity)],
-                [e.let(f"{a} * ({h2} * {moving})") for a in _names(e, self._acceleration)])
+        h, h1, h2 = (e.let(str(f)) for f in self.shape(Expression(s)))
+        return ([e.let(f"{a} + {d} * {h}") for a, d in zip(names_of(e, self.start),
+                                                          names_of(e, self._delta))],
+                [e.let(f"{v} * ({h1} * {moving})") for v in names_of(e, self._velocity)],
+                [e.let(f"{a} * ({h2} * {moving})") for a in names_of(e, self._acceleration)])
 
 
 class Line(_RestToRest):
@@ -330,7 +300,7 @@ class Trapezoid(Profile):
                 self._acceleration * speeding)
 
     def fused(self, e, t):
-        (blend,), (end,), (cruise,) = (_names(e, v) for v in (self.blend, self.duration,
+        (blend,), (end,), (cruise,) = (names_of(e, v) for v in (self.blend, self.duration,
                                                               self._cruise))
         a = e.let(f"min(max({t}, 0.0), {blend})")
         b = e.let(f"min(max({t} - {cruise}, 0.0), {blend})")
@@ -338,9 +308,9 @@ class Trapezoid(Profile):
                        f"{end}) - {blend}")
         speeding = e.let(f"(1.0 if {t} >= 0.0 and {t} < {blend} else 0.0) - "
                          f"(1.0 if {t} >= {cruise} and {t} < {end} else 0.0)")
-        acceleration = _names(e, self._acceleration)
-        return ([e.let(f"{p} + {v} * {travel}") for p, v in zip(_names(e, self.start),
-                                                               _names(e, self._velocity))],
+        acceleration = names_of(e, self._acceleration)
+        return ([e.let(f"{p} + {v} * {travel}") for p, v in zip(names_of(e, self.start),
+                                                               names_of(e, self._velocity))],
                 [e.let(f"{c} * ({a} - {b})") for c in acceleration],
                 [e.let(f"{c} * {speeding}") for c in acceleration])
 

@@ -33,7 +33,7 @@ _DECLARATION = re.compile(r"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
 
 @dataclass(frozen=True)
 class Description:
-    """The chain from `base` to `tip`: as blocksim.robotics.robots.Chain takes it."""
+    """The chain from `base` to `tip`: as blocksim.robotics.serial.Chain takes it."""
 
     name: str
     joints: str
