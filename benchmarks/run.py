@@ -141,12 +141,13 @@ print("sweep", time.perf_counter() - started, result.engine)
 """
 LOOP = """
 import warnings
-from blocksim.backends import engine
+from blocksim.backends import engine, modules
+compiler = "native" if modules.native() else "numba"
 diagram = blocksim.load(loop({gains}, t_final=1.0))
 started = time.perf_counter()
 program = engine._program(diagram, "rk4", diagram.signals)
 print("generate", time.perf_counter() - started, program.lines)
-if program.lines <= engine.MAX_LINES:
+if program.lines <= engine.MAX_LINES[compiler]:
     import numba
     started = time.perf_counter()
     program.compile(diagram.settings)
@@ -157,7 +158,7 @@ if program.lines <= engine.MAX_LINES:
 started = time.perf_counter()
 numpy = diagram.run(engine="numpy")
 print("numpy", time.perf_counter() - started)
-if program.lines <= engine.MAX_LINES:
+if program.lines <= engine.MAX_LINES[compiler]:
     print("gap", max(float(np.abs(fused[n] - numpy[n]).max()) for n in numpy.names))
 """
 

@@ -7,6 +7,7 @@ gives them, and the shape of each input); a new block without one fails here. An
 whose fused form is None (a case the type does not fuse) is skipped.
 """
 
+import collections
 import json
 import math
 import re
@@ -16,12 +17,14 @@ import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
+from llvmlite import ir
 
 import blocksim
-from blocksim.backends import engine, modules, stage
+from blocksim.backends import engine, modules, native, stage
 from blocksim.backends.emit import Emitter
 from blocksim.backends.engine import EngineWarning
 from blocksim.backends.fused import Program
+from blocksim.backends.lowering import Lowering
 from blocksim.cli import main
 from blocksim.errors import DiagramError
 from blocksim.framework.block import Block, bound
@@ -38,6 +41,7 @@ ROBOTS = {
     "puma": {"model": "puma560"},
     "scara": {"model": "scara"},
 }
+COMPILERS = ["native", "numba"]  # blocksim.backends.modules: $BLOCKSIM_COMPILER
 Q2, Q3, Q6 = {"q": (2,)}, {"q": (3,)}, {"q": (6,)}
 EXAMPLES = {  # type: [(parameters, {input: shape}), ...]
     "Sum": [({"signs": "+-+"}, {"in1": (2,), "in2": (2,), "in3": (2,)}),
@@ -233,20 +237,26 @@ def test_auto_without_numba_or_a_fused_form_or_a_fixed_step_runs_numpy(cache, mo
     assert diagram.run(t_final=60, signals=["jinv.qdot"]).engine == "numpy"
     assert blocksim.load(TASK).run(t_final=5, solver="rk45").engine == "numpy"
     monkeypatch.setitem(sys.modules, "numba", None)
-    monkeypatch.setattr(engine.importlib.util, "find_spec", lambda name: None)
+    monkeypatch.setattr(modules.importlib.util, "find_spec", lambda name: None)
     assert blocksim.load(TASK).run(t_final=60).engine == "numpy"
 
 
-def test_a_diagram_too_large_for_the_compiler_runs_in_numpy_with_a_warning(cache):
-    pytest.importorskip("numba")
+@pytest.mark.parametrize("compiler, gains, limit", [("native", 4000, 20000),
+                                                    ("numba", 1000, 4000)])
+def test_a_diagram_too_large_for_the_compiler_runs_in_numpy_with_a_warning(cache, monkeypatch,
+                                                                          compiler, gains,
+                                                                          limit):
+    pytest.importorskip("llvmlite" if compiler == "native" else "numba")
+    monkeypatch.setenv("BLOCKSIM_COMPILER", compiler)
     blocks = {"x": {"type": "Integrator", "x0": [1.0]},
-              **{f"g{i}": {"type": "Gain", "gain": -1.0 if i == 0 else 1.0} for i in range(1000)}}
-    wires = ["x -> g0", *(f"g{i} -> g{i + 1}" for i in range(999)), "g999 -> x"]
+              **{f"g{i}": {"type": "Gain", "gain": -1.0 if i == 0 else 1.0}
+                 for i in range(gains)}}
+    wires = ["x -> g0", *(f"g{i} -> g{i + 1}" for i in range(gains - 1)), f"g{gains - 1} -> x"]
     diagram = blocksim.load({"blocks": blocks, "wires": wires,
                              "simulation": {"t_final": 0.002, "dt": 0.001}})
     with pytest.warns(EngineWarning, match=r"the fused engine does not compile this diagram: "
-                                           r"its stage has \d+ lines \(at most 4000\); the numpy "
-                                           "engine runs it"):
+                                           rf"its stage has \d+ lines \(at most {limit}\); the "
+                                           "numpy engine runs it"):
         result = diagram.run(engine="fused")
     assert result.engine == "numpy"
     np.testing.assert_allclose(result["x.out"][-1], [np.exp(-0.002)], rtol=1e-12)
@@ -306,24 +316,38 @@ def test_a_stiff_run_warns_through_python_warnings_once():
     assert len(caught) == 1 and caught[0].message.time < 0.001
 
 
-def test_each_generated_function_compiles_once(cache):
+def compiled(program) -> dict:
+    """Each generated function's number of compiled forms (one for each set of argument
+    types it was called with), by the compiler in use."""
+    module = modules.load(program.source)
+    if isinstance(module, native.Module):
+        signature, = module.run.compiled
+        lowering = Lowering(module.source, ir.Module())
+        lowering.function("run", signature)
+        return collections.Counter(name for name, _ in lowering.lowered)
+    return {name: len(f.signatures) for name, f in vars(module).items()
+            if hasattr(f, "signatures")}
+
+
+@pytest.mark.parametrize("compiler", COMPILERS)
+def test_each_generated_function_compiles_once(cache, monkeypatch, compiler):
     """A constant argument would make numba compile a function anew for it (it is a type of
     its own): the compile time would grow with the calls."""
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite" if compiler == "native" else "numba")
+    monkeypatch.setenv("BLOCKSIM_COMPILER", compiler)
     diagram = blocksim.load(ROOT / "diagrams" / "discrete" / "joint_space_zoh.yaml")
     program = engine._program(diagram, "rk4", diagram.signals)
     program.compile(diagram.settings)
-    module = modules.load(program.source)
-    compiled = {name: len(f.signatures) for name, f in vars(module).items()
-                if hasattr(f, "signatures")}
-    assert compiled["run"] == compiled["hit"] == 1  # stage() is inlined: 0
-    assert max(compiled.values()) == 1
+    counts = compiled(program)
+    assert counts["run"] == counts["hit"] == 1 and max(counts.values()) == 1
 
 
+@pytest.mark.parametrize("compiler", COMPILERS)
 @pytest.mark.parametrize("path", [TASK, ROOT / "diagrams" / "discrete" / "joint_space_zoh.yaml"])
-def test_a_stage_cut_into_parts_runs_as_the_numpy_engine(cache, monkeypatch, path):
+def test_a_stage_cut_into_parts_runs_as_the_numpy_engine(cache, monkeypatch, path, compiler):
     """Parts of a few lines each, the signals between them kept in the scratch array."""
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite" if compiler == "native" else "numba")
+    monkeypatch.setenv("BLOCKSIM_COMPILER", compiler)
     monkeypatch.setattr(stage, "PART", 8)
     diagram = blocksim.load(path)
     program = engine._program(diagram, "rk4", diagram.signals)
@@ -333,5 +357,4 @@ def test_a_stage_cut_into_parts_runs_as_the_numpy_engine(cache, monkeypatch, pat
     assert result.engine == "fused"
     for name in numpy.names:
         np.testing.assert_allclose(result[name], numpy[name], rtol=0, atol=1e-12, err_msg=name)
-    module = modules.load(program.source)
-    assert max(len(f.signatures) for f in vars(module).values() if hasattr(f, "signatures")) == 1
+    assert max(compiled(program).values()) == 1

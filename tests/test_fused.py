@@ -134,11 +134,12 @@ def test_an_adaptive_solver_is_refused():
         blocksim.load(TASK).run(fused=True, solver="rk45")
 
 
-def test_without_numba_the_error_says_what_to_install(monkeypatch):
-    monkeypatch.setitem(sys.modules, "numba", None)
+def test_without_llvmlite_and_numba_the_error_says_what_to_install(monkeypatch):
+    for name in ("numba", "llvmlite", "blocksim.backends.native"):
+        monkeypatch.setitem(sys.modules, name, None)
     monkeypatch.setattr(modules, "_MODULES", {})
-    with pytest.raises(DiagramError, match=r"the fused mode needs numba; pip install "
-                                           r"'blocksim\[fast\]'"):
+    with pytest.raises(DiagramError, match=r"the fused mode needs llvmlite or numba; pip "
+                                           r"install 'blocksim\[fast\]'"):
         blocksim.load(TASK).run(fused=True, **SHORT)
 
 

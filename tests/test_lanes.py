@@ -114,19 +114,27 @@ def test_a_sweep_on_three_threads_equals_it_on_one_to_the_bit(monkeypatch):
 
 
 @vector
-def test_a_module_of_four_lanes_compiles_with_the_slp_vectorizer(tmp_path, monkeypatch):
-    """Its lanes' arithmetic in packed AVX instructions (four doubles in a ymm register);
-    numba's global setting as it was, after."""
+@pytest.mark.parametrize("compiler", ["native", "numba"])
+def test_a_module_of_four_lanes_compiles_with_the_slp_vectorizer(tmp_path, monkeypatch,
+                                                                  compiler):
+    """Its lanes' arithmetic in packed AVX instructions (four doubles in a ymm register), by
+    either compiler; numba's global setting as it was, after."""
     from numba.core import config
 
-    from blocksim.backends import modules
+    from blocksim.backends import modules, native
     monkeypatch.setenv("BLOCKSIM_CACHE", str(tmp_path))  # compiled here, not loaded
+    monkeypatch.setenv("BLOCKSIM_COMPILER", compiler)
     monkeypatch.setattr(modules, "_MODULES", {})
     was = config.SLP_VECTORIZE
     swept = blocksim.load(TASK).run(set={"gamma.gain": np.linspace(1.0, 20.0, 8)},
                                     engine="fused", t_final=0.01)
     program, = swept.diagram._programs.values()
     run = modules.load(program.source).run
-    packed = [line for line in run.inspect_asm(run.signatures[0]).splitlines()
-              if any(f"{op}pd" in line for op in ("vmul", "vadd", "vsub", "vdiv")) and "ymm" in line]
+    if compiler == "native":
+        signature, = run.compiled
+        assembly = native.machine().assembly(run._lower(signature, "probe"))
+    else:
+        assembly = run.inspect_asm(run.signatures[0])
+    packed = [line for line in assembly.splitlines() if "ymm" in line
+              and any(f"{op}pd" in line for op in ("vmul", "vadd", "vsub", "vdiv"))]
     assert packed and config.SLP_VECTORIZE == was

@@ -149,11 +149,13 @@ def peak_rss(*args) -> float:
 
 @LINUX
 def test_memory_does_not_grow_with_the_steps_of_a_decimated_run(write_diagram, tmp_path):
+    """The numpy engine's (the fused engine makes its tables a chunk of up to 10^6 steps at
+    a time, blocksim.backends.fused.WORK)."""
     path = write_diagram(CHEAP)
     short = peak_rss("run", path, "-o", tmp_path / "short", "--t-final", "10", "--log-every",
-                     "1000", "--no-plots")
+                     "1000", "--no-plots", "--engine", "numpy")
     long = peak_rss("run", path, "-o", tmp_path / "long", "--t-final", "100", "--log-every",
-                    "1000", "--no-plots")
+                    "1000", "--no-plots", "--engine", "numpy")
     assert long - short < 10, f"{short:.1f} MiB for 10^4 steps, {long:.1f} MiB for 10^5"
 
 

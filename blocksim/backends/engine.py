@@ -1,16 +1,16 @@
 """Which engine runs a diagram, and the run: numpy (the reference) or fused (compiled).
 
-"auto" takes the fused engine where it is exact and pays: numba is installed, every block on
-the way has a fused form, the solver is fixed-step, and its estimated time, compiling (or
-loading numba's cached build) included, is below the numpy engine's for the run's steps and
-variants. The two agree to 1e-12 (tests/test_engines.py, tests/test_differential.py); a run
-that fails in the compiled loop is run again by the numpy engine, which reports it, and a
-diagram numba cannot compile is run by the numpy engine with an EngineWarning.
+"auto" takes the fused engine where it is exact and pays: a compiler is installed (llvmlite
+or numba, blocksim.backends.modules), every block on the way has a fused form, the solver is
+fixed-step, and its estimated time, compiling (or loading machine code kept on disk)
+included, is below the numpy engine's for the run's steps and variants. The two agree to
+1e-12 (tests/test_engines.py, tests/test_differential.py); a run that fails in the compiled
+loop is run again by the numpy engine, which reports it, and a diagram that cannot be
+compiled is run by the numpy engine with an EngineWarning.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import os
 import sys
@@ -24,7 +24,7 @@ from ..framework.block import bound
 from ..simulation.result import Result
 from ..simulation.traces import Traces
 from ..solvers import FIXED_STEP, TABLEAUX
-from . import numpy as numpy_engine
+from . import modules, numpy as numpy_engine
 from .fused import Program
 
 ENGINES = ("auto", "numpy", "fused")
@@ -32,12 +32,16 @@ ENGINES = ("auto", "numpy", "fused")
 NUMPY_CALL = 2e-6        # a block call of the numpy loop (0.5 us a Gain, 10 us a robot's)
 NUMPY_ELEMENT = 8e-9     # and each element of each variant's signals, per stage
 FUSED_LINE = 1e-9        # a line of the fused stage, per variant and stage, on one core
+NATIVE_CACHED = 0.05     # the native compiler (blocksim.backends.native): loading a module,
+NATIVE_COMPILE = 0.12    # compiling one: about this, and this per line as written
+NATIVE_LINE = 5e-4
 NUMBA_START = 0.6        # importing numba and its first use in a process
 CACHED = 0.06            # loading a module's machine code from numba's cache
 COMPILE = 1.0            # compiling a module: about this, and this per line of stage and hit
 COMPILE_LINE = 4e-3      # (as written: a stage for four variants at once has four times more)
 TRIVIAL = 0.01           # a numpy run this short is not worth generating code for
-MAX_LINES = 4000         # a stage longer than this is not compiled (it would take over 20 s)
+MAX_LINES = {"native": 20000, "numba": 4000}  # a longer stage is not compiled (over 10 s,
+                                              # numba's over 20 s)
 
 
 class EngineWarning(UserWarning):
@@ -71,7 +75,7 @@ def choose(diagram, settings, kept, engine: str = "auto"):
     if engine == "numpy" or not plan.x0.size:
         return None
     if engine == "auto" and (settings.solver not in FIXED_STEP or numpy_time(
-            plan, settings) < TRIVIAL or importlib.util.find_spec("numba") is None):
+            plan, settings) < TRIVIAL or not modules.available()):
         return None
     try:
         program = _program(diagram, settings.solver, kept)
@@ -79,11 +83,12 @@ def choose(diagram, settings, kept, engine: str = "auto"):
         if engine == "fused":
             raise
         return None
-    if program.lines > MAX_LINES:
+    limit = MAX_LINES["native" if modules.native() else "numba"]
+    if program.lines > limit:
         if engine == "fused":
             warnings.warn(EngineWarning(
                 f"the fused engine does not compile this diagram: its stage has {program.lines} "
-                f"lines (at most {MAX_LINES}); the numpy engine runs it"), stacklevel=4)
+                f"lines (at most {limit}); the numpy engine runs it"), stacklevel=4)
         return None
     if engine == "auto" and fused_time(program, settings) >= numpy_time(plan, settings):
         return None
@@ -110,12 +115,16 @@ def numpy_time(plan, settings) -> float:
 def fused_time(program, settings) -> float:
     """The fused engine's run, estimated: compiling it (or loading it), then its steps."""
     variants = _variants(program.plan)
-    start = 0.0 if "numba.np.arraymath" in sys.modules else NUMBA_START  # numba's first use
-    status = program.status()
-    if status == "cached":
-        start += CACHED
-    elif status == "new":
-        start += COMPILE + program.lines * program.width * COMPILE_LINE
+    status, lines = program.status(), program.lines * program.width
+    if modules.native():
+        start = {"loaded": 0.0, "cached": NATIVE_CACHED,
+                 "new": NATIVE_COMPILE + lines * NATIVE_LINE}[status]
+    else:
+        start = 0.0 if "numba.np.arraymath" in sys.modules else NUMBA_START  # its first use
+        if status == "cached":
+            start += CACHED
+        elif status == "new":
+            start += COMPILE + lines * COMPILE_LINE
     steps = (len(settings.grid()) - 1) * len(program.tableau.c)
     cores = min(variants, os.cpu_count() or 1)
     return start + steps * variants * max(program.lines, 1) * FUSED_LINE / cores
@@ -123,7 +132,7 @@ def fused_time(program, settings) -> float:
 
 def _fused(diagram, program, settings, kept, progress) -> Result | None:
     """The run by the compiled loop; None when it must be run by the numpy engine (a step
-    failed there, or numba could not compile the module: an EngineWarning says so)."""
+    failed there, or the module could not be compiled: an EngineWarning says so)."""
     traces = Traces(kept, settings.grid(), settings.log_every)
     started = time.perf_counter()
     try:
@@ -131,7 +140,7 @@ def _fused(diagram, program, settings, kept, progress) -> Result | None:
             program.compile(settings)
         except (KeyboardInterrupt, DiagramError):
             raise
-        except Exception as error:  # numba's own errors, or a RecursionError on a huge stage
+        except Exception as error:  # the compiler's own errors, or a RecursionError
             warnings.warn(EngineWarning(
                 f"the fused engine cannot compile this diagram ({type(error).__name__}: "
                 f"{' '.join(str(error).split())[:120]}); the numpy engine runs it"),

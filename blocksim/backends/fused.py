@@ -2,20 +2,21 @@
 
 The numpy loop calls block math on arrays; its cost per step is mostly the calls. The fused
 engine instead asks every block on the way (rule 12) for its math as straight-line code on
-scalars (blocksim.backends.emit) and writes one Python module, which numba compiles: stage(),
+scalars (blocksim.backends.emit) and writes one Python module, compiled to machine code
+(blocksim.backends.modules: by llvmlite alone, else numba): stage(),
 f at one stage of a step (and, at a sample, the kept signals into the log); hit(), the blocks
 with a sample time at a hit (blocksim.simulation.hits); run(), the solver's steps over a
 chunk of the grid for the variants it is given, taken from the method's tableau
 (blocksim.solvers.tableau), the same arithmetic as the numpy loop's. A sweep's variants are
-shared among threads, each calling run() on its part (it releases the GIL; numba's own
-parallel loops would take a second more to compile), and a stage with sin or cos takes four
+shared among threads, each calling run() on its part (it releases the GIL), and a stage
+with sin or cos takes four
 variants a call where the processor can (blocksim.backends.lanes). Signals of time alone
 still come from numpy, vectorised over the stage times of a chunk of steps; parameters are
-arrays the compiled code reads, so one module serves every value of them, and numba's disk
-cache serves later processes.
+arrays the compiled code reads, so one module serves every value of them, and the machine
+code kept on disk serves later processes.
 
-Compile time, about linear in the number of blocks on the way: numba's grows faster than
-the length of one function, so a long stage is cut into parts (blocksim.backends.stage); the
+Compile time, about linear in the number of blocks on the way: numba's (the fallback) grows
+faster than the length of one function, so a long stage is cut into parts (blocksim.backends.stage); the
 code branches only where a held output may change at a hit; no call passes a constant (numba
 compiles a function anew for every constant argument) or more than 30 arguments (CPython
 passes those as a tuple, which numba cannot compile).
@@ -30,6 +31,8 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
+import sys
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import nullcontext
 
@@ -40,7 +43,7 @@ from ..framework.block import bound
 from ..solvers import TABLEAUX
 from . import lanes
 from .emit import Emitter
-from .modules import load, status
+from .modules import load, native, status
 from .stage import Parts, elements, too_long
 
 WORK = 1 << 20   # variant-steps per compiled call: progress, interrupts and tables go by these
@@ -263,15 +266,15 @@ class Program:
                                  "every block")
 
     def status(self) -> str:
-        """"loaded", "cached" (in numba's disk cache) or "new" (blocksim.backends.modules)."""
+        """"loaded", "cached" (machine code on disk) or "new" (blocksim.backends.modules)."""
         return status(self.source)
 
     def compile(self, settings) -> None:
-        """Compile the module (or load it from numba's cache) by a run of no steps; whatever
-        numba raises comes through (the caller falls back to the numpy engine)."""
+        """Compile the module (or load its machine code from disk) by a run of no steps;
+        whatever the compiler raises comes through (the caller falls back to numpy)."""
         grid = settings.grid()
         run = load(self.source).run
-        with lanes.vectorizing(self.width > 1):
+        with lanes.vectorizing(self.width > 1 and not native()):  # numba's setting
             self._call(run, grid, 0, 0, 1, 0, 0, False,
                        np.zeros((self.variants, 0, self.log_width)),
                        self._memory(grid, settings.dt))
@@ -320,13 +323,12 @@ class Program:
                 self._per_variant(states), *lattice]
 
     def _parts(self) -> list[tuple[int, int]]:
-        """The variants v0 .. v1-1 of each thread: whole BLOCKs, as many parts as numba has
-        threads (NUMBA_NUM_THREADS, numba.set_num_threads) and there are blocks."""
+        """The variants v0 .. v1-1 of each thread: whole BLOCKs, as many parts as there are
+        threads (_threads) and blocks."""
         blocks = -(-self.variants // BLOCK)
         if blocks == 1:
             return [(0, self.variants)]
-        import numba
-        threads = min(blocks, numba.get_num_threads())
+        threads = min(blocks, _threads())
         edges = [min(self.variants, BLOCK * (blocks * t // threads)) for t in range(threads + 1)]
         return list(itertools.pairwise(edges))
 
@@ -399,6 +401,17 @@ class Program:
                 raise SimulationError(f"signal '{s.name}' is not finite", block=s.block)
             arrays.append(column)
         traces.adopt(arrays, count)
+
+
+def _threads() -> int:
+    """numba's number of threads (NUMBA_NUM_THREADS, numba.set_num_threads) where numba is
+    imported, else $NUMBA_NUM_THREADS or the processors this process may run on."""
+    numba = sys.modules.get("numba")
+    if numba is not None and hasattr(numba, "get_num_threads"):
+        return numba.get_num_threads()
+    processors = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                  else os.cpu_count() or 1)
+    return int(os.environ.get("NUMBA_NUM_THREADS") or processors)
 
 
 __all__ = ["Program"]

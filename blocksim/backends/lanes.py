@@ -83,9 +83,11 @@ def vectorizing(wide: bool):
     """numba's SLP vectorizer on (it is off by default) while a module of four lanes
     compiles: it does the lanes' arithmetic as one vector's, 1.2x faster (measured on the
     1000-gain sweep); the setting is numba's global, put back after."""
+    if not wide:
+        yield
+        return
     from numba.core import config
-    was = config.SLP_VECTORIZE
-    config.SLP_VECTORIZE = 1 if wide else was
+    was, config.SLP_VECTORIZE = config.SLP_VECTORIZE, 1
     try:
         yield
     finally:

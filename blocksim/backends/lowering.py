@@ -1,0 +1,767 @@
+"""The generated module's Python, typed and translated to LLVM IR (blocksim.backends.native).
+
+The subset is what blocksim.backends.fused writes: scalars of three types (float64, int64,
+bool; a variable assigned two takes the wider, as in numba), arrays of them (the arguments,
+the module's np.array constants, and np.empty/np.zeros in a function, freed when replaced or
+at the return), `for ... in range(...)` with a constant step, if/else, break, continue,
+return, Python's operators with its floor division and modulo, and/or and a if c else b
+evaluated lazily, min, max, abs, float, int, len, math's functions, a.any() and lanes'
+sin4/cos4. Each function is lowered once for each set of argument types it is called with.
+"""
+
+from __future__ import annotations
+
+import ast
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from llvmlite import ir
+
+from . import lanes
+
+F8, I8, B1 = "f8", "i8", "b1"
+DTYPES = {np.dtype(np.float64): F8, np.dtype(np.int64): I8, np.dtype(np.bool_): B1}
+NAMES = {"float64": F8, "int64": I8, "bool_": B1}
+CONSTANTS = {"math.pi": math.pi, "math.e": math.e, "math.inf": math.inf, "np.pi": math.pi,
+             "np.inf": math.inf}
+INTRINSICS = {"sin": 1, "cos": 1, "sqrt": 1, "exp": 1, "log": 1, "fabs": 1, "copysign": 2}
+LIBM = {"tan": 1, "asin": 1, "acos": 1, "atan": 1, "sinh": 1, "cosh": 1, "tanh": 1,
+        "log10": 1, "log1p": 1, "expm1": 1, "atan2": 2, "hypot": 2}
+DOUBLE, INT, BIT, BYTE = ir.DoubleType(), ir.IntType(64), ir.IntType(1), ir.IntType(8)
+SCALAR = {F8: DOUBLE, I8: INT, B1: BIT}
+STORAGE = {F8: DOUBLE, I8: INT, B1: BYTE}  # numpy's bool is a byte
+
+
+class Unsupported(Exception):
+    """A construct outside the subset: numba compiles the module instead."""
+
+
+@dataclass(frozen=True)
+class Array:
+    dtype: str
+    ndim: int
+
+
+def kind(value):
+    """The type a Python value is compiled as; TypeError for what the subset has not."""
+    if isinstance(value, np.ndarray):
+        if value.dtype not in DTYPES or not value.flags.c_contiguous:
+            raise TypeError(f"an array of {value.dtype} (C-contiguous: "
+                            f"{value.flags.c_contiguous})")
+        return Array(DTYPES[value.dtype], value.ndim)
+    if isinstance(value, (bool, np.bool_)):
+        return B1
+    if isinstance(value, (int, np.integer)):
+        return I8
+    if isinstance(value, (float, np.floating)):
+        return F8
+    raise TypeError(f"a value of type {type(value).__name__}")
+
+
+def unify(a, b):
+    """The type of a variable given values of types a and b."""
+    if a is None or a == b:
+        return b
+    if {a, b} == {I8, B1}:
+        return I8
+    if {a, b} <= {F8, I8, B1}:
+        return F8
+    raise Unsupported(f"a variable of types {a} and {b}")
+
+
+class Source:
+    """A generated module: its functions and its constants, checked against the subset."""
+
+    ALLOWED = (ast.Assign, ast.AugAssign, ast.For, ast.If, ast.Break, ast.Continue,
+               ast.Return, ast.Pass, ast.Expr, ast.Name, ast.Constant, ast.Attribute,
+               ast.Subscript, ast.BinOp, ast.UnaryOp, ast.BoolOp, ast.Compare, ast.IfExp,
+               ast.Call, ast.Tuple, ast.keyword, ast.expr_context, ast.operator, ast.unaryop,
+               ast.cmpop, ast.boolop, ast.arguments, ast.arg, ast.FunctionDef)
+
+    def __init__(self, text: str):
+        tree = ast.parse(text)
+        self.functions, self.constants, self.typings = {}, {}, {}
+        for node in tree.body:
+            if isinstance(node, ast.FunctionDef):
+                self.functions[node.name] = node
+                for inner in ast.walk(node):
+                    if not isinstance(inner, self.ALLOWED) or getattr(inner, "orelse", None) \
+                            and isinstance(inner, ast.For):
+                        raise Unsupported(f"{type(inner).__name__} in {node.name}()")
+            elif isinstance(node, ast.Assign) and isinstance(node.targets[0], ast.Name):
+                value = node.value
+                if isinstance(value, ast.Call) and ast.unparse(value.func) == "np.array":
+                    value = np.array(ast.literal_eval(value.args[0]))
+                    if value.dtype not in DTYPES:
+                        raise Unsupported(f"a constant array of {value.dtype}")
+                else:
+                    value = ast.literal_eval(value)
+                    if not isinstance(value, (bool, int, float)):
+                        raise Unsupported(f"the constant {node.targets[0].id}")
+                self.constants[node.targets[0].id] = value
+            elif not isinstance(node, (ast.Import, ast.ImportFrom, ast.Expr)):
+                raise Unsupported(f"a module statement {type(node).__name__}")
+
+    def typeof_constant(self, name: str):
+        value = self.constants[name]
+        if isinstance(value, np.ndarray):
+            return Array(DTYPES[value.dtype], value.ndim)
+        return kind(value)
+
+
+class Typing:
+    """The types of a function's variables when called with `signature`: every assignment
+    applied until nothing changes; and the type it returns (None: nothing)."""
+
+    def __init__(self, source: Source, name: str, signature: tuple):
+        self.source, self.function = source, source.functions[name]
+        self.types = dict(zip((a.arg for a in self.function.args.args), signature))
+        self.returns = None
+        for _ in range(20):
+            before = (dict(self.types), self.returns)
+            self._block(self.function.body)
+            if (self.types, self.returns) == before:
+                return
+        raise Unsupported(f"the types of {name}() do not settle")
+
+    def _block(self, body):
+        for node in body:
+            if isinstance(node, ast.Assign):
+                self._assign(node.targets, node.value)
+            elif isinstance(node, ast.AugAssign):
+                self._assign([node.target], ast.BinOp(node.target, node.op, node.value))
+            elif isinstance(node, ast.For):
+                self._set(node.target.id, I8)
+                self._block(node.body)
+            elif isinstance(node, ast.If):
+                self._block(node.body)
+                self._block(node.orelse)
+            elif isinstance(node, ast.Return) and node.value is not None:
+                type_ = self.of(node.value)
+                if type_ is not None:
+                    self.returns = unify(self.returns, type_)
+
+    def _assign(self, targets, value):
+        if len(targets) != 1:
+            raise Unsupported("a chained assignment")
+        target, = targets
+        if isinstance(target, ast.Name):
+            type_ = self.of(value)
+            if type_ is not None:
+                self._set(target.id, type_)
+        elif isinstance(target, ast.Tuple):
+            for name in target.elts:  # sin4/cos4
+                self._set(name.id, F8)
+
+    def _set(self, name: str, type_):
+        old = self.types.get(name)
+        if isinstance(type_, Array) or isinstance(old, Array):
+            if old not in (None, type_):
+                raise Unsupported(f"the array variable {name} changes type")
+            self.types[name] = type_
+        else:
+            self.types[name] = unify(old, type_)
+
+    def of(self, node):
+        """The expression's type; None while a name it reads has none yet."""
+        try:
+            return self.type_of(node)
+        except KeyError:
+            return None
+
+    def type_of(self, node):
+        """The expression's type (KeyError: a name without one)."""
+        if isinstance(node, ast.Constant):
+            return kind(node.value) if isinstance(node.value, (bool, int, float)) else \
+                _unsupported(node)
+        if isinstance(node, ast.Name):
+            return self.types[node.id] if node.id in self.types else \
+                self.source.typeof_constant(node.id)
+        if isinstance(node, ast.Attribute):
+            return F8 if ast.unparse(node) in CONSTANTS else _unsupported(node)
+        if isinstance(node, ast.Subscript):
+            if isinstance(node.value, ast.Attribute) and node.value.attr == "shape":
+                return I8
+            array = self.type_of(node.value)
+            return array.dtype if isinstance(array, Array) else _unsupported(node)
+        if isinstance(node, ast.BinOp):
+            a, b = self.type_of(node.left), self.type_of(node.right)
+            if isinstance(node.op, ast.Div):
+                return F8
+            if isinstance(node.op, (ast.BitAnd, ast.BitOr, ast.BitXor)):
+                return B1 if a == b == B1 else I8 if F8 not in (a, b) else _unsupported(node)
+            return F8 if F8 in (a, b) else I8
+        if isinstance(node, ast.UnaryOp):
+            a = self.type_of(node.operand)
+            return B1 if isinstance(node.op, ast.Not) else I8 if a == B1 else a
+        if isinstance(node, (ast.BoolOp, ast.Compare)):
+            return B1
+        if isinstance(node, ast.IfExp):
+            return unify(self.type_of(node.body), self.type_of(node.orelse))
+        if isinstance(node, ast.Call):
+            return self._call(node)
+        return _unsupported(node)
+
+    def _call(self, node):
+        name, args = ast.unparse(node.func), node.args
+        short = name.removeprefix("math.")
+        if name in ("min", "max"):
+            return functools.reduce(unify, [self.type_of(a) for a in args])
+        if name == "abs":
+            return self.type_of(args[0])
+        if name in ("math.isfinite", "math.isnan", "math.isinf", "bool") or \
+                name.endswith(".any"):
+            return B1
+        if name in ("math.floor", "math.ceil", "int", "len"):
+            return I8
+        if name == "float" or name.startswith("math.") and short in INTRINSICS | LIBM:
+            return F8
+        if name in ("np.empty", "np.zeros"):
+            shape = args[0]
+            dtype = next((NAMES[k.value.attr] for k in node.keywords if k.arg == "dtype"), F8)
+            return Array(dtype, len(shape.elts) if isinstance(shape, ast.Tuple) else 1)
+        if name in self.source.functions:
+            return typing(self.source, name, tuple(self.type_of(a) for a in args)).returns
+        return _unsupported(node)
+
+
+def typing(source: Source, name: str, signature: tuple) -> Typing:
+    """The Typing of `name` for `signature`, found once a source."""
+    key = (name, signature)
+    if key not in source.typings:
+        source.typings[key] = Typing(source, name, signature)
+    return source.typings[key]
+
+
+def _unsupported(node):
+    raise Unsupported(f"{ast.unparse(node)}")
+
+
+@dataclass
+class Value:
+    """An array as the code sees it: where its elements are, and its shape (i64 values)."""
+    dtype: str
+    data: ir.Value
+    shape: list
+
+
+class Lowering:
+    """The LLVM functions of one module, each function lowered once per signature."""
+
+    def __init__(self, source: Source, module: ir.Module):
+        self.source, self.module, self.lowered, self.declared = source, module, {}, {}
+
+    def function(self, name: str, signature: tuple) -> ir.Function:
+        key = (name, signature)
+        if key not in self.lowered:
+            types = typing(self.source, name, signature)
+            parameters = []
+            for type_ in signature:
+                parameters += ([STORAGE[type_.dtype].as_pointer()] + [INT] * type_.ndim
+                               if isinstance(type_, Array) else [SCALAR[type_]])
+            result = SCALAR[types.returns] if types.returns else ir.VoidType()
+            function = ir.Function(self.module, ir.FunctionType(result, parameters),
+                                   f"{name}_{len(self.lowered)}")
+            function.linkage = "internal"
+            self.lowered[key] = function
+            Body(self, function, types, signature).lower()
+        return self.lowered[key]
+
+    def declare(self, name: str, result, arguments) -> ir.Function:
+        """An external function (libm, libc, libmvec) or an LLVM intrinsic."""
+        if name not in self.declared:
+            self.declared[name] = ir.Function(self.module, ir.FunctionType(result, arguments),
+                                              name)
+        return self.declared[name]
+
+    def constant(self, name: str) -> Value:
+        value = self.source.constants[name]
+        key = ("constant", name)
+        if key not in self.declared:
+            storage = STORAGE[DTYPES[value.dtype]]
+            flat = [ir.Constant(storage, int(v) if storage is not DOUBLE else float(v))
+                    for v in value.ravel()]
+            array = ir.ArrayType(storage, len(flat))
+            variable = ir.GlobalVariable(self.module, array, f"{name}_constant")
+            variable.global_constant, variable.linkage = True, "internal"
+            variable.initializer = ir.Constant(array, flat)
+            self.declared[key] = variable
+        return self.declared[key], value
+
+
+class Body:
+    """One function's statements as LLVM IR: every scalar variable a stack slot (LLVM's
+    mem2reg makes registers of them), every array an element pointer and its shape."""
+
+    def __init__(self, lowering: Lowering, function: ir.Function, types: Typing,
+                 signature: tuple):
+        self.lowering, self.typing, self.function = lowering, types, function
+        self.types = types.types
+        self.source = lowering.source
+        self.slots_block = function.append_basic_block("slots")
+        self.slots = ir.IRBuilder(self.slots_block)
+        self.b = ir.IRBuilder(function.append_basic_block("body"))
+        self.variables, self.arrays, self.owned, self.loops = {}, {}, {}, []
+        parameters = iter(function.args)
+        for argument, type_ in zip(types.function.args.args, signature):
+            if isinstance(type_, Array):
+                data = next(parameters)
+                self.arrays[argument.arg] = Value(type_.dtype, data,
+                                                  [next(parameters) for _ in range(type_.ndim)])
+            else:
+                self.b.store(self.cast(next(parameters), type_, self.types[argument.arg]),
+                             self.slot(argument.arg))
+        self.node = types.function
+
+    def lower(self):
+        self.block(self.node.body)
+        if not self.b.block.is_terminated:
+            if self.function.function_type.return_type != ir.VoidType():
+                raise Unsupported(f"{self.node.name}() may end without a return")
+            self.release()
+            self.b.ret_void()
+        self.slots.branch(self.function.blocks[1])
+
+    # statements
+
+    def block(self, body):
+        for node in body:
+            if self.b.block.is_terminated:
+                return
+            getattr(self, "_" + type(node).__name__)(node)
+
+    def _Assign(self, node):
+        target, value = node.targets[0], node.value
+        if isinstance(target, ast.Name) and isinstance(self.types[target.id], Array):
+            self.allocate(target.id, value)
+        elif isinstance(target, ast.Name):
+            self.b.store(self.value(value, self.types[target.id]), self.slot(target.id))
+        elif isinstance(target, ast.Subscript):
+            pointer, dtype = self.element(target)
+            self.store(pointer, dtype, value)
+        else:
+            self.vector(target, value)
+
+    def _AugAssign(self, node):
+        target = node.target
+        load = (ast.Name(target.id, ast.Load()) if isinstance(target, ast.Name) else
+                ast.Subscript(target.value, target.slice, ast.Load()))
+        self._Assign(ast.Assign([target], ast.BinOp(load, node.op, node.value)))
+
+    def _For(self, node):
+        call = node.iter
+        if not (isinstance(call, ast.Call) and ast.unparse(call.func) == "range"
+                and 1 <= len(call.args) <= 3 and not call.keywords):
+            raise Unsupported(f"for over {ast.unparse(call)}")
+        step = 1 if len(call.args) < 3 else _integer(call.args[2])
+        start = self.value(call.args[0], I8) if len(call.args) > 1 else ir.Constant(INT, 0)
+        stop = self.value(call.args[-1 if len(call.args) < 3 else 1], I8)
+        counter = self.slots.alloca(INT)
+        self.b.store(start, counter)
+        test, body, latch, done = (self.function.append_basic_block(n)
+                                   for n in ("test", "loop", "latch", "done"))
+        self.b.branch(test)
+        self.b.position_at_end(test)
+        index = self.b.load(counter)
+        going = self.b.icmp_signed("<" if step > 0 else ">", index, stop)
+        self.b.cbranch(going, body, done)
+        self.b.position_at_end(body)
+        self.b.store(index, self.slot(node.target.id))
+        self.loops.append((latch, done))
+        self.block(node.body)
+        self.loops.pop()
+        if not self.b.block.is_terminated:
+            self.b.branch(latch)
+        self.b.position_at_end(latch)
+        self.b.store(self.b.add(self.b.load(counter), ir.Constant(INT, step)), counter)
+        self.b.branch(test)
+        self.b.position_at_end(done)
+
+    def _If(self, node):
+        then, other, done = (self.function.append_basic_block(n)
+                             for n in ("then", "else", "endif"))
+        self.b.cbranch(self.truth(node.test), then, other)
+        for block, body in ((then, node.body), (other, node.orelse)):
+            self.b.position_at_end(block)
+            self.block(body)
+            if not self.b.block.is_terminated:
+                self.b.branch(done)
+        self.b.position_at_end(done)
+
+    def _Break(self, node):
+        self.b.branch(self.loops[-1][1])
+
+    def _Continue(self, node):
+        self.b.branch(self.loops[-1][0])
+
+    def _Return(self, node):
+        result = self.function.function_type.return_type
+        value = None if node.value is None else self.value(
+            node.value, next(t for t, s in SCALAR.items() if s == result))
+        self.release()
+        self.b.ret(value) if value is not None else self.b.ret_void()
+
+    def _Expr(self, node):
+        if not isinstance(node.value, ast.Constant):  # a docstring does nothing
+            self.expression(node.value)
+
+    def _Pass(self, node):
+        pass
+
+    # variables and arrays
+
+    def slot(self, name: str):
+        if name not in self.variables:
+            self.variables[name] = self.slots.alloca(SCALAR[self.types[name]], name=name)
+        return self.variables[name]
+
+    def array(self, node) -> Value:
+        if not isinstance(node, ast.Name):
+            raise Unsupported(f"an array {ast.unparse(node)}")
+        name = node.id
+        if name in self.arrays:
+            return self.arrays[name]
+        if name in self.owned:
+            dtype, data, shape = self.owned[name]
+            return Value(dtype, self.b.load(data), [self.b.load(s) for s in shape])
+        variable, value = self.lowering.constant(name)
+        data = self.b.gep(variable, [ir.Constant(INT, 0), ir.Constant(INT, 0)])
+        return Value(DTYPES[value.dtype], data, [ir.Constant(INT, n) for n in value.shape])
+
+    def allocate(self, name: str, call):
+        """`name = np.empty(shape)` (or np.zeros): new memory, the old freed."""
+        if not (isinstance(call, ast.Call) and ast.unparse(call.func) in ("np.empty",
+                                                                          "np.zeros")):
+            raise Unsupported(f"an array assigned {ast.unparse(call)}")
+        type_ = self.types[name]
+        if name not in self.owned:
+            pointer = STORAGE[type_.dtype].as_pointer()
+            data = self.slots.alloca(pointer)
+            self.slots.store(ir.Constant(pointer, None), data)
+            self.owned[name] = (type_.dtype, data, [self.slots.alloca(INT)
+                                                   for _ in range(type_.ndim)])
+        dtype, data, shape = self.owned[name]
+        sizes = call.args[0].elts if isinstance(call.args[0], ast.Tuple) else [call.args[0]]
+        sizes = [self.value(size, I8) for size in sizes]
+        count = ir.Constant(INT, 1)
+        for size, slot in zip(sizes, shape):
+            self.b.store(size, slot)
+            count = self.b.mul(count, size)
+        self.free(data)
+        width = ir.Constant(INT, 1 if dtype == B1 else 8)
+        byte = BYTE.as_pointer()
+        memory = (self.b.call(self.lowering.declare("calloc", byte, [INT, INT]), [count, width])
+                  if ast.unparse(call.func) == "np.zeros" else
+                  self.b.call(self.lowering.declare("malloc", byte, [INT]),
+                              [self.b.mul(count, width)]))
+        self.b.store(self.b.bitcast(memory, STORAGE[dtype].as_pointer()), data)
+
+    def free(self, data):
+        free = self.lowering.declare("free", ir.VoidType(), [BYTE.as_pointer()])
+        self.b.call(free, [self.b.bitcast(self.b.load(data), BYTE.as_pointer())])
+
+    def release(self):
+        for _, data, _ in self.owned.values():
+            self.free(data)
+
+    def element(self, node):
+        """The pointer to the element `a[i, j, ...]` and its dtype."""
+        array = self.array(node.value)
+        indices = node.slice.elts if isinstance(node.slice, ast.Tuple) else [node.slice]
+        if len(indices) != len(array.shape):
+            raise Unsupported(f"{ast.unparse(node)}: {len(array.shape)} axes")
+        flat = None
+        for index, size in zip(indices, array.shape):
+            value = self.value(index, I8)
+            if isinstance(index, ast.UnaryOp) and isinstance(index.op, ast.USub):
+                value = self.b.add(value, size)  # a[-1]
+            flat = value if flat is None else self.b.add(self.b.mul(flat, size), value)
+        return self.b.gep(array.data, [flat]), array.dtype
+
+    def store(self, pointer, dtype: str, node):
+        value = self.value(node, dtype)
+        self.b.store(self.b.zext(value, BYTE) if dtype == B1 else value, pointer)
+
+    def vector(self, target, call):
+        """`a, b, c, d = sin4(w, x, y, z)`: libmvec's four-wide form."""
+        name = ast.unparse(call.func) if isinstance(call, ast.Call) else None
+        if name not in ("sin4", "cos4") or len(target.elts) != lanes.WIDTH:
+            raise Unsupported(f"an assignment of {ast.unparse(call)} to a tuple")
+        vector = ir.VectorType(DOUBLE, lanes.WIDTH)
+        packed = ir.Constant(vector, ir.Undefined)
+        for k, argument in enumerate(call.args):
+            packed = self.b.insert_element(packed, self.value(argument, F8), ir.Constant(INT, k))
+        symbol = lanes.SYMBOLS[name[:3]]
+        result = self.b.call(self.lowering.declare(symbol, vector, [vector]), [packed])
+        for k, name_ in enumerate(target.elts):
+            self.b.store(self.b.extract_element(result, ir.Constant(INT, k)),
+                         self.slot(name_.id))
+
+    # expressions
+
+    def value(self, node, type_: str):
+        """The expression's value as a `type_`."""
+        value, have = self.expression(node)
+        return self.cast(value, have, type_)
+
+    def cast(self, value, have: str, want: str):
+        if have == want:
+            return value
+        if want == F8:
+            return (self.b.sitofp if have == I8 else self.b.uitofp)(value, DOUBLE)
+        if want == I8 and have == B1:
+            return self.b.zext(value, INT)
+        if want == B1:
+            return self.bit(value, have)
+        raise Unsupported(f"a {have} where a {want} is wanted")
+
+    def bit(self, value, have: str):
+        """Python's truth of a value."""
+        if have == B1:
+            return value
+        if have == I8:
+            return self.b.icmp_signed("!=", value, ir.Constant(INT, 0))
+        return self.b.fcmp_unordered("!=", value, ir.Constant(DOUBLE, 0.0))
+
+    def truth(self, node):
+        return self.bit(*self.expression(node))
+
+    def expression(self, node):
+        """(LLVM value, type) of an expression."""
+        type_ = self.typing.type_of(node)
+        if isinstance(node, ast.Constant):
+            value = node.value
+            return ir.Constant(SCALAR[type_], int(value) if type_ != F8 else value), type_
+        if isinstance(node, ast.Name):
+            if node.id in self.types:
+                return self.b.load(self.slot(node.id)), type_
+            return ir.Constant(SCALAR[type_], self.source.constants[node.id]), type_
+        if isinstance(node, ast.Attribute):
+            return ir.Constant(DOUBLE, CONSTANTS[ast.unparse(node)]), F8
+        if isinstance(node, ast.Subscript):
+            if isinstance(node.value, ast.Attribute):  # a.shape[k]
+                return self.array(node.value.value).shape[_integer(node.slice)], I8
+            pointer, dtype = self.element(node)
+            value = self.b.load(pointer)
+            return (self.b.icmp_unsigned("!=", value, ir.Constant(BYTE, 0)) if dtype == B1
+                    else value), dtype
+        if isinstance(node, ast.BinOp):
+            return self.binary(node.op, node.left, node.right, type_), type_
+        if isinstance(node, ast.UnaryOp):
+            if isinstance(node.op, ast.Not):
+                return self.b.not_(self.truth(node.operand)), B1
+            value = self.value(node.operand, type_)
+            if isinstance(node.op, ast.UAdd):
+                return value, type_
+            return (self.b.fneg(value) if type_ == F8 else self.b.neg(value)), type_
+        if isinstance(node, ast.BoolOp):
+            return self.lazy(node), B1
+        if isinstance(node, ast.Compare):
+            return self.compare(node), B1
+        if isinstance(node, ast.IfExp):
+            return self.choose(node, type_), type_
+        return self.call(node, type_), type_
+
+    def binary(self, op, left, right, type_: str):
+        operand = F8 if isinstance(op, ast.Div) else type_
+        if isinstance(op, ast.Pow):
+            base, exponent = self.value(left, F8), self.expression(right)
+            if exponent[1] == F8:
+                return self.intrinsic("pow", base, exponent[0])
+            power = self.lowering.declare("llvm.powi.f64.i32", DOUBLE, [DOUBLE, ir.IntType(32)])
+            return self.b.call(power, [base, self.b.trunc(self.cast(*exponent, I8),
+                                                          ir.IntType(32))])
+        a, b = self.value(left, operand), self.value(right, operand)
+        if operand == F8:
+            simple = {ast.Add: self.b.fadd, ast.Sub: self.b.fsub, ast.Mult: self.b.fmul,
+                      ast.Div: self.b.fdiv}.get(type(op))
+            if simple:
+                return simple(a, b)
+            if isinstance(op, (ast.FloorDiv, ast.Mod)):
+                return self.divmod(a, b)[isinstance(op, ast.Mod)]
+            raise Unsupported(f"the operator {type(op).__name__} on floats")
+        simple = {ast.Add: self.b.add, ast.Sub: self.b.sub, ast.Mult: self.b.mul,
+                  ast.BitAnd: self.b.and_, ast.BitOr: self.b.or_, ast.BitXor: self.b.xor}
+        if type(op) in simple:
+            return simple[type(op)](a, b)
+        if isinstance(op, (ast.FloorDiv, ast.Mod)):  # Python's, and 0 for a zero divisor
+            zero, one = ir.Constant(INT, 0), ir.Constant(INT, 1)
+            nonzero = self.b.icmp_signed("!=", b, zero)
+            safe = self.b.select(nonzero, b, one)
+            q, r = self.b.sdiv(a, safe), self.b.srem(a, safe)
+            fix = self.b.and_(self.b.icmp_signed("!=", r, zero),
+                              self.b.icmp_unsigned("!=", self.b.icmp_signed("<", r, zero),
+                                                   self.b.icmp_signed("<", safe, zero)))
+            result = (self.b.select(fix, self.b.sub(q, one), q) if isinstance(op, ast.FloorDiv)
+                      else self.b.select(fix, self.b.add(r, safe), r))
+            return self.b.select(nonzero, result, zero)
+        raise Unsupported(f"the operator {type(op).__name__} on ints")
+
+    def divmod(self, a, b):
+        """a // b and a % b of floats, as CPython's float_divmod (and numba's) computes them."""
+        b_, zero, one = self.b, ir.Constant(DOUBLE, 0.0), ir.Constant(DOUBLE, 1.0)
+        mod = b_.frem(a, b)
+        div = b_.fdiv(b_.fsub(a, mod), b)
+        nonzero = b_.fcmp_unordered("!=", mod, zero)
+        fix = b_.and_(nonzero, b_.icmp_unsigned("!=", b_.fcmp_ordered("<", b, zero),
+                                                 b_.fcmp_ordered("<", mod, zero)))
+        mod = b_.select(fix, b_.fadd(mod, b),
+                        b_.select(nonzero, mod, self.intrinsic("copysign", zero, b)))
+        div = b_.select(fix, b_.fsub(div, one), div)
+        floor = self.intrinsic("floor", div)
+        floor = b_.select(b_.fcmp_ordered(">", b_.fsub(div, floor), ir.Constant(DOUBLE, 0.5)),
+                          b_.fadd(floor, one), floor)
+        return (b_.select(b_.fcmp_unordered("!=", div, zero), floor,
+                          self.intrinsic("copysign", zero, b_.fdiv(a, b))), mod)
+
+    def compare(self, node):
+        result, left = None, node.left
+        for op, right in zip(node.ops, node.comparators):
+            a, b = self.typing.type_of(left), self.typing.type_of(right)
+            type_ = F8 if F8 in (a, b) else I8
+            x, y = self.value(left, type_), self.value(right, type_)
+            sign = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==",
+                    ast.NotEq: "!="}.get(type(op))
+            if sign is None:
+                raise Unsupported(f"the comparison {type(op).__name__}")
+            test = (self.b.icmp_signed(sign, x, y) if type_ == I8 else
+                    self.b.fcmp_unordered(sign, x, y) if sign == "!=" else
+                    self.b.fcmp_ordered(sign, x, y))
+            result = test if result is None else self.b.and_(result, test)
+            left = right
+        return result
+
+    def lazy(self, node):
+        """`a and b`, `a or b`: b evaluated only when a does not decide."""
+        done = self.function.append_basic_block("decided")
+        arrivals = []
+        for operand in node.values[:-1]:
+            value = self.truth(operand)
+            arrivals.append((value, self.b.block))
+            more = self.function.append_basic_block("more")
+            if isinstance(node.op, ast.And):
+                self.b.cbranch(value, more, done)
+            else:
+                self.b.cbranch(value, done, more)
+            self.b.position_at_end(more)
+        last = self.truth(node.values[-1])
+        arrivals.append((last, self.b.block))
+        self.b.branch(done)
+        self.b.position_at_end(done)
+        phi = self.b.phi(BIT)
+        for value, block in arrivals:
+            phi.add_incoming(value, block)
+        return phi
+
+    def choose(self, node, type_: str):
+        """`a if c else b`: only the branch taken evaluated."""
+        then, other, done = (self.function.append_basic_block(n)
+                             for n in ("when", "otherwise", "chosen"))
+        self.b.cbranch(self.truth(node.test), then, other)
+        arrivals = []
+        for block, branch in ((then, node.body), (other, node.orelse)):
+            self.b.position_at_end(block)
+            arrivals.append((self.value(branch, type_), self.b.block))
+            self.b.branch(done)
+        self.b.position_at_end(done)
+        phi = self.b.phi(SCALAR[type_])
+        for value, block in arrivals:
+            phi.add_incoming(value, block)
+        return phi
+
+    def intrinsic(self, name: str, *values):
+        function = self.lowering.declare(f"llvm.{name}.f64", DOUBLE, [DOUBLE] * len(values))
+        return self.b.call(function, list(values))
+
+    def call(self, node, type_: str):
+        name, args = ast.unparse(node.func), node.args
+        short = name.removeprefix("math.")
+        if name in ("min", "max"):
+            values = [self.value(a, type_) for a in args]
+            result = values[0]
+            for value in values[1:]:  # Python's: the first unless a later one is past it
+                sign = "<" if name == "min" else ">"
+                past = (self.b.icmp_signed(sign, value, result) if type_ == I8 else
+                        self.b.fcmp_ordered(sign, value, result))
+                result = self.b.select(past, value, result)
+            return result
+        if name == "abs":
+            value = self.value(args[0], type_)
+            if type_ == F8:
+                return self.intrinsic("fabs", value)
+            return self.b.select(self.b.icmp_signed("<", value, ir.Constant(INT, 0)),
+                                 self.b.neg(value), value)
+        if name in ("math.isfinite", "math.isnan", "math.isinf"):
+            value, have = self.expression(args[0])
+            if have != F8:
+                return ir.Constant(BIT, short == "isfinite")
+            size = self.intrinsic("fabs", value)
+            infinity = ir.Constant(DOUBLE, math.inf)
+            return (self.b.fcmp_ordered("<", size, infinity) if short == "isfinite" else
+                    self.b.fcmp_unordered("uno", value, value) if short == "isnan" else
+                    self.b.fcmp_ordered("==", size, infinity))
+        if name in ("math.floor", "math.ceil"):
+            return self.b.fptosi(self.intrinsic(short, self.value(args[0], F8)), INT)
+        if name == "int":
+            value, have = self.expression(args[0])
+            return self.b.fptosi(value, INT) if have == F8 else self.cast(value, have, I8)
+        if name in ("float", "bool"):
+            return self.value(args[0], type_)
+        if name == "len":
+            return self.array(args[0]).shape[0]
+        if name.startswith("math.") and short in INTRINSICS:
+            return self.intrinsic(short, *(self.value(a, F8) for a in args))
+        if name.startswith("math.") and short in LIBM:
+            function = self.lowering.declare(short, DOUBLE, [DOUBLE] * LIBM[short])
+            return self.b.call(function, [self.value(a, F8) for a in args])
+        if name.endswith(".any") and not args:
+            return self.any(self.array(node.func.value))
+        if name in self.source.functions:
+            return self.user(name, args)
+        raise Unsupported(f"a call of {name}")
+
+    def any(self, array: Value):
+        if len(array.shape) != 1:
+            raise Unsupported("any() of an array of more than one axis")
+        counter, found = self.slots.alloca(INT), self.slots.alloca(BIT)
+        self.b.store(ir.Constant(INT, 0), counter)
+        self.b.store(ir.Constant(BIT, 0), found)
+        test, body, done = (self.function.append_basic_block(n) for n in ("any", "each", "anyd"))
+        self.b.branch(test)
+        self.b.position_at_end(test)
+        index = self.b.load(counter)
+        self.b.cbranch(self.b.icmp_signed("<", index, array.shape[0]), body, done)
+        self.b.position_at_end(body)
+        element = self.b.load(self.b.gep(array.data, [index]))
+        self.b.store(self.b.or_(self.b.load(found), self.bit(element, I8) if array.dtype != B1
+                                else self.b.icmp_unsigned("!=", element, ir.Constant(BYTE, 0))),
+                     found)
+        self.b.store(self.b.add(index, ir.Constant(INT, 1)), counter)
+        self.b.branch(test)
+        self.b.position_at_end(done)
+        return self.b.load(found)
+
+    def user(self, name: str, args):
+        signature, values = [], []
+        for argument in args:
+            type_ = self.typing.type_of(argument)
+            signature.append(type_)
+            if isinstance(type_, Array):
+                array = self.array(argument)
+                values += [array.data, *array.shape]
+            else:
+                values.append(self.expression(argument)[0])
+        return self.b.call(self.lowering.function(name, tuple(signature)), values)
+
+
+def _integer(node) -> int:
+    """A literal int, negative ones too."""
+    try:
+        value = ast.literal_eval(node)
+    except ValueError:
+        value = None
+    if not isinstance(value, int) or isinstance(value, bool):
+        raise Unsupported(f"{ast.unparse(node)} is not a literal int")
+    return value

@@ -1,0 +1,213 @@
+"""The native compiler (blocksim.backends.native, .lowering) against CPython running the
+same source: the subset is Python, so Python is the reference for every operator and
+statement; then the fused engine's own modules, and what falls back to numba."""
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("llvmlite")
+
+import blocksim  # noqa: E402
+from blocksim.backends import lanes, modules, native  # noqa: E402
+from blocksim.backends.lowering import Unsupported  # noqa: E402
+from blocksim.backends.native import Module  # noqa: E402
+from conftest import LECTURE, ROOT  # noqa: E402
+
+ARITHMETIC = '''
+import math
+import numpy as np
+
+def run(a, b, n, out):
+    out[0] = a // b
+    out[1] = a % b
+    out[2] = n // 3
+    out[3] = n % 3
+    out[4] = n // -3
+    out[5] = n % -3
+    out[6] = min(a, b, 0.5)
+    out[7] = max(n, 2)
+    out[8] = abs(a) + abs(n)
+    out[9] = a ** 2 + b ** 0.5 if b > 0 else -1.0
+    out[10] = math.atan2(a, b) + math.hypot(a, b) + math.tanh(a) + math.sqrt(abs(b))
+    out[11] = float(n) / 7 + int(b)
+    out[12] = 1.0 if 0 < n <= 5 else 2.0
+    out[13] = -a + +b - -n
+    out[14] = math.floor(b) + math.ceil(-b)
+    out[15] = (n & 6) + (n | 1) + (n ^ 3)
+    out[16] = math.pi * (not a > b) + math.isfinite(a / b) + 2 * math.isnan(a - a)
+'''
+
+FLOW = '''
+import numpy as np
+
+C = np.array([[1.0, 2.0], [3.0, 4.0]])
+K = 3
+
+def helper(x, i):
+    if i % 2 == 0:
+        return x[i] * C[1, 0]
+    return -x[i]
+
+def run(x, flags, counts, out):
+    total = 0.0
+    hits = 0
+    for i in range(x.shape[0] - 1, -1, -1):
+        if x[i] < 0.0:
+            continue
+        if x[i] > 10.0:
+            break
+        total += helper(x, i)
+        hits = hits + 1
+    scratch = np.zeros((K, 2))
+    for k in range(K):
+        scratch[k, 1] = k * total
+    flags[0] = total > 0 and hits > 2
+    flags[1] = total < 0 or x[0] / (x[1] - x[1]) > 0
+    flags[2] = flags.any()
+    counts[0] = hits
+    counts[1] = len(x) + C.shape[1]
+    out[0] = total
+    out[1] = scratch[2, 1] + scratch[0, 0] + C[-1, -1]
+'''
+
+
+def python(source: str):
+    namespace: dict = {}
+    exec(compile(source, "<subset>", "exec"), namespace)  # the reference: CPython itself
+    return namespace
+
+
+@pytest.mark.parametrize("a, b, n", [(7.5, 2.0, 7), (-7.5, 2.0, -7), (7.5, -2.25, 11),
+                                     (-0.3, -4.0, 0), (0.1, 0.01, 5), (1e150, 1e-300, -1)])
+def test_operators_and_functions_compute_what_python_computes(a, b, n):
+    compiled, reference = np.zeros(17), np.zeros(17)
+    Module(ARITHMETIC).run(a, b, n, compiled)
+    python(ARITHMETIC)["run"](a, b, n, reference)
+    np.testing.assert_array_equal(np.delete(compiled, 9), np.delete(reference, 9))
+    np.testing.assert_allclose(compiled[9], reference[9], rtol=4e-16)  # powi against C's pow
+
+
+@pytest.mark.parametrize("x", [[1.0, 2.0, 3.0, 4.0, 5.0], [1.0, -2.0, 30.0, 4.0, 5.0],
+                               [-1.0, -2.0], [0.0, 2.0, 1.0]])
+def test_loops_branches_calls_and_arrays_behave_as_in_python(x):
+    results = []
+    for run in (Module(FLOW).run, python(FLOW)["run"]):
+        flags, counts, out = np.zeros(3, dtype=bool), np.zeros(2, dtype=np.int64), np.zeros(2)
+        with np.errstate(all="ignore"):
+            run(np.array(x), flags, counts, out)
+        results.append((flags, counts, out))
+    for compiled, reference in zip(*results):
+        np.testing.assert_array_equal(compiled, reference)
+
+
+def test_a_variable_given_an_int_and_a_float_is_a_float():
+    source = "def run(out):\n    v = 1\n    for i in range(3):\n        v = v / 2\n    out[0] = v\n"
+    out = np.zeros(1)
+    Module(source).run(out)
+    assert out[0] == 0.125
+
+
+@pytest.mark.skipif(not lanes.available(), reason="needs AVX2 and glibc's libmvec")
+def test_sin4_and_cos4_are_libmvec_within_four_ulp_of_libm():
+    source = ("from blocksim.backends.lanes import sin4, cos4\n\n"
+              "def run(x, out):\n    for j in range(0, x.shape[0], 4):\n"
+              "        a, b, c, d = sin4(x[j], x[j + 1], x[j + 2], x[j + 3])\n"
+              "        e, f, g, h = cos4(x[j], x[j + 1], x[j + 2], x[j + 3])\n"
+              "        out[j, 0] = a\n        out[j + 1, 0] = b\n        out[j + 2, 0] = c\n"
+              "        out[j + 3, 0] = d\n        out[j, 1] = e\n        out[j + 1, 1] = f\n"
+              "        out[j + 2, 1] = g\n        out[j + 3, 1] = h\n")
+    x = np.random.default_rng(3).uniform(-50, 50, 64)
+    out = np.zeros((64, 2))
+    Module(source).run(x, out)
+    exact = np.stack([[math.sin(v) for v in x], [math.cos(v) for v in x]], -1)
+    assert (np.abs(out - exact) <= 4 * np.spacing(np.abs(exact))).all()
+
+
+@pytest.mark.parametrize("source, message", [
+    ("def run(x):\n    while x[0] > 0:\n        x[0] -= 1\n", "While in run()"),
+    ("def run(x):\n    x[0] = x[1:].sum()\n", "Slice in run()"),
+    ("def run(x):\n    for i in range(3):\n        pass\n    else:\n        x[0] = 1\n",
+     "For in run()"),
+    ("X = [1, 2]\n\ndef run(x):\n    pass\n", "the constant X"),
+])
+def test_what_the_subset_has_not_is_refused_by_name(source, message):
+    try:
+        module = Module(source)
+        module.run(np.zeros(3))
+    except Unsupported as error:
+        assert str(error) == message
+    else:
+        pytest.fail("compiled")
+
+
+def test_a_function_it_cannot_lower_is_numbas_and_runs_the_same(tmp_path, monkeypatch):
+    """A call the lowering has not (np.sum) falls back to numba's module, whole."""
+    pytest.importorskip("numba")
+    monkeypatch.setenv("BLOCKSIM_CACHE", str(tmp_path))
+    monkeypatch.setattr(modules, "_MODULES", {})
+    source = ("import numpy as np\nfrom numba import njit\n\n@njit(cache=True)\n"
+              "def run(x, out):\n    out[0] = np.sum(x)\n")
+    out = np.zeros(1)
+    module = modules.load(source)
+    module.run(np.arange(4.0), out)
+    from numba.core.registry import CPUDispatcher
+    compiled, = module.run.compiled.values()
+    assert isinstance(module, Module) and isinstance(compiled, CPUDispatcher) and out[0] == 6.0
+
+
+def test_blocksim_compiler_chooses_numba_or_refuses_an_unknown_one(monkeypatch):
+    from blocksim.errors import DiagramError
+    monkeypatch.setenv("BLOCKSIM_COMPILER", "numba")
+    assert modules.compiler() == "numba"
+    monkeypatch.setenv("BLOCKSIM_COMPILER", "gcc")
+    with pytest.raises(DiagramError, match="unknown compiler BLOCKSIM_COMPILER='gcc'"):
+        modules.compiler()
+
+
+TASK = LECTURE / "task_space_control.yaml"
+BUILDS = [(TASK, {"gamma.gain": np.linspace(1.0, 20.0, 8)}),            # four lanes, libmvec
+          (ROOT / "diagrams" / "discrete" / "joint_space_zoh.yaml", {}),    # hits, held outputs
+          (ROOT / "diagrams" / "dynamics" / "computed_torque.yaml", {})]    # M, C, g: Cholesky
+
+
+@pytest.mark.parametrize("path, sweep", BUILDS, ids=["lanes", "hits", "dynamics"])
+def test_the_native_and_numba_builds_compute_the_same_bits(tmp_path, monkeypatch, path, sweep):
+    """The same generated module, both compilers: IEEE arithmetic without contraction into
+    fused multiply-adds, the same libm and libmvec, so the same traces to the bit."""
+    pytest.importorskip("numba")
+    monkeypatch.setenv("BLOCKSIM_CACHE", str(tmp_path))
+    runs = []
+    for compiler in ("native", "numba"):
+        monkeypatch.setenv("BLOCKSIM_COMPILER", compiler)
+        monkeypatch.setattr(modules, "_MODULES", {})
+        runs.append(blocksim.load(path).run(set=sweep or None, engine="fused", t_final=0.3))
+    by_native, by_numba = runs
+    assert by_native.engine == by_numba.engine == "fused"
+    for name in by_native.names:
+        np.testing.assert_array_equal(by_native[name], by_numba[name], err_msg=name)
+
+
+def test_a_new_process_loads_the_machine_code_kept_on_disk(tmp_path, monkeypatch):
+    """Compiled once into the cache folder; loaded from it after (compiling would fail); a
+    file whose checksum does not match is compiled again."""
+    monkeypatch.setenv("BLOCKSIM_CACHE", str(tmp_path))
+    monkeypatch.setattr(modules, "_MODULES", {})
+    first = blocksim.load(TASK).run(engine="fused", t_final=0.2)
+    kept, = tmp_path.glob("native_*.o")
+    monkeypatch.setattr(modules, "_MODULES", {})  # a new process, as far as the modules go
+    monkeypatch.setattr(native.machine(), "loaded", {})
+    monkeypatch.setattr(native.Machine, "compile", lambda self, module: pytest.fail("compiled"))
+    assert modules.status(first.diagram._programs[next(iter(first.diagram._programs))]
+                          .source) == "cached"
+    again = blocksim.load(TASK).run(engine="fused", t_final=0.2)
+    np.testing.assert_array_equal(again["jinv.qdot"], first["jinv.qdot"])
+    monkeypatch.undo()
+    monkeypatch.setenv("BLOCKSIM_CACHE", str(tmp_path))
+    monkeypatch.setattr(modules, "_MODULES", {})
+    monkeypatch.setattr(native.machine(), "loaded", {})
+    kept.write_bytes(kept.read_bytes()[:-100])  # damaged
+    third = blocksim.load(TASK).run(engine="fused", t_final=0.2)
+    np.testing.assert_array_equal(third["jinv.qdot"], first["jinv.qdot"])
+    assert len(kept.read_bytes()) > 100 and native.checked(kept.read_bytes())
