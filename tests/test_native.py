@@ -3,6 +3,7 @@ same source: the subset is Python, so Python is the reference for every operator
 statement; then the fused engine's own modules, and what falls back to numba."""
 
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from conftest import LECTURE, ROOT  # noqa: E402
 
 ARITHMETIC = '''
 import math
+import sys
 import numpy as np
 
 def run(a, b, n, out):
@@ -211,3 +213,15 @@ def test_a_new_process_loads_the_machine_code_kept_on_disk(tmp_path, monkeypatch
     third = blocksim.load(TASK).run(engine="fused", t_final=0.2)
     np.testing.assert_array_equal(third["jinv.qdot"], first["jinv.qdot"])
     assert len(kept.read_bytes()) > 100 and native.checked(kept.read_bytes())
+
+
+def test_without_numba_the_fused_engine_runs_on_llvmlite_alone(tmp_path, monkeypatch):
+    """llvmlite is the dependency; numba, the `fast` extra, is not needed to compile."""
+    monkeypatch.setitem(sys.modules, "numba", None)
+    monkeypatch.setenv("BLOCKSIM_CACHE", str(tmp_path))
+    monkeypatch.setattr(modules, "_MODULES", {})
+    swept = blocksim.load(TASK).run(set={"gamma.gain": np.linspace(1.0, 20.0, 8)},
+                                    engine="fused", t_final=0.2)
+    alone = blocksim.load(TASK).run(set={"gamma.gain": 20.0}, engine="numpy", t_final=0.2)
+    assert swept.engine == "fused"
+    np.testing.assert_allclose(swept["jinv.qdot"][:, -1], alone["jinv.qdot"], rtol=0, atol=1e-12)
