@@ -16,7 +16,7 @@ import click
 from .errors import BlocksimError, DiagramError, DiagramErrors, Interrupted, SimulationError
 
 ENGINE = ("the engine: auto (the compiled fused loop where it is exact and pays, else "
-          "numpy), numpy, or fused (euler, rk4; numba), the same results to 1e-12")
+          "numpy), numpy, or fused (euler, rk4; compiled), the same results to 1e-12")
 FUSED = "the same as --engine fused"
 
 

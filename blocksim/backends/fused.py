@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import mmap
 import os
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -52,6 +53,7 @@ INLINE = 150     # lines of a stage numba inlines into the loop: faster steps, b
                  # costs compile time
 WIDE = 150       # lines of a stage at most written for four variants a call (lanes): numba's
                  # compile time grows faster than the lines (1054 lines: 14 s, widened 98 s)
+MAPPED = 1 << 24  # bytes of an array from which it is mapped in small pages (_mapped)
 BLOCK = 16       # variants a thread steps together: their stages' chains of dependent
                  # operations overlap in the processor (1.4x faster than one by one)
 assert BLOCK % lanes.WIDTH == 0  # a stage's four lanes never reach into the next BLOCK
@@ -286,9 +288,9 @@ class Program:
         run, every, last = load(self.source).run, settings.log_every, len(grid) - 1
         memory = self._memory(grid, settings.dt)
         samples = len(traces.times)
-        log = np.empty((samples, self.variants, self.log_width))  # the traces keep views of it
+        log = _mapped((samples, self.variants, self.log_width))  # the traces keep views of it
         chunk = max(1, WORK // self.variants)
-        buffer = np.empty((self.variants, min(chunk, last) // every + 2, self.log_width))
+        buffer = _mapped((self.variants, min(chunk, last) // every + 2, self.log_width))
         count, parts = 0, self._parts()
         try:
             with ThreadPoolExecutor(len(parts)) if len(parts) > 1 else nullcontext() as pool:
@@ -401,6 +403,16 @@ class Program:
                 raise SimulationError(f"signal '{s.name}' is not finite", block=s.block)
             arrays.append(column)
         traces.adopt(arrays, count)
+
+
+def _mapped(shape: tuple) -> np.ndarray:
+    """An empty float64 array, mapped in pages of its own if large: numpy asks the kernel
+    for huge pages (madvise), whose first touch on a VM whose host backs memory lazily took
+    0.8 s for a 1000-variant sweep's 320 MB of traces, against 0.1 s in small pages."""
+    size = math.prod(shape) * 8
+    if size < MAPPED:
+        return np.empty(shape)
+    return np.frombuffer(mmap.mmap(-1, size), dtype=np.float64).reshape(shape)
 
 
 def _threads() -> int:
