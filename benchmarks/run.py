@@ -15,7 +15,9 @@ run; a sweep of 1000 planner radii (the planner then computed in the compiled st
 pass. In fresh processes (each its own empty cache of compiled modules, then the same cache
 again): case A, the default engine's first run of the task-space diagram; the 1000-gain
 sweep by the default engine after one short warm-up run, compilation included; and
-feedback loops through 10, 100 and 1000 Gains, compiled and run, against the numpy engine.
+feedback loops through 10, 100 and 1000 Gains, compiled and run, against the numpy engine;
+the sweep and the loops through 10 and 100 again with numba as the fused engine's compiler
+(BLOCKSIM_COMPILER=numba).
 """
 
 from __future__ import annotations
@@ -163,12 +165,13 @@ if program.lines <= engine.MAX_LINES[compiler]:
 """
 
 
-def fresh(body: str, cache: str) -> dict:
+def fresh(body: str, cache: str, compiler: str = "native") -> dict:
     """The figures a fresh Python process prints (`name value [engine]` lines), its cache of
-    compiled modules `cache`."""
+    compiled modules `cache`, the fused engine's compiler `compiler`."""
     code = FRESH.format(here=str(HERE), body=body)
     done = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True,
-                          env={**os.environ, "BLOCKSIM_CACHE": cache})
+                          env={**os.environ, "BLOCKSIM_CACHE": cache,
+                               "BLOCKSIM_COMPILER": compiler})
     figures = {}
     for line in done.stdout.splitlines():
         name, value, *rest = line.split()
@@ -176,18 +179,31 @@ def fresh(body: str, cache: str) -> dict:
     return figures
 
 
-def fresh_cases() -> dict:
+def fresh_cases(rounds: int) -> dict:
+    """The figures of `rounds` rounds of fresh_round, each the median over the rounds."""
+    done = [fresh_round() for _ in range(rounds)]
+    return {case: {name: (statistics.median(r[case][name][0] for r in done),
+                          *done[0][case][name][1:]) for name in done[0][case]}
+            for case in done[0]}
+
+
+def fresh_round() -> dict:
     """Case A, the sweep with compilation and the loops of gains, each in fresh processes:
-    with an empty cache of compiled modules ("cold"), then with the one the first filled."""
+    with an empty cache of compiled modules ("cold"), then with the one the first filled;
+    the sweep and the loops again with numba as the compiler, for comparison."""
     figures = {}
-    with tempfile.TemporaryDirectory() as cache:
-        for state in ("cold", "cached"):
-            figures[f"case A {state}"] = fresh(CASE_A.format(task=str(TASK)), cache)
-            figures[f"sweep {state}"] = fresh(SWEEP.format(task=str(TASK), variants=VARIANTS,
-                                                           swept=SWEPT), cache)
-    for gains in LOOPS:
+    sweep = SWEEP.format(task=str(TASK), variants=VARIANTS, swept=SWEPT)
+    for compiler in ("native", "numba"):
         with tempfile.TemporaryDirectory() as cache:
-            figures[f"loop {gains}"] = fresh(LOOP.format(gains=gains), cache)
+            for state in ("cold", "cached"):
+                name = state if compiler == "native" else f"{state}, numba"
+                if compiler == "native":
+                    figures[f"case A {name}"] = fresh(CASE_A.format(task=str(TASK)), cache)
+                figures[f"sweep {name}"] = fresh(sweep, cache, compiler)
+        for gains in LOOPS[:2] if compiler == "numba" else LOOPS:
+            with tempfile.TemporaryDirectory() as cache:
+                name = f"{gains}" if compiler == "native" else f"{gains}, numba"
+                figures[f"loop {name}"] = fresh(LOOP.format(gains=gains), cache, compiler)
     return figures
 
 
@@ -285,6 +301,7 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds (default 5)")
     rounds = parser.parse_args(argv).rounds
+    processes, first = fresh_cases(rounds), fused_start_up()  # while this process holds little
     runs = cases()
     times = {name: [] for name in runs}
     outputs = {}
@@ -299,7 +316,6 @@ def main(argv=None) -> None:
     memory = {name: peak_memory(run) for name, run in runs.items()}
     wall, in_process = command_overhead(rounds)
     plotted, unplotted = plots_cost(rounds)
-    started, first = fresh_cases(), fused_start_up()
 
     print(f"blocksim {blocksim.__version__}, numpy {np.__version__}, Python "
           f"{sys.version.split()[0]}: medians of {rounds} interleaved rounds")
@@ -330,21 +346,22 @@ def main(argv=None) -> None:
     print(f"  `blocksim run` with its plots: {plotted:.2f} s, {plotted / unplotted:.2f}x its "
           f"--no-plots {unplotted:.2f} s (target <= 2x)")
     print(f"  `blocksim run --engine fused --no-plots`: {first[0]:.2f} s compiling afresh, "
-          f"{first[1]:.2f} s with numba's cache")
-    print("fresh processes (cold: an empty cache of compiled modules; cached: the same again)")
+          f"{first[1]:.2f} s from the cache")
+    print("fresh processes, medians of as many rounds (cold: an empty cache of compiled "
+          "modules; cached: the same again)")
     loop = median["task numpy loop"]
     for state in ("cold", "cached"):
-        run, engine = started[f"case A {state}"]["run"]
+        run, engine = processes[f"case A {state}"]["run"]
         print(f"  case A {state}: the default engine ({engine}) {run:.3f} s, {run / loop:.2f}x "
               f"the numpy loop (target <= 1.0x)")
-    for state in ("cold", "cached"):
-        figures = started[f"sweep {state}"]
+    for state in ("cold", "cached", "cold, numba", "cached, numba"):
+        figures = processes[f"sweep {state}"]
         (sweep, engine), (numpy_run,) = figures["sweep"], figures["numpy"]
         print(f"  sweep of {VARIANTS} {state}, after a short warm-up run, compilation included: "
               f"the default engine ({engine}) {sweep:.2f} s, {sweep / numpy_run:.2f}x one "
               f"numpy-engine run of {numpy_run:.3f} s (target <= 1.5x)")
-    for gains in LOOPS:
-        figures = started[f"loop {gains}"]
+    for gains in [*LOOPS, *(f"{n}, numba" for n in LOOPS[:2])]:
+        figures = processes[f"loop {gains}"]
         (_, lines), (numpy_run,) = figures["generate"], figures["numpy"]
         if "compile" in figures:
             print(f"  loop through {gains} Gains ({int(float(lines))} lines): compile "
