@@ -288,13 +288,23 @@ def checks(outputs) -> list[str]:
 
 
 def peak_memory(run) -> float:
-    """Peak traced allocation of one call, MB."""
+    """Peak traced allocation of one call, MB, and the arrays the fused engine maps in pages
+    of its own (fused._mapped: a sweep's traces), which tracemalloc does not see."""
+    from blocksim.backends import fused
+    mapped, real = [], fused._mapped
+
+    def counted(shape):
+        array = real(shape)
+        mapped.append(array.nbytes if array.base is not None else 0)  # else numpy's, traced
+        return array
+    fused._mapped = counted
     tracemalloc.start()
     try:
         run()
-        return tracemalloc.get_traced_memory()[1] / 1e6
+        return (tracemalloc.get_traced_memory()[1] + sum(mapped)) / 1e6
     finally:
         tracemalloc.stop()
+        fused._mapped = real
 
 
 def main(argv=None) -> None:
