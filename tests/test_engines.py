@@ -213,7 +213,7 @@ def cache(tmp_path, monkeypatch):
 
 
 def test_auto_runs_a_short_run_in_numpy_and_compiles_where_it_pays(cache):
-    numba = pytest.importorskip("numba")  # noqa: F841
+    pytest.importorskip("llvmlite")
     diagram = blocksim.load(TASK)
     assert diagram.run(t_final=0.5).engine == "numpy"  # compiling would cost more than the run
     long = diagram.run(t_final=60)
@@ -221,7 +221,7 @@ def test_auto_runs_a_short_run_in_numpy_and_compiles_where_it_pays(cache):
     np.testing.assert_allclose(long["jinv.qdot"][:501], diagram.run(
         t_final=0.5, engine="numpy")["jinv.qdot"], rtol=0, atol=1e-12)
     assert blocksim.load(TASK).run(t_final=2).engine == "fused"  # compiled: it pays now
-    modules._MODULES.clear()  # a new process: numba's disk cache holds the build
+    modules._MODULES.clear()  # a new process: the machine code is on disk
     assert blocksim.load(TASK).run(t_final=2).engine == "fused"
 
 
@@ -348,7 +348,7 @@ def test_a_stage_cut_into_parts_runs_as_the_numpy_engine(cache, monkeypatch, pat
     """Parts of a few lines each, the signals between them kept in the scratch array."""
     pytest.importorskip("llvmlite" if compiler == "native" else "numba")
     monkeypatch.setenv("BLOCKSIM_COMPILER", compiler)
-    monkeypatch.setattr(stage, "PART", 8)
+    monkeypatch.setitem(stage.PART, compiler, 8)
     diagram = blocksim.load(path)
     program = engine._program(diagram, "rk4", diagram.signals)
     assert "stage_part3(" in program.source

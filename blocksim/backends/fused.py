@@ -44,15 +44,16 @@ from ..framework.block import bound
 from ..solvers import TABLEAUX
 from . import lanes
 from .emit import Emitter
-from .modules import load, native, status
+from .modules import load, native, status, used
 from .stage import Parts, elements, too_long
 
 WORK = 1 << 20   # variant-steps per compiled call: progress, interrupts and tables go by these
                  # (each call waits for its slowest thread: on a busy machine, milliseconds)
 INLINE = 150     # lines of a stage numba inlines into the loop: faster steps, but each copy
                  # costs compile time
-WIDE = 150       # lines of a stage at most written for four variants a call (lanes): numba's
-                 # compile time grows faster than the lines (1054 lines: 14 s, widened 98 s)
+WIDE = {"native": 1000,  # lines of a stage at most written for four variants a call (lanes),
+        "numba": 150}   # by compiler: numba's compile time grows faster than the lines (1054
+                        # lines: 14 s, widened 98 s); the native compiler's, about linearly
 MAPPED = 1 << 24  # bytes of an array from which it is mapped in small pages (_mapped)
 BLOCK = 16       # variants a thread steps together: their stages' chains of dependent
                  # operations overlap in the processor (1.4x faster than one by one)
@@ -152,7 +153,7 @@ class Program:
                             [("update", s) for s in self.hits.discrete]], cut)
                  if self.hits.rates else [[]])
         lines = sum(map(len, stage.parts + hit.parts) if cut else map(len, (body, log, held)))
-        self.width = lanes.WIDTH if (self.variants >= lanes.WIDTH and lines <= WIDE
+        self.width = lanes.WIDTH if (self.variants >= lanes.WIDTH and lines <= WIDE[used()]
                                      and lanes.pays(body + log)) else 1
         stage.wide = self.width > 1
         code = ["import math", "import numpy as np", "from numba import njit",

@@ -111,6 +111,11 @@ def native() -> bool:
     return compiler() == "native" and importlib.util.find_spec("llvmlite") is not None
 
 
+def used() -> str:
+    """The compiler that compiles: "native" or "numba"."""
+    return "native" if native() else "numba"
+
+
 def folder(create: bool = True) -> Path:
     """$BLOCKSIM_CACHE, else ~/.cache/blocksim/fused: ours alone (mode 0700)."""
     path = Path(os.environ.get("BLOCKSIM_CACHE") or

@@ -2,8 +2,9 @@
 rule 12) as straight-line code on scalars, cut into parts when long.
 
 numba's compile time grows faster than the length of one function, so a stage longer than
-PART lines is cut into parts, each a function of its own; a signal computed in one part and
-read in a later one crosses in the scratch array of slots S. A stage may be written for four
+PART lines is cut into parts, each a function of its own (LLVM's alone grows about linearly,
+so the native compiler's parts are long); a signal computed in one part and read in a later
+one crosses in the scratch array of slots S. A stage may be written for four
 variants a call (blocksim.backends.lanes).
 """
 
@@ -14,8 +15,9 @@ import math
 from ..framework.block import bound
 from . import lanes
 from .emit import Emitter
+from .modules import used
 
-PART = 250       # lines of one generated function before the stage is cut into parts
+PART = {"native": 4000, "numba": 250}  # lines of one generated function, by compiler
 
 
 class Parts:
@@ -48,7 +50,7 @@ class Parts:
             getattr(self, f"_{kind}")(item)
             finite |= kind == "log"
             end = index + 1 == len(items) or items[index + 1][0] != n
-            if end or (cut and len(self.e.lines) >= PART):
+            if end or (cut and len(self.e.lines) >= PART[used()]):
                 if finite:
                     self.e.lines.append("ok = ok & math.isfinite(f)")
                     finite = False
@@ -179,7 +181,7 @@ class Parts:
 
 def too_long(lines: int) -> bool:
     """Whether a stage of `lines` lines is cut into parts."""
-    return lines > PART
+    return lines > PART[used()]
 
 
 def elements(shape) -> int:
