@@ -225,6 +225,15 @@ def test_auto_runs_a_short_run_in_numpy_and_compiles_where_it_pays(cache):
     assert blocksim.load(TASK).run(t_final=2).engine == "fused"
 
 
+def test_auto_measures_the_numpy_engine_before_it_decides(cache):
+    """A computed torque's numpy run costs far more than its signals' elements tell (1.4 s
+    for 1 s of it, against an estimate of 0.07 s; compiling takes 0.3 s): the measured derivative
+    says so."""
+    pytest.importorskip("llvmlite")
+    diagram = blocksim.load(ROOT / "diagrams" / "dynamics" / "computed_torque.yaml")
+    assert diagram.run(signals=["robot.q"], t_final=1.0).engine == "fused"
+
+
 def test_auto_without_numba_or_a_fused_form_or_a_fixed_step_runs_numpy(cache, monkeypatch):
     # TASK (fused at t_final=60 above) with a disturbance from a block without a fused form
     noisy = yaml.safe_load(TASK.read_text(encoding="utf-8"))

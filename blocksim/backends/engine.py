@@ -31,7 +31,9 @@ ENGINES = ("auto", "numpy", "fused")
 # Seconds, measured on a 2-core machine (benchmarks/run.py), for the estimates:
 NUMPY_CALL = 2e-6        # a block call of the numpy loop (0.5 us a Gain, 10 us a robot's)
 NUMPY_ELEMENT = 8e-9     # and each element of each variant's signals, per stage
-FUSED_LINE = 1e-9        # a line of the fused stage, per variant and stage, on one core
+NUMPY_STEP = 1e-5        # the solver's own arithmetic in a step of the numpy loop
+FUSED_LINE = 6e-10       # a line of the fused stage, per variant and stage, on one core
+FUSED_LANES = 2          # faster written for four lanes (blocksim.backends.lanes)
 NATIVE_CACHED = 0.05     # the native compiler (blocksim.backends.native): loading a module,
 NATIVE_COMPILE = 0.12    # compiling one: about this, and this per line as written
 NATIVE_LINE = 5e-4
@@ -90,7 +92,8 @@ def choose(diagram, settings, kept, engine: str = "auto"):
                 f"the fused engine does not compile this diagram: its stage has {program.lines} "
                 f"lines (at most {limit}); the numpy engine runs it"), stacklevel=4)
         return None
-    if engine == "auto" and fused_time(program, settings) >= numpy_time(plan, settings):
+    if engine == "auto" and fused_time(program, settings) >= measured_numpy_time(plan,
+                                                                                settings):
         return None
     return program
 
@@ -112,6 +115,28 @@ def numpy_time(plan, settings) -> float:
     return steps * stages * (calls * NUMPY_CALL + _variants(plan) * elements * NUMPY_ELEMENT)
 
 
+def measured_numpy_time(plan, settings) -> float:
+    """The numpy engine's run from its derivative measured at the start (the least of two
+    calls), for each of the run's stages, and the solver's arithmetic for each step; the
+    estimate (numpy_time) where the derivative cannot be computed there. A robot's block
+    math on a sweep's variants costs far more than its signals' elements tell."""
+    grid = settings.grid()
+    try:
+        f = numpy_engine.loop_function(plan, settings.solver, grid[:2], [None] * len(
+            plan.signals), (), plan.hits.start().values)
+        with np.errstate(all="ignore"):
+            f(grid[0], plan.x0)  # its tables of time alone
+            calls = []
+            for _ in range(2):
+                started = time.perf_counter()
+                f(grid[0], plan.x0)
+                calls.append(time.perf_counter() - started)
+    except Exception:  # a block's check at the start: the run will report it
+        return numpy_time(plan, settings)
+    steps = len(grid) - 1
+    return steps * (len(TABLEAUX[settings.solver].c) * min(calls) + NUMPY_STEP)
+
+
 def fused_time(program, settings) -> float:
     """The fused engine's run, estimated: compiling it (or loading it), then its steps."""
     variants = _variants(program.plan)
@@ -127,7 +152,8 @@ def fused_time(program, settings) -> float:
             start += COMPILE + lines * COMPILE_LINE
     steps = (len(settings.grid()) - 1) * len(program.tableau.c)
     cores = min(variants, os.cpu_count() or 1)
-    return start + steps * variants * max(program.lines, 1) * FUSED_LINE / cores
+    line = FUSED_LINE / (FUSED_LANES if program.width > 1 else 1)
+    return start + steps * variants * max(program.lines, 1) * line / cores
 
 
 def _fused(diagram, program, settings, kept, progress) -> Result | None:
