@@ -88,12 +88,8 @@ def status(source: str) -> str:
     if module in _MODULES:
         return "loaded"
     if native():
-        from .lowering import Unsupported
-        from .native import Module
-        try:
-            return "cached" if Module(source, cache=folder(create=False)).cached() else "new"
-        except Unsupported:
-            pass
+        from .native import cached
+        return "cached" if cached(source, folder(create=False)) else "new"
     path = folder(create=False) / f"{module}.py"
     if (path.exists() and path.read_text() == source
             and any((path.parent / "__pycache__").glob(f"{module}.run-*.nbi"))):

@@ -37,16 +37,12 @@ class Module:
 
     def __init__(self, text: str, fallback=None, cache: Path | None = None):
         self.source, self.fallback, self.cache = Source(text), fallback, cache
-        self.key = _hash(text, compiler())
+        self.key = key(text)
 
     def path(self, name: str, signature: tuple) -> Path | None:
         """Where the machine code of `name` for `signature` is kept."""
         return None if self.cache is None else (
             self.cache / f"native_{self.key}_{name}_{_hash(repr(signature))}.o")
-
-    def cached(self) -> bool:
-        """Whether machine code of this module is kept on disk."""
-        return self.cache is not None and any(self.cache.glob(f"native_{self.key}_*.o"))
 
     def __getattr__(self, name: str):
         if name not in self.__dict__["source"].functions:
@@ -190,6 +186,16 @@ def _packed(entry, signature: tuple, *args) -> None:
             words.append(int(value))
     packed = np.array(words, dtype=np.int64)
     entry(packed.ctypes.data)
+
+
+def key(text: str) -> str:
+    """The name of a module's machine code: its source's hash and the compiler's."""
+    return _hash(text, compiler())
+
+
+def cached(text: str, cache: Path) -> bool:
+    """Whether machine code of the module `text` is kept in the folder `cache`."""
+    return any(cache.glob(f"native_{key(text)}_*.o"))
 
 
 def checked(kept: bytes) -> bytes | None:
