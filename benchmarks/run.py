@@ -370,15 +370,17 @@ def main(argv=None) -> None:
         print(f"  sweep of {VARIANTS} {state}, after a short warm-up run, compilation included: "
               f"the default engine ({engine}) {sweep:.2f} s, {sweep / numpy_run:.2f}x one "
               f"numpy-engine run of {numpy_run:.3f} s (target <= 1.5x)")
-    for gains in [*LOOPS, *(f"{n}, numba" for n in LOOPS[:2])]:
-        figures = processes[f"loop {gains}"]
+    for case in [*LOOPS, *(f"{n}, numba" for n in LOOPS[:2])]:
+        figures = processes[f"loop {case}"]
+        gains, _, by = str(case).partition(", ")
+        gains = f"{gains} Gains" + (f" (compiled by {by})" if by else "")
         (_, lines), (numpy_run,) = figures["generate"], figures["numpy"]
         if "compile" in figures:
-            print(f"  loop through {gains} Gains ({int(float(lines))} lines): compile "
+            print(f"  loop through {gains} ({int(float(lines))} lines): compile "
                   f"{figures['compile'][0]:.2f} s, run 1 s fused {figures['fused'][0]:.4f} s, "
                   f"numpy {numpy_run:.3f} s; traces agree to {figures['gap'][0]:.1e}")
         else:
-            print(f"  loop through {gains} Gains ({int(float(lines))} lines, over the compiler's "
+            print(f"  loop through {gains} ({int(float(lines))} lines, over the compiler's "
                   f"limit): the numpy engine runs it, 1 s in {numpy_run:.3f} s")
     print("checks")
     for line in checks(outputs):
