@@ -1,4 +1,4 @@
-"""The native compiler (blocksim.backends.native, .lowering) against CPython running the
+"""The native compiler (blocksim.backends.native, .subset, .lowering) against CPython running the
 same source: the subset is Python, so Python is the reference for every operator and
 statement; then the fused engine's own modules, and what falls back to numba."""
 
@@ -12,7 +12,7 @@ pytest.importorskip("llvmlite")
 
 import blocksim  # noqa: E402
 from blocksim.backends import lanes, modules, native  # noqa: E402
-from blocksim.backends.lowering import Unsupported  # noqa: E402
+from blocksim.backends.subset import Unsupported  # noqa: E402
 from blocksim.backends.native import Module  # noqa: E402
 from conftest import LECTURE, ROOT  # noqa: E402
 

@@ -49,7 +49,7 @@ def load(source: str):
 
 def _native(source: str):
     try:
-        from .lowering import Unsupported
+        from .subset import Unsupported
         from .native import Module
     except ImportError:  # no llvmlite
         return _numba(source)

@@ -2,7 +2,7 @@
 
 Numba's start-up, type inference and lowering take most of a sweep's compile time (the
 Gamma sweep's module: 0.5 s to import numba and compile its first function, 1.5 s more for
-the module). The module is a small typed subset of Python (blocksim.backends.lowering), so
+the module). The module is a small typed subset of Python (blocksim.backends.subset), so
 it is translated straight to LLVM IR here, optimized by LLVM's O3 with its vectorizers, and
 called through ctypes, which releases the GIL: the fused engine's threads run it at once.
 What the subset has not raises Unsupported, and numba compiles the module instead
@@ -23,8 +23,8 @@ from llvmlite import ir
 
 from ..atomic import atomic_path
 from . import lanes
-from .lowering import (BIT, DOUBLE, F8, I8, INT, STORAGE, Array, Lowering, Source, Unsupported,
-                       kind)
+from .lowering import BIT, DOUBLE, INT, STORAGE, Lowering
+from .subset import F8, I8, Array, Source, Unsupported, kind
 
 _LOCK = threading.Lock()  # one compile at a time: the JIT is shared
 
