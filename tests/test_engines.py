@@ -102,8 +102,7 @@ EXAMPLES = {  # type: [(parameters, {input: shape}), ...]
     "Coriolis": [({"robot": "heavy"}, {"q": (2,), "qdot": (2,)})],
     "JacobianDot": [({"robot": "arm"}, {"q": (2,), "qdot": (2,)})],
     "JointLimits": [({"robot": "arm3", "qlim": [[-1, 1], [-0.5, 1.5], [-2, 0.5]]}, Q3)],
-    "Manipulability": [({"robot": "arm3"}, Q3), ({"robot": "ur5"}, Q6), ({"robot": "puma"}, Q6),
-                       ({"robot": "ur5", "task": "pose"}, Q6)],
+    "Manipulability": [({"robot": "arm3"}, Q3), ({"robot": "ur5"}, Q6), ({"robot": "puma"}, Q6)],
     "OrientationError": [({"form": form}, {"desired": desired, "actual": actual})
                          for form in ("angle_axis", "sine", "quaternion")
                          for desired, actual in (((3,), (3,)), ((4,), (3, 3)), ((3, 3), (4,)),

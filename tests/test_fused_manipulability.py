@@ -25,12 +25,9 @@ MODELS = {
 RNG = np.random.default_rng(7)
 
 
-@pytest.mark.parametrize("task", ["position", "pose"])  # 3 rows (the adjugate), 6 (Cholesky)
-@pytest.mark.parametrize("name", [*MODELS, "panda"])
-def test_the_fused_form_is_the_numpy_form_at_random_q(name, task):
-    if name == "planar-3r" and task == "pose":
-        pytest.skip("a planar arm's pose task has 3 rows")
-    block = Manipulability(robot(MODELS.get(name, name)), task=task)
+@pytest.mark.parametrize("name", MODELS)
+def test_the_fused_form_is_the_numpy_form_at_random_q(name):
+    block = Manipulability(robot(MODELS[name]), task="position")
     for _ in range(10):
         q = RNG.uniform(-np.pi, np.pi, block.robot.n)
         names, values = named("q", q)

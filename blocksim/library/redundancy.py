@@ -11,7 +11,6 @@ import numpy as np
 from ..backends.emit import dot, matmul, solve, transpose
 from ..errors import ParameterError, SimulationError
 from ..framework.block import Block, Param, Port
-from ..robotics.scalars import cholesky, cholesky_solved
 from .robot import ROBOT, TASK, check_q, check_task, on_batched_robot, too_few_joints
 
 
@@ -58,11 +57,9 @@ class Manipulability(_Objective):
 
     def fused(self, e, x, u):
         """The same math on scalars (`Robot.fused_jacobian_hessian`), det J Jᵀ and the solves
-        by the adjugate for m <= 3 rows, by J Jᵀ's Cholesky factor for more (it fails the
-        variant where J Jᵀ is not positive definite, which the numpy engine then reports);
-        None (no fused form) where the robot has no fused geometry. The singularity fails the
-        variant, as the numpy form stops."""
-        made = self.robot.fused_jacobian_hessian(e, u["q"], self.task)
+        by the adjugate for m <= 3 rows; None (no fused form) where the robot has no fused
+        geometry or m > 3. The singularity fails the variant, as the numpy form stops."""
+        made = None if self.m > 3 else self.robot.fused_jacobian_hessian(e, u["q"], self.task)
         if made is None:
             return None
         J, H = made
@@ -71,18 +68,14 @@ class Manipulability(_Objective):
             det = JJT[0][0]
         elif self.m == 2:
             det = e.let(f"{JJT[0][0]} * {JJT[1][1]} - {JJT[0][1]} * {JJT[1][0]}")
-        elif self.m == 3:
+        else:
             det = e.let(" + ".join(
                 f"{JJT[0][k]} * ({JJT[1][(k + 1) % 3]} * {JJT[2][(k + 2) % 3]} - "
                 f"{JJT[1][(k + 2) % 3]} * {JJT[2][(k + 1) % 3]})" for k in range(3)))
-        else:
-            L = cholesky(e, JJT)
-            det = e.let(" * ".join(f"{L[j][j]} * {L[j][j]}" for j in range(self.m)))
         w = e.let(f"math.sqrt(max({det}, 0.0))")
         norms = [e.let(f"math.sqrt({dot(row, row)})") for row in J]
         e.check(f"{w} <= 1e-12 * {' * '.join(norms)}")
-        P = transpose([solve(e, JJT, column) if self.m <= 3 else cholesky_solved(e, L, column)
-                       for column in transpose(J)])                        # (J Jᵀ)^-1 J
+        P = transpose([solve(e, JJT, column) for column in transpose(J)])  # (J Jᵀ)^-1 J
         terms = [[(P[r][c], H[i][r][c]) for r in range(self.m) for c in range(self.robot.n)
                   if H[i][r][c] != "0.0"] for i in range(self.robot.n)]
         return {"w": [w], "grad": [e.let(f"{w} * ({dot(*zip(*pairs))})") if pairs else "0.0"

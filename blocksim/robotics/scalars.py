@@ -8,8 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["Scalars", "constant", "cholesky", "cholesky_solve", "cholesky_solved", "Expression",
-           "names_of"]
+__all__ = ["Scalars", "constant", "cholesky_solve", "Expression", "names_of"]
 
 
 class Scalars:
@@ -110,12 +109,6 @@ def constant(e, value, shape) -> list[str]:
 def cholesky_solve(e, A, b) -> list[str]:
     """A^-1 b for a symmetric positive definite A (rows of names): A = L Lᵀ, then two
     triangular solves; the variant fails where a pivot is not positive."""
-    return cholesky_solved(e, cholesky(e, A), b)
-
-
-def cholesky(e, A) -> list[list]:
-    """L of A = L Lᵀ, A symmetric positive definite (rows of names), L's upper part None; the
-    variant fails where a pivot is not positive."""
     n, v = len(A), Scalars(e)
     L = [[None] * n for _ in range(n)]
     for j in range(n):
@@ -129,12 +122,6 @@ def cholesky(e, A) -> list[list]:
             for k in range(j):
                 entry = v.minus(entry, v.times(L[i][k], L[j][k]))
             L[i][j] = "0.0" if entry == "0.0" else e.let(f"{entry} / {L[j][j]}")
-    return L
-
-
-def cholesky_solved(e, L, b) -> list[str]:
-    """(L Lᵀ)^-1 b: the two triangular solves, L from `cholesky`."""
-    n, v = len(L), Scalars(e)
     y = []
     for i in range(n):
         entry = b[i]
