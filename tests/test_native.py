@@ -133,6 +133,8 @@ def test_sin4_and_cos4_are_libmvec_within_four_ulp_of_libm():
     ("def run(x):\n    for i in range(3):\n        pass\n    else:\n        x[0] = 1\n",
      "For in run()"),
     ("X = [1, 2]\n\ndef run(x):\n    pass\n", "the constant X"),
+    ("X = np.array(['a'])\n\ndef run(x):\n    pass\n", "the constant X"),
+    ("X = f(2)\n\ndef run(x):\n    pass\n", "the constant X"),
 ])
 def test_what_the_subset_has_not_is_refused_by_name(source, message):
     try:

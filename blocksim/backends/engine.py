@@ -1,12 +1,12 @@
 """Which engine runs a diagram, and the run: numpy (the reference) or fused (compiled).
 
 "auto" takes the fused engine where it is exact and pays: a compiler is installed (llvmlite
-or numba, blocksim.backends.modules), every block on the way has a fused form, the solver is
-fixed-step, and its estimated time, compiling (or loading machine code kept on disk)
-included, is below the numpy engine's for the run's steps and variants. The two agree to
-1e-12 (tests/test_engines.py, tests/test_differential.py); a run that fails in the compiled
-loop is run again by the numpy engine, which reports it, and a diagram that cannot be
-compiled is run by the numpy engine with an EngineWarning.
+or numba, blocksim.backends.modules), every block on the way has a fused form, the solver
+is fixed-step, and its estimated time, compiling (or loading machine code kept on disk)
+included, is below the numpy engine's, measured from its derivative at the start. The two
+agree to 1e-12 (tests/test_engines.py, tests/test_differential.py); a run that fails in the
+compiled loop is run again by the numpy engine, which reports it, and a diagram that cannot
+be compiled is run by the numpy engine with an EngineWarning.
 """
 
 from __future__ import annotations
@@ -85,7 +85,7 @@ def choose(diagram, settings, kept, engine: str = "auto"):
         if engine == "fused":
             raise
         return None
-    limit = MAX_LINES["native" if modules.native() else "numba"]
+    limit = MAX_LINES[modules.used()]
     if program.lines > limit:
         if engine == "fused":
             warnings.warn(EngineWarning(

@@ -3,23 +3,23 @@
 The numpy loop calls block math on arrays; its cost per step is mostly the calls. The fused
 engine instead asks every block on the way (rule 12) for its math as straight-line code on
 scalars (blocksim.backends.emit) and writes one Python module, compiled to machine code
-(blocksim.backends.modules: by llvmlite alone, else numba): stage(),
-f at one stage of a step (and, at a sample, the kept signals into the log); hit(), the blocks
-with a sample time at a hit (blocksim.simulation.hits); run(), the solver's steps over a
-chunk of the grid for the variants it is given, taken from the method's tableau
+(blocksim.backends.modules: by llvmlite alone, else numba): stage(), f at one stage of a
+step (and, at a sample, the kept signals into the log); hit(), the blocks with a sample
+time at a hit (blocksim.simulation.hits); run(), the solver's steps over a chunk of the
+grid for the variants it is given, taken from the method's tableau
 (blocksim.solvers.tableau), the same arithmetic as the numpy loop's. A sweep's variants are
 shared among threads, each calling run() on its part (it releases the GIL), and a stage
-with sin or cos takes four
-variants a call where the processor can (blocksim.backends.lanes). Signals of time alone
-still come from numpy, vectorised over the stage times of a chunk of steps; parameters are
-arrays the compiled code reads, so one module serves every value of them, and the machine
-code kept on disk serves later processes.
+with sin or cos takes four variants a call where the processor can
+(blocksim.backends.lanes). Signals of time alone still come from numpy, vectorised over the
+stage times of a chunk of steps; parameters are arrays the compiled code reads, so one
+module serves every value of them, and the machine code kept on disk serves later
+processes.
 
 Compile time, about linear in the number of blocks on the way: numba's (the fallback) grows
-faster than the length of one function, so a long stage is cut into parts (blocksim.backends.stage); the
-code branches only where a held output may change at a hit; no call passes a constant (numba
-compiles a function anew for every constant argument) or more than 30 arguments (CPython
-passes those as a tuple, which numba cannot compile).
+faster than the length of one function, so a long stage is cut into parts
+(blocksim.backends.stage); the code branches only where a held output may change at a hit;
+no call passes a constant (numba compiles a function anew for every constant argument) or
+more than 30 arguments (CPython passes those as a tuple, which numba cannot compile).
 
 The generated source holds only names we make up, slot numbers, shapes and the tableau's
 numbers: nothing of the diagram file. A variant whose step fails in any way (a block's check,

@@ -26,6 +26,7 @@ INTRINSICS = {"sin": 1, "cos": 1, "sqrt": 1, "exp": 1, "log": 1, "fabs": 1, "cop
 LIBM = {"tan": 1, "asin": 1, "acos": 1, "atan": 1, "sinh": 1, "cosh": 1, "tanh": 1,
         "log10": 1, "log1p": 1, "expm1": 1, "atan2": 2, "hypot": 2}
 
+
 class Unsupported(Exception):
     """A construct outside the subset: numba compiles the module instead."""
 
@@ -83,16 +84,7 @@ class Source:
                             and isinstance(inner, ast.For):
                         raise Unsupported(f"{type(inner).__name__} in {node.name}()")
             elif isinstance(node, ast.Assign) and isinstance(node.targets[0], ast.Name):
-                value = node.value
-                if isinstance(value, ast.Call) and ast.unparse(value.func) == "np.array":
-                    value = np.array(ast.literal_eval(value.args[0]))
-                    if value.dtype not in DTYPES:
-                        raise Unsupported(f"a constant array of {value.dtype}")
-                else:
-                    value = ast.literal_eval(value)
-                    if not isinstance(value, (bool, int, float)):
-                        raise Unsupported(f"the constant {node.targets[0].id}")
-                self.constants[node.targets[0].id] = value
+                self.constants[node.targets[0].id] = _constant(node.targets[0].id, node.value)
             elif not isinstance(node, (ast.Import, ast.ImportFrom, ast.Expr)):
                 raise Unsupported(f"a module statement {type(node).__name__}")
 
@@ -101,6 +93,19 @@ class Source:
         if isinstance(value, np.ndarray):
             return Array(DTYPES[value.dtype], value.ndim)
         return kind(value)
+
+
+def _constant(name: str, node):
+    """A module constant: a literal bool, int or float, or np.array of a literal list."""
+    array = isinstance(node, ast.Call) and ast.unparse(node.func) == "np.array"
+    try:
+        value = np.array(ast.literal_eval(node.args[0])) if array else ast.literal_eval(node)
+    except (ValueError, TypeError, SyntaxError, IndexError):
+        raise Unsupported(f"the constant {name}") from None
+    if array and value.dtype not in DTYPES or not array and not isinstance(
+            value, (bool, int, float)):
+        raise Unsupported(f"the constant {name}")
+    return value
 
 
 class Typing:
