@@ -236,12 +236,13 @@ def test_auto_measures_the_numpy_engine_before_it_decides(cache):
 
 def test_auto_without_numba_or_a_fused_form_or_a_fixed_step_runs_numpy(cache, monkeypatch):
     # TASK (fused at t_final=60 above) with a disturbance from a block without a fused form
-    noisy = yaml.safe_load(TASK.read_text(encoding="utf-8"))
-    noisy["blocks"]["noise"] = {"type": "Noise", "sample_time": 0.01, "std": 0.01, "shape": [2]}
-    noisy["blocks"]["command"]["signs"] = "+++"
-    noisy["wires"].append("noise -> command.in3")
-    diagram = blocksim.load(noisy)
-    with pytest.raises(DiagramError, match="block 'noise' \\(Noise\\) has no fused form"):
+    disturbed = yaml.safe_load(TASK.read_text(encoding="utf-8"))
+    disturbed["blocks"]["dist"] = {"type": "Function", "inputs": ["e"],
+                                   "expr": "0.0 * floor(e)"}  # floor: no scalar form
+    disturbed["blocks"]["command"]["signs"] = "+++"
+    disturbed["wires"] += ["error -> dist.e", "dist -> command.in3"]
+    diagram = blocksim.load(disturbed)
+    with pytest.raises(DiagramError, match="block 'dist' \\(Function\\) has no fused form"):
         diagram.run(engine="fused")
     assert diagram.run(t_final=60, signals=["jinv.qdot"]).engine == "numpy"
     assert blocksim.load(TASK).run(t_final=5, solver="rk45").engine == "numpy"

@@ -115,17 +115,51 @@ def test_a_failing_run_reports_as_the_numpy_loop_does(write_diagram):
         np.testing.assert_array_equal(first[name], second[name])
 
 
-def test_a_block_without_a_fused_form_is_named_with_its_line(write_diagram):
+def disturbed(write_diagram, block: str, *wires: str):
+    """TASK with `block` (a YAML mapping) as a third term of the command, named dist."""
     text = TASK.read_text().replace('signs: "++"}', 'signs: "+++"}').replace(
-        "  scope:", "  noise:   {type: Noise, std: 0.01, shape: [2], sample_time: 0.01}\n  scope:")
-    diagram = blocksim.load(write_diagram(text + "  - noise -> command.in3\n"))
+        "  scope:", f"  dist:    {block}\n  scope:")
+    return blocksim.load(write_diagram(text + "".join(f"  - {wire}\n" for wire in (
+        "dist -> command.in3", *wires))))
+
+
+def test_a_block_without_a_fused_form_is_named_with_its_line(write_diagram):
+    diagram = disturbed(write_diagram, '{type: Function, inputs: [e], expr: "0.0 * floor(e)"}',
+                        "error -> dist.e")  # floor: no scalar form
     line = next(i for i, text in enumerate(diagram.spec.text.splitlines(), 1)
-                if text.strip().startswith("noise:"))
+                if text.strip().startswith("dist:"))
     with pytest.raises(DiagramError) as caught:
         diagram.run(fused=True)
     assert str(caught.value) == (
-        f"{diagram.file}:{line}: block 'noise' (Noise) has no fused form; run it "
+        f"{diagram.file}:{line}: block 'dist' (Function) has no fused form; run it "
         "with --engine numpy (engine=\"numpy\"), which runs every block")
+
+
+@pytest.mark.parametrize("block", [
+    "{type: Noise, std: 0.01, shape: [2], sample_time: 0.01}",
+    "{type: Sine, amplitude: [0.01, 0.02], omega: 3.0, sample_time: 0.05}",
+    "{type: Pulse, amplitude: [0.01, 0.0], period: 0.3, sample_time: 0.05, delay: 0.02}"])
+def test_a_source_with_a_sample_time_runs_fused_from_numpy_s_values(write_diagram, block):
+    """Its output at each hit comes from the tables numpy fills (a Noise's draws are numpy's
+    generator's), held in between as the numpy engine holds it."""
+    diagram = disturbed(write_diagram, block)
+    fused, numpy = diagram.run(fused=True, t_final=1.0), diagram.run(engine="numpy", t_final=1.0)
+    assert fused.engine == "fused"
+    for name in numpy.names:
+        np.testing.assert_allclose(fused[name], numpy[name], rtol=0, atol=1e-12, err_msg=name)
+
+
+def test_a_sweep_of_noise_seeds_runs_fused_each_variant_its_single_run(write_diagram):
+    diagram = disturbed(write_diagram, "{type: Noise, std: 0.05, shape: [2], sample_time: 0.01}")
+    seeds = np.arange(6.0)
+    swept = diagram.run(fused=True, t_final=0.5, set={"dist.seed": seeds})
+    assert swept.engine == "fused"
+    for i, seed in enumerate(seeds):
+        alone = diagram.run(engine="numpy", t_final=0.5, set={"dist.seed": seed})
+        for name in alone.names:
+            np.testing.assert_allclose(swept[name][:, i], alone[name], rtol=0, atol=1e-12,
+                                       err_msg=f"seed {seed}: {name}")
+    assert np.abs(swept["dist.out"][-1, 0] - swept["dist.out"][-1, 1]).max() > 0
 
 
 def test_an_adaptive_solver_is_refused():

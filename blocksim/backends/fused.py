@@ -76,8 +76,11 @@ class Program:
         self.hits = hits = plan.hits
         self.hit_steps = ([step for step, _ in hits.plan(tuple(range(len(hits.rates))))[0]]
                           if hits.rates else [])  # every rate's blocks, in order
+        self.sourced = [step for step in self.hit_steps if not step.inputs and
+                        step.block.sample_time is not None and step.name not in hits.sizes]
         scratch: list = [None] * len(plan.signals)  # which signals of time alone are swept
-        plan.evaluate(np.zeros((1,) + (1,) * len(plan.batch)), None, scratch, steps=plan.timed)
+        plan.evaluate(np.zeros((1,) + (1,) * len(plan.batch)), None, scratch,
+                      steps=[*plan.timed, *self.sourced])
         swept = {k for k, value in enumerate(scratch) if value is not None
                  and any(n > 1 for n in np.shape(value)[1:1 + len(plan.batch)])}
         self.staged = self._staged(swept)
@@ -108,8 +111,9 @@ class Program:
         self.log_width = width
         steps = [*self.staged, *plan.path, *plan.stateful, *self.late, *self.hit_steps]
         need = {k for s in steps for _, k in s.inputs}
-        self.tabled_steps = [s for s in plan.timed if s.name in timed]
-        self.looked_up = [k for s in self.tabled_steps for _, k in s.outputs if k in need]
+        self.tabled_steps = [*(s for s in plan.timed if s.name in timed), *self.sourced]
+        self.looked_up = [k for s in self.tabled_steps for _, k in s.outputs
+                          if k in need or s in self.sourced]
         self.tables, widths = {}, [0, 0]  # slot -> "T[r, " or "U[j, r, ", its first element
         for k in self.looked_up:
             self.tables[k] = ("U[j, r, " if k in swept else "T[r, ", widths[k in swept])

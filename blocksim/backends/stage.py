@@ -151,7 +151,13 @@ class Parts:
         kept in W where its rate hits (flag g<rate>), and read back (new or held) after."""
         if step.name in self.program.timed:
             return
-        self._out(step)
+        if step in self.program.sourced:  # a source with a sample time: numpy's, from tables
+            for _, k in step.outputs:
+                array, start = self.program.tables[k]
+                size = elements(self.program.plan.signals[k].shape)
+                self.here[k] = [self.e.let(f"{array}{start + m}]") for m in range(size)]
+        else:
+            self._out(step)
         if step.block.sample_time is None:
             return
         flag = f"g{self.program.hits.group[step.name]}"
