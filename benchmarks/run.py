@@ -9,7 +9,8 @@ against benchmarks/reference.py's numpy and scalar loops of the same equations; 
 task-space diagram against its closed form; a sweep of 1000 gains of the task-space diagram
 in one batched run (the signals its metrics need), and a grid of 1000 (Gamma x qmax) of the
 redundant 3R scheme with a Saturation on qdot, each variant checked against its own single
-run; a sweep of 1000 planner radii (the planner then computed in the compiled stage);
+run; a sweep of 1000 planner radii (the planner then computed in the compiled stage); a
+sweep of 1000 gains of the Puma's pose control (six joints, four lanes) against one run;
 `blocksim run --no-plots` as a command, against the same run in process, and
 `blocksim run` with its plots against it. Peak memory is traced (tracemalloc) in a separate
 pass. In fresh processes (each its own empty cache of compiled modules, then the same cache
@@ -42,6 +43,7 @@ import reference  # noqa: E402
 
 DIAGRAMS = HERE.parent / "diagrams" / "lecture38"
 TASK, JOINT = DIAGRAMS / "task_space_control.yaml", DIAGRAMS / "joint_space_control.yaml"
+PUMA = HERE.parent / "diagrams" / "toolbox" / "puma560_pose_control.yaml"  # 6 joints, a pose
 VARIANTS = 1000
 SWEPT = ["error.out", "jinv.qdot"]  # what `blocksim sweep` keeps for its metrics
 LOOPS = (10, 100, 1000)             # feedback loops through this many Gains (benchmarks/loops.py)
@@ -91,6 +93,7 @@ THREE_R_SWEPT = ["error.out", "clip.out"]
 def cases():
     """name -> function running the case once and returning what it computed."""
     task, joint, three = blocksim.load(TASK), blocksim.load(JOINT), saturated_3r()
+    puma = blocksim.load(PUMA)
     gains, radii = np.linspace(1.0, 20.0, VARIANTS), np.linspace(0.1, 0.4, VARIANTS)
     sweep = lambda **engine: task.run(set={"gamma.gain": gains}, signals=SWEPT, **engine)  # noqa: E731
     return {
@@ -106,6 +109,9 @@ def cases():
         "task radius sweep 1000": lambda: task.run(set={"planner.radius": radii}, signals=SWEPT),
         "3R numpy engine": lambda: three.run(engine="numpy"),
         "3R grid 1000": lambda: three.run(set=THREE_R, signals=THREE_R_SWEPT),
+        "Puma numpy engine": lambda: puma.run(engine="numpy", t_final=2.0),
+        "Puma sweep 1000": lambda: puma.run(set={"Gamma": gains}, signals=["error.out"],
+                                            t_final=2.0),
         "joint numpy loop": reference.joint_space_numpy,
         "joint scalar loop": reference.joint_space_scalar,
         "joint default": joint.run,
@@ -284,6 +290,13 @@ def checks(outputs) -> list[str]:
         gap = max(gap, *(float(np.abs(grid[n][:, i] - single[n]).max()) for n in THREE_R_SWEPT))
     lines.append(f"3R grid ({grid.engine}): variants 0, 501, 999 equal their own single runs to "
                  f"{gap:.1e} (target 1e-12)")
+    swept, puma = outputs["Puma sweep 1000"], blocksim.load(PUMA)
+    gains = np.linspace(1.0, 20.0, VARIANTS)
+    gap = max(float(np.abs(swept["error.out"][:, i] - puma.run(
+        set={"Gamma": gains[i]}, engine="numpy", t_final=2.0, signals=["error.out"])[
+        "error.out"]).max()) for i in (0, VARIANTS - 1))
+    lines.append(f"Puma sweep ({swept.engine}): variants 0, {VARIANTS - 1} equal their own single "
+                 f"runs to {gap:.1e}")
     return lines
 
 
@@ -351,6 +364,9 @@ def main(argv=None) -> None:
     print(f"  3R pinv + Saturation grid of 1000, default engine ({outputs['3R grid 1000'].engine}): "
           f"{median['3R grid 1000'] / median['3R numpy engine']:.2f}x one numpy-engine run "
           f"(target <= 3x)")
+    print(f"  Puma pose sweep of 1000 gains (2 s), default engine "
+          f"({outputs['Puma sweep 1000'].engine}): "
+          f"{median['Puma sweep 1000'] / median['Puma numpy engine']:.2f}x one numpy-engine run")
     print(f"  `blocksim run --no-plots`: {wall:.3f} s as a command, {in_process:.3f} s in process: "
           f"+{wall - in_process:.3f} s (target <= 0.5 s)")
     print(f"  `blocksim run` with its plots: {plotted:.2f} s, {plotted / unplotted:.2f}x its "
