@@ -137,13 +137,9 @@ def test_sin4_and_cos4_are_libmvec_within_four_ulp_of_libm():
     ("X = f(2)\n\ndef run(x):\n    pass\n", "the constant X"),
 ])
 def test_what_the_subset_has_not_is_refused_by_name(source, message):
-    try:
-        module = Module(source)
-        module.run(np.zeros(3))
-    except Unsupported as error:
-        assert str(error) == message
-    else:
-        pytest.fail("compiled")
+    with pytest.raises(Unsupported) as caught:
+        Module(source).run(np.zeros(3))
+    assert str(caught.value) == message
 
 
 def test_a_function_it_cannot_lower_is_numbas_and_runs_the_same(tmp_path, monkeypatch):
