@@ -3,9 +3,9 @@ blocksim.backends.native.
 
 Each function is lowered once for each set of argument types it is called with; every scalar
 variable is a stack slot (LLVM's mem2reg makes registers of them), every array an element
-pointer and its shape. Python's semantics hold where they differ from C's: floor division and
-modulo (CPython's, and numba's), and, or and a if c else b evaluated lazily, arrays made in
-a function freed when replaced or at the return.
+pointer and its shape. Python's semantics hold where they differ from C's: its operators
+(blocksim.backends.operators), and, or and a if c else b evaluated lazily, arrays made in a
+function freed when replaced or at the return.
 """
 
 from __future__ import annotations
@@ -17,10 +17,11 @@ from dataclasses import dataclass
 from llvmlite import ir
 
 from . import lanes
+from .operators import DOUBLE, INT, arithmetic, comparison
 from .subset import (B1, CONSTANTS, DTYPES, F8, I8, INTRINSICS, LIBM, Array, Source, Typing,
                      Unsupported, typing)
 
-DOUBLE, INT, BIT, BYTE = ir.DoubleType(), ir.IntType(64), ir.IntType(1), ir.IntType(8)
+BIT, BYTE = ir.IntType(1), ir.IntType(8)
 SCALAR = {F8: DOUBLE, I8: INT, B1: BIT}
 STORAGE = {F8: DOUBLE, I8: INT, B1: BYTE}  # numpy's bool is a byte
 
@@ -62,7 +63,7 @@ class Lowering:
                                               name)
         return self.declared[name]
 
-    def constant(self, name: str) -> Value:
+    def constant(self, name: str) -> tuple:
         value = self.source.constants[name]
         key = ("constant", name)
         if key not in self.declared:
@@ -86,8 +87,7 @@ class Body:
         self.lowering, self.typing, self.function = lowering, types, function
         self.types = types.types
         self.source = lowering.source
-        self.slots_block = function.append_basic_block("slots")
-        self.slots = ir.IRBuilder(self.slots_block)
+        self.slots = ir.IRBuilder(function.append_basic_block("slots"))
         self.b = ir.IRBuilder(function.append_basic_block("body"))
         self.variables, self.arrays, self.owned, self.loops = {}, {}, {}, []
         parameters = iter(function.args)
@@ -351,7 +351,6 @@ class Body:
         return self.call(node, type_), type_
 
     def binary(self, op, left, right, type_: str):
-        operand = F8 if isinstance(op, ast.Div) else type_
         if isinstance(op, ast.Pow):
             base, exponent = self.value(left, F8), self.expression(right)
             if exponent[1] == F8:
@@ -359,62 +358,17 @@ class Body:
             power = self.lowering.declare("llvm.powi.f64.i32", DOUBLE, [DOUBLE, ir.IntType(32)])
             return self.b.call(power, [base, self.b.trunc(self.cast(*exponent, I8),
                                                           ir.IntType(32))])
-        a, b = self.value(left, operand), self.value(right, operand)
-        if operand == F8:
-            simple = {ast.Add: self.b.fadd, ast.Sub: self.b.fsub, ast.Mult: self.b.fmul,
-                      ast.Div: self.b.fdiv}.get(type(op))
-            if simple:
-                return simple(a, b)
-            if isinstance(op, (ast.FloorDiv, ast.Mod)):
-                return self.divmod(a, b)[isinstance(op, ast.Mod)]
-            raise Unsupported(f"the operator {type(op).__name__} on floats")
-        simple = {ast.Add: self.b.add, ast.Sub: self.b.sub, ast.Mult: self.b.mul,
-                  ast.BitAnd: self.b.and_, ast.BitOr: self.b.or_, ast.BitXor: self.b.xor}
-        if type(op) in simple:
-            return simple[type(op)](a, b)
-        if isinstance(op, (ast.FloorDiv, ast.Mod)):  # Python's, and 0 for a zero divisor
-            zero, one = ir.Constant(INT, 0), ir.Constant(INT, 1)
-            nonzero = self.b.icmp_signed("!=", b, zero)
-            safe = self.b.select(nonzero, b, one)
-            q, r = self.b.sdiv(a, safe), self.b.srem(a, safe)
-            fix = self.b.and_(self.b.icmp_signed("!=", r, zero),
-                              self.b.icmp_unsigned("!=", self.b.icmp_signed("<", r, zero),
-                                                   self.b.icmp_signed("<", safe, zero)))
-            result = (self.b.select(fix, self.b.sub(q, one), q) if isinstance(op, ast.FloorDiv)
-                      else self.b.select(fix, self.b.add(r, safe), r))
-            return self.b.select(nonzero, result, zero)
-        raise Unsupported(f"the operator {type(op).__name__} on ints")
-
-    def divmod(self, a, b):
-        """a // b and a % b of floats, as CPython's float_divmod (and numba's) computes them."""
-        b_, zero, one = self.b, ir.Constant(DOUBLE, 0.0), ir.Constant(DOUBLE, 1.0)
-        mod = b_.frem(a, b)
-        div = b_.fdiv(b_.fsub(a, mod), b)
-        nonzero = b_.fcmp_unordered("!=", mod, zero)
-        fix = b_.and_(nonzero, b_.icmp_unsigned("!=", b_.fcmp_ordered("<", b, zero),
-                                                 b_.fcmp_ordered("<", mod, zero)))
-        mod = b_.select(fix, b_.fadd(mod, b),
-                        b_.select(nonzero, mod, self.intrinsic("copysign", zero, b)))
-        div = b_.select(fix, b_.fsub(div, one), div)
-        floor = self.intrinsic("floor", div)
-        floor = b_.select(b_.fcmp_ordered(">", b_.fsub(div, floor), ir.Constant(DOUBLE, 0.5)),
-                          b_.fadd(floor, one), floor)
-        return (b_.select(b_.fcmp_unordered("!=", div, zero), floor,
-                          self.intrinsic("copysign", zero, b_.fdiv(a, b))), mod)
+        operand = F8 if isinstance(op, ast.Div) else type_
+        return arithmetic(self.b, self.intrinsic, op, self.value(left, operand),
+                          self.value(right, operand), operand)
 
     def compare(self, node):
         result, left = None, node.left
         for op, right in zip(node.ops, node.comparators):
             a, b = self.typing.type_of(left), self.typing.type_of(right)
             type_ = F8 if F8 in (a, b) else I8
-            x, y = self.value(left, type_), self.value(right, type_)
-            sign = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==",
-                    ast.NotEq: "!="}.get(type(op))
-            if sign is None:
-                raise Unsupported(f"the comparison {type(op).__name__}")
-            test = (self.b.icmp_signed(sign, x, y) if type_ == I8 else
-                    self.b.fcmp_unordered(sign, x, y) if sign == "!=" else
-                    self.b.fcmp_ordered(sign, x, y))
+            test = comparison(self.b, op, self.value(left, type_), self.value(right, type_),
+                              type_)
             result = test if result is None else self.b.and_(result, test)
             left = right
         return result
@@ -432,14 +386,10 @@ class Body:
             else:
                 self.b.cbranch(value, done, more)
             self.b.position_at_end(more)
-        last = self.truth(node.values[-1])
-        arrivals.append((last, self.b.block))
+        arrivals.append((self.truth(node.values[-1]), self.b.block))
         self.b.branch(done)
         self.b.position_at_end(done)
-        phi = self.b.phi(BIT)
-        for value, block in arrivals:
-            phi.add_incoming(value, block)
-        return phi
+        return self.merge(BIT, arrivals)
 
     def choose(self, node, type_: str):
         """`a if c else b`: only the branch taken evaluated."""
@@ -452,7 +402,11 @@ class Body:
             arrivals.append((self.value(branch, type_), self.b.block))
             self.b.branch(done)
         self.b.position_at_end(done)
-        phi = self.b.phi(SCALAR[type_])
+        return self.merge(SCALAR[type_], arrivals)
+
+    def merge(self, type_, arrivals):
+        """The value of the (value, block) arrival the control came from."""
+        phi = self.b.phi(type_)
         for value, block in arrivals:
             phi.add_incoming(value, block)
         return phi

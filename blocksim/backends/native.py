@@ -168,8 +168,8 @@ def compiler() -> str:
     import llvmlite
     import llvmlite.binding as llvm
     here = Path(__file__).parent
-    code = "".join((here / f).read_text() for f in ("native.py", "lowering.py", "subset.py",
-                                                    "lanes.py"))
+    code = "".join((here / f).read_text() for f in ("native.py", "lowering.py", "operators.py",
+                                                    "subset.py", "lanes.py"))
     return "\n".join([code, llvmlite.__version__, llvm.get_host_cpu_name(),
                       llvm.get_host_cpu_features().flatten()])
 
