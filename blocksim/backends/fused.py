@@ -112,8 +112,9 @@ class Program:
         steps = [*self.staged, *plan.path, *plan.stateful, *self.late, *self.hit_steps]
         need = {k for s in steps for _, k in s.inputs}
         self.tabled_steps = [*(s for s in plan.timed if s.name in timed), *self.sourced]
+        sourced = {s.name for s in self.sourced}
         self.looked_up = [k for s in self.tabled_steps for _, k in s.outputs
-                          if k in need or s in self.sourced]
+                          if k in need or s.name in sourced]
         self.tables, widths = {}, [0, 0]  # slot -> "T[r, " or "U[j, r, ", its first element
         for k in self.looked_up:
             self.tables[k] = ("U[j, r, " if k in swept else "T[r, ", widths[k in swept])

@@ -148,10 +148,11 @@ class Parts:
 
     def _hit(self, step) -> None:
         """A step at a hit: one without a sample time as always; one with, its new outputs
-        kept in W where its rate hits (flag g<rate>), and read back (new or held) after."""
+        kept in W where its rate hits (flag g<rate>), and read back (new or held) after; a
+        source with a sample time (Program.sourced) takes its new outputs from the tables."""
         if step.name in self.program.timed:
             return
-        if step in self.program.sourced:  # a source with a sample time: numpy's, from tables
+        if any(step.name == s.name for s in self.program.sourced):
             for _, k in step.outputs:
                 array, start = self.program.tables[k]
                 size = elements(self.program.plan.signals[k].shape)
