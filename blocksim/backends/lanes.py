@@ -106,7 +106,6 @@ def _balanced(code: str) -> bool:
 
 def _vector(symbol: str):
     """A numba intrinsic: four float64s through libmvec's `symbol`, as a tuple of four."""
-    from llvmlite import ir
     from numba import types
     from numba.core import cgutils
     from numba.extending import intrinsic
@@ -114,17 +113,29 @@ def _vector(symbol: str):
     @intrinsic
     def call(typingctx, a, b, c, d):  # WIDTH values
         def codegen(context, builder, signature, args):
-            vector = ir.VectorType(ir.DoubleType(), WIDTH)
-            function = cgutils.get_or_insert_function(
-                builder.module, ir.FunctionType(vector, [vector]), symbol)
-            packed = ir.Constant(vector, ir.Undefined)
-            for lane, value in enumerate(args):
-                packed = builder.insert_element(packed, value, ir.IntType(32)(lane))
-            result = builder.call(function, [packed])
-            return context.make_tuple(builder, signature.return_type, [
-                builder.extract_element(result, ir.IntType(32)(lane)) for lane in range(WIDTH)])
+            function = cgutils.get_or_insert_function(builder.module, vector_call_type(), symbol)
+            return context.make_tuple(builder, signature.return_type,
+                                      packed_call(builder, function, args))
         return types.UniTuple(types.float64, WIDTH)(*[types.float64] * WIDTH), codegen
     return call
+
+
+def vector_call_type():
+    """The LLVM type of libmvec's forms: WIDTH doubles in, WIDTH out."""
+    from llvmlite import ir
+    vector = ir.VectorType(ir.DoubleType(), WIDTH)
+    return ir.FunctionType(vector, [vector])
+
+
+def packed_call(builder, function, values) -> list:
+    """`function` (a libmvec form) of the WIDTH double `values`, packed into one vector for
+    the call (LLVM IR at `builder`, numba's or the native compiler's); its lanes."""
+    from llvmlite import ir
+    packed = ir.Constant(function.function_type.args[0], ir.Undefined)
+    for lane, value in enumerate(values):
+        packed = builder.insert_element(packed, value, ir.IntType(32)(lane))
+    result = builder.call(function, [packed])
+    return [builder.extract_element(result, ir.IntType(32)(lane)) for lane in range(WIDTH)]
 
 
 def __getattr__(name: str):

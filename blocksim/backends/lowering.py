@@ -275,15 +275,11 @@ class Body:
         name = ast.unparse(call.func) if isinstance(call, ast.Call) else None
         if name not in ("sin4", "cos4") or len(target.elts) != lanes.WIDTH:
             raise Unsupported(f"an assignment of {ast.unparse(call)} to a tuple")
-        vector = ir.VectorType(DOUBLE, lanes.WIDTH)
-        packed = ir.Constant(vector, ir.Undefined)
-        for k, argument in enumerate(call.args):
-            packed = self.b.insert_element(packed, self.value(argument, F8), ir.Constant(INT, k))
-        symbol = lanes.SYMBOLS[name[:3]]
-        result = self.b.call(self.lowering.declare(symbol, vector, [vector]), [packed])
-        for k, name_ in enumerate(target.elts):
-            self.b.store(self.b.extract_element(result, ir.Constant(INT, k)),
-                         self.slot(name_.id))
+        kind = lanes.vector_call_type()
+        function = self.lowering.declare(lanes.SYMBOLS[name[:3]], kind.return_type, kind.args)
+        values = lanes.packed_call(self.b, function, [self.value(a, F8) for a in call.args])
+        for value, name_ in zip(values, target.elts):
+            self.b.store(value, self.slot(name_.id))
 
     # expressions
 
