@@ -184,6 +184,9 @@ def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, rep
         raise failure
     if failure is not None:
         _report(failure)
+    if result.stopped is not None:  # SPEC 7.2: a Stop ended it, exit 0
+        click.echo(f"stopped at t = {result.stopped:.10g} s by block "
+                   f"'{result.events[-1]['block']}'", err=True)
     result.save(out)
     if not no_plots and len(result.t):
         result.plot(out=out / "plots")

@@ -37,18 +37,15 @@ OVERFLOW_AT_A_QUARTER = {     # x' = 1e300 * (0 before t = 0.25, 1e300 after): i
     "wires": ["step -> gain", "gain -> x"], "simulation": {"t_final": 1.0, "dt": 0.001}}
 
 
-@pytest.mark.parametrize("solver", [s for s in SOLVERS if s != "lsoda"])
+@pytest.mark.parametrize("solver", SOLVERS)
 def test_a_non_finite_signal_is_named_at_its_block_whatever_the_solver(solver):
+    # lsoda too: the Step's time is a breakpoint, so its step ends there and the next starts
+    # on the non-finite signal (it used to crawl towards it until MAX_STEPS_PER_SAMPLE)
     error = failure(blocksim.load(OVERFLOW_AT_A_QUARTER), solver=solver)
     assert str(error) == ("block 'gain' (Gain): signal 'gain.out' is not finite at t = 0.25 s; "
                           "check the block's parameters and the size of its inputs at that time")
     partial = error.partial
     assert 0 < partial.t[-1] <= 0.25 and np.all(partial["x.out"] == 0)  # up to the last step
-
-
-def test_lsoda_stuck_on_a_non_finite_signal_stops_with_a_message():
-    error = failure(blocksim.load(OVERFLOW_AT_A_QUARTER), solver="lsoda")
-    assert str(error).startswith("solver lsoda took 10000 steps without reaching the next sample")
 
 
 def test_an_adaptive_solver_that_cannot_meet_its_tolerance_stops_with_a_message():

@@ -6,6 +6,7 @@ pip installs into a folder (`--target`) put on the path of the commands the test
 than into the venv, which would show the plugin to every other test running meanwhile.
 """
 
+import json
 import os
 import shutil
 import subprocess
@@ -65,6 +66,22 @@ def test_a_plugins_block_runs_from_yaml_on_the_command_line(tmp_path):
     assert np.abs(traces["lag.y"] - (u + (y0 - u) * np.exp(-t / 0.4))).max() < 1e-12
 
 
+def test_a_plugins_block_declares_events_the_solver_locates(tmp_path):
+    site = install(tmp_path / "site")
+    diagram = tmp_path / "ball.yaml"
+    diagram.write_text("simulation: {t_final: 3.0, dt: 0.001}\n"
+                       "blocks:\n  ball: {type: Ball, h0: 1.0, e: 0.8}\n")
+    run = blocksim(site, "run", diagram, "-o", tmp_path / "out", "--no-plots")
+    assert run.returncode == 0, run.stderr
+    info = json.loads((tmp_path / "out" / "run.json").read_text())
+    first = np.sqrt(2 / 9.81)  # then each flight 2 e^k sqrt(2 g h0) / g
+    expected = first + np.concatenate([[0], np.cumsum(2 * 0.8 ** np.arange(1, 5) * np.sqrt(
+        2 * 9.81) / 9.81)])
+    times = [e["t"] for e in info["events"]]
+    assert [e["kind"] for e in info["events"]] == ["bounce"] * len(times)
+    np.testing.assert_allclose(times[:5], expected, rtol=0, atol=1e-9)
+
+
 def test_the_catalogue_names_the_plugins_distribution(tmp_path):
     site = install(tmp_path / "site")
     listed = blocksim(site, "blocks")
@@ -91,7 +108,7 @@ def test_entry_points_are_read_once_and_each_plugin_loaded_on_its_first_lookup(t
     monkeypatch.syspath_prepend(str(install(tmp_path / "site", {"Wrong": "blocksim_example_plugin:Lag"})))
     monkeypatch.delitem(sys.modules, "blocksim_example_plugin", raising=False)
     registry = Registry((Gain,))
-    assert list(registry) == ["Gain", "Lag", "Wrong"] and "blocksim_example_plugin" not in sys.modules
+    assert list(registry) == ["Gain", "Ball", "Lag", "Wrong"] and "blocksim_example_plugin" not in sys.modules
     lag = registry["Lag"]
     assert lag.origin == PROJECT["name"] and registry["Lag"] is lag and lag.type_name == "Lag"
     with pytest.raises(DiagramError) as caught:

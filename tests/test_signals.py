@@ -46,7 +46,7 @@ def test_pulse_is_on_for_its_width_from_its_delay():
     block = Pulse(period=0.3, amplitude=2.0, width=0.25, delay=0.1)
     starts = 0.1 + 0.3 * np.arange(10)
     on = block.output(starts, None, {})["out"]
-    off = block.output(starts + 0.075, None, {})["out"]
+    off = block.output(0.1 + (np.arange(10) + 0.25) * 0.3, None, {})["out"]  # its edges
     before = block.output(np.array([0.0, 0.099]), None, {})["out"]
     np.testing.assert_array_equal(on, 2.0)
     np.testing.assert_array_equal(off, 0.0)

@@ -56,7 +56,7 @@ def run(diagram, settings, kept, engine: str = "auto", progress=None) -> Result:
         raise DiagramError(f"unknown engine {engine!r}", file=diagram.file,
                            hint=f"engines: {', '.join(ENGINES)}")
     fixed = settings.solver in FIXED_STEP
-    if diagram.batch and not fixed:
+    if diagram.batch and (not fixed or diagram.plan.terminal):  # a Stop ends each at its time
         return _one_by_one(diagram, settings, kept, engine, progress)
     if diagram.batch and diagram._rates_differ:
         return _by_rates(diagram, settings, kept, engine, progress)
@@ -75,6 +75,11 @@ def choose(diagram, settings, kept, engine: str = "auto"):
     form, an adaptive solver)."""
     plan = diagram.plan
     if engine == "numpy" or not plan.x0.size:
+        return None
+    beyond = _beyond_fused(diagram, settings)
+    if beyond is not None:
+        if engine == "fused":
+            raise beyond
         return None
     if engine == "auto" and (settings.solver not in FIXED_STEP or numpy_time(
             plan, settings) < TRIVIAL or not modules.available()):
@@ -96,6 +101,30 @@ def choose(diagram, settings, kept, engine: str = "auto"):
                                                                                 settings):
         return None
     return program
+
+
+def _beyond_fused(diagram, settings) -> DiagramError | None:
+    """Why the fused engine cannot run this (it steps on the dt grid and locates no events),
+    or None: a block whose events a fixed-step solver locates (SPEC 7.2), or a breakpoint off
+    the grid (SPEC 7.1)."""
+    plan, grid = diagram.plan, settings.grid()
+    for step in plan.event_steps:
+        if settings.solver not in FIXED_STEP or any(e.fixed_step for e in plan.events_of[step.name]):
+            return DiagramError(f"block '{step.name}' ({step.block.type_name}) has events, which "
+                                "the fused engine does not locate", file=diagram.file,
+                                line=diagram._lines.get(step.name), block=step.name, hint="run it with --engine numpy (engine="
+                                "\"numpy\"), which locates every event")
+    off = np.setdiff1d(plan.breakpoints(grid), grid)
+    if len(off):
+        step = next(s for s in plan.computed if off[0] in np.ravel(s.block.breakpoints(
+            float(grid[-1]))))
+        return DiagramError(f"block '{step.name}' ({step.block.type_name}) switches at t = "
+                            f"{off[0]:.10g} s, off the dt grid, where the fused engine cannot "
+                            "end a step", file=diagram.file, line=diagram._lines.get(step.name),
+                            block=step.name,
+                            hint="choose a dt that divides that time, or run it with --engine "
+                                 "numpy, which splits the step there")
+    return None
 
 
 def _program(diagram, solver: str, kept) -> Program:

@@ -124,6 +124,7 @@ class Program:
         if too_long(self.lines):
             self.source, self.lines, arrays = self._generate(cut=True)
         self.P, self.Q = arrays["P"], arrays["Q"]
+        self._lefts = (None, None)  # the grid last run on, and its steps' left limits
 
     def _staged(self, swept: set) -> list:
         """The swept blocks of time alone computed in the stage from its time t (rule 12):
@@ -198,8 +199,8 @@ class Program:
                 f"D = np.array({table!r})",
                 f"R = np.array({[tableau.row(q) for q in range(stages)]!r})", "", "",
                 "@njit(cache=True, nogil=True, error_model=\"numpy\")",
-                "def run(X, W, Z, grid, k0, k1, every, i0, rows, last, failed, A, B, K, P, Q, "
-                "T, U, L, O, v0):",
+                "def run(X, W, Z, grid, E, k0, k1, every, i0, rows, last, failed, A, B, K, P, "
+                "Q, T, U, L, O, v0):",
                 f"    y = np.empty((X.shape[0], {n}))",
                 f"    s = np.empty((X.shape[0], {stages}, {n}))",
                 f"    S = np.empty((X.shape[0], {self.scratch}))",
@@ -217,6 +218,8 @@ class Program:
                 f"                r = {rows} * (k - k0) + R[q]",
                 "                log = q == 0 and (final or k % every == 0)",
                 "                tq = t if q == 0 else t + C[q] * h",
+                "                if C[q] == 1.0 and E[k] == E[k]:  # a breakpoint's left limit",
+                "                    tq = E[k]",
                 *each("        v = X[j, m]",
                       "        for p in range(q):",
                       "            if D[q, p] != 0.0:",
@@ -346,12 +349,15 @@ class Program:
         `parts` (or here for all); each variant's failed step, or -1."""
         failed = np.full(self.variants, -1, dtype=np.int64)
         X, W, Z, A, B, K = memory
-        T, U = self._tables(grid, k0, k1)
+        if self._lefts[0] is not grid:
+            self._lefts = (grid, self._left(grid))
+        left = self._lefts[1]
+        T, U = self._tables(grid, k0, k1, ~np.isnan(left[k0:k1]))
         log = np.empty((0, self.variants, self.log_width)) if log is None else log
 
         def call(v0, v1):
             rows_of = slice(v0, v1)
-            run(X[rows_of], W[rows_of], Z[rows_of], grid, k0, k1, every, i0, rows, final,
+            run(X[rows_of], W[rows_of], Z[rows_of], grid, left, k0, k1, every, i0, rows, final,
                 failed[rows_of], A, B, K, self.P, self.Q[rows_of], T, U[rows_of],
                 buffer[rows_of], log, v0)
         if pool is None:
@@ -361,12 +367,19 @@ class Program:
                 done.result()
         return failed
 
-    def _tables(self, grid, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray]:
-        """The looked-up signals of time alone at every stage time of steps k0 .. k1-1 and at
-        grid[k1]: rows R (k - k0) + s, as the compiled loop reads them; T those shared by
-        every variant, U the swept ones (variant, row, element)."""
+    def _left(self, grid) -> np.ndarray:
+        """For each step, the left limit of its end where that is a breakpoint (block rule
+        14: its last stage reads the time just below), else NaN; one more NaN at the end."""
+        ends = np.isin(grid[1:], self.plan.breakpoints(grid))
+        return np.append(np.where(ends, np.nextafter(grid[1:], -np.inf), np.nan), np.nan)
+
+    def _tables(self, grid, k0: int, k1: int, left) -> tuple[np.ndarray, np.ndarray]:
+        """The looked-up signals of time alone at every stage time of steps k0 .. k1-1 (the
+        last stage of a step `left` at its end's left limit) and at grid[k1]: rows
+        R (k - k0) + s, as the compiled loop reads them; T those shared by every variant, U
+        the swept ones (variant, row, element)."""
         plan = self.plan
-        times = np.append(self.tableau.stage_times(grid[k0:k1 + 1]).ravel(), grid[k1])
+        times = np.append(self.tableau.stage_times(grid[k0:k1 + 1], left).ravel(), grid[k1])
         T = np.empty((len(times), self.table_widths[0]))
         U = np.empty((self.variants, len(times), self.table_widths[1]))
         if self.looked_up:

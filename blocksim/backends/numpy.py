@@ -17,6 +17,7 @@ import numpy as np
 
 from .. import solvers
 from ..errors import Interrupted, SimulationError
+from ..framework.events import Crossings
 from ..framework.plan import joined
 from ..simulation.result import Result
 from ..simulation.traces import Traces
@@ -65,22 +66,35 @@ def run(diagram, settings, traces: Traces, progress=None) -> Result:
         plan.hits.jump(memory, event, t, x)
 
     started = time.perf_counter()
-    error, looped = None, False
+    error, looped, crossings, stopped = None, False, None, None
     with np.errstate(all="ignore"):
         try:
             memory = plan.hits.start()
-            if not plan.x0.size and not plan.hits.sampled:
+            if not plan.x0.size and not plan.hits.sampled and not plan.event_steps:
                 kept[0] = len(traces.times)
             else:
-                f = (loop_function(plan, settings.solver, grid, values, taken, memory.values)
-                     if plan.stateful else _still)
+                breaks = plan.breakpoints(grid)
+                f = (loop_function(plan, settings.solver, grid, values, taken, memory.values,
+                                   breaks) if plan.stateful else _still)
                 hits = plan.hits.schedule(settings.dt, grid)
-                if fixed:
-                    solvers.fixed_step(settings.solver, f, plan.x0, grid, observe, f_checked,
-                                       hits, jump)
-                else:
-                    solvers.adaptive(settings.solver, f, plan.x0, grid, observe,
-                                     settings.rtol, settings.atol, f_checked, hits, jump)
+                crossings = Crossings(plan, memory.values, settings.event_tol,
+                                      settings.max_events, fixed) if plan.event_steps else None
+                try:
+                    if fixed:
+                        solvers.fixed_step(settings.solver, f, plan.x0, grid, observe,
+                                           f_checked, hits, jump, breaks, crossings or None)
+                    else:
+                        solvers.adaptive(settings.solver, f, plan.x0, grid, observe,
+                                         settings.rtol, settings.atol, f_checked, hits, jump,
+                                         breaks, crossings or None)
+                except solvers.Stopped as stop:  # a terminal event: the last sample there
+                    stopped = stop.t
+                    if not kept[0] or traces.times[kept[0] - 1] < stop.t:
+                        traces.times = np.append(traces.times[:kept[0]], stop.t)
+                        kept[0] += 1
+                    states[kept[0] - 1] = stop.x
+                    if holding:
+                        held[kept[0] - 1] = memory.held
             looped = True
             record(plan, states, held, kept[0], traces, True, taken)
         except SimulationError as exc:
@@ -93,14 +107,15 @@ def run(diagram, settings, traces: Traces, progress=None) -> Result:
                 record(plan, states, held, kept[0], traces, False, taken)
             except SimulationError:
                 pass  # the traces end where the recording failed; the first error stands
-    result = Result(diagram, settings, traces, time.perf_counter() - started, error)
+    result = Result(diagram, settings, traces, time.perf_counter() - started, error,
+                    events=crossings.records if crossings is not None else (), stopped=stopped)
     if error is not None:
         error.partial = result
         raise error
     return result
 
 
-def loop_function(plan, solver: str, grid, values: list, keep=(), held=()):
+def loop_function(plan, solver: str, grid, values: list, keep=(), held=(), breaks=()):
     """f(t, x) for the solver's loop: the signals of time alone looked up, the rest computed.
 
     Those signals are evaluated for a window of the solver's stage times at once (all of
@@ -112,8 +127,8 @@ def loop_function(plan, solver: str, grid, values: list, keep=(), held=()):
     the hits change (blocksim.simulation.hits.Memory.values).
     """
     timed, looked_up, evaluate = plan.timed, plan.looked_up, plan.evaluate
-    times = (solvers.stage_times(solver, grid) if solver in solvers.FIXED_STEP and looked_up
-             else np.zeros(0))
+    times = (solvers.stage_times(solver, grid, breaks) if solver in solvers.FIXED_STEP
+             and looked_up else np.zeros(0))
     widest = max((math.prod(plan.signals[k].shape) for k in looked_up), default=1)
     window = max(1, ELEMENTS // (widest * max(1, math.prod(plan.batch))))
     ones = (1,) * len(plan.batch)
@@ -121,7 +136,10 @@ def loop_function(plan, solver: str, grid, values: list, keep=(), held=()):
     rows: dict = {}  # stage time -> its row in `tables`, for the current window only
 
     def refill(t):
-        """Tables for the window of stage times from t on; None when t is not one."""
+        """Tables for the window of stage times from t on; None when t is not one (or is
+        one time per variant: an event's)."""
+        if t.__class__ is not float:
+            return None
         row = int(np.searchsorted(times, t))
         if row == len(times) or times[row] != t:
             return None
@@ -138,7 +156,7 @@ def loop_function(plan, solver: str, grid, values: list, keep=(), held=()):
     names = {"rows": rows, "values": values, "evaluate": evaluate, "timed": timed,
              "refill": refill, "tables": tables, "steps": steps, "held": held,
              "failure": plan.failure, "joined": joined}
-    lookup = ["    i = rows.get(t)",
+    lookup = ["    i = rows.get(t) if t.__class__ is float else None",
               "    if i is None:",
               "        i = refill(t)",
               "    if i is None:",

@@ -116,7 +116,7 @@ def _convert(param, raw, parameters, robots, file):
     if param.kind == "file":
         return data_file(param, raw, file)
     if param.kind == "number":
-        return number(raw, parameters)
+        return raw if isinstance(raw, str) and raw in param.choices else number(raw, parameters)
     if param.kind == "expression":
         return formula(raw, parameters)
     if param.kind == "any":

@@ -43,6 +43,23 @@ Rules every block follows (the simulator relies on each):
 13. `roles` names what the block is, for the analysis and the pictures (laws, metrics,
    notation, drawing), which ask for a role, never for a type name: see ROLES. `symbols`
    names outputs in the lecture's notation, for the wire labels of a drawn diagram.
+14. Breakpoints: `breakpoints(t_final)` lists the times in (0, t_final) at which the block's
+   outputs jump or kink, known before the run (a Step's time, a Pulse's edges); a batched
+   block lists every variant's. No solver step straddles one: the step that ends at a
+   breakpoint t_b evaluates its last stage at the float just below t_b (the left limit), the
+   next starts at t_b, where the output is its right limit (switch with `t >= time`).
+15. Events: `events()` gives a tuple of `Event` (a method that may take `sig`, rule 4:
+   one per component of a vector input), and `guards(t, x, u)` their functions, shape
+   (*batch, len(events)); an event happens where one crosses zero in its direction,
+   located by the solver to `event_tol` at the ends of its steps (never between stages).
+   `on_event(t, x, u, fired)` gives the state after the events `fired` ((*batch,
+   len(events)): +1 where one crossed rising, -1 falling, 0 where it did not fire), from the
+   state and inputs just before them; a block without state has only
+   events that end a step where its mode changes (so no step straddles a kink), and returns x.
+   A mode is a continuous state whose derivative is zero, changed only by its events (a
+   relay's on or off), so the derivative is smooth between events. `start(t, x, u)` gives the
+   state at t = 0 from the inputs there (a relay starts on when its input is past `on`). An
+   Event that is `terminal` ends the run where it happens.
 """
 
 from __future__ import annotations
@@ -87,6 +104,20 @@ class Port:
 
 
 @dataclass(frozen=True)
+class Event:
+    """An event function a block declares (rule 15): its kind (what run.json records), the
+    crossings it reacts to ("rising", "falling" or "either"), and whether it ends the run."""
+
+    kind: str
+    direction: str = "either"
+    terminal: bool = False
+    fixed_step: bool = True  # False: only adaptive solvers locate it (a kink they would smear)
+
+
+DIRECTIONS = ("rising", "falling", "either")
+
+
+@dataclass(frozen=True)
 class Signature:
     """A block's resolved shapes in one diagram: input and output name -> shape (rule 4)."""
 
@@ -98,7 +129,8 @@ class Signature:
 class Param:
     """A constructor parameter as the diagram file gives it.
 
-    kind: "number" (a number, list, matrix or expression, passed as a float ndarray),
+    kind: "number" (a number, list, matrix or expression, passed as a float ndarray; or one
+    of the words in `choices`, passed as the word: `reset_value: external`),
     "text" (a string), "choice" (one of `choices`), "robot" (a name in `robots:`, passed as
     the model), "flag" (true or false), "any" (passed as the file gives it, e.g. a list of
     names), "expression" (an expression over the block's signals and the parameters, or a
@@ -176,6 +208,26 @@ class Block:
     def derivative(self, t, x, u) -> np.ndarray:
         return np.zeros_like(x)
 
+    def breakpoints(self, t_final: float):
+        """The times in (0, t_final) at which the outputs jump or kink (rule 14)."""
+        return ()
+
+    def events(self) -> tuple[Event, ...]:
+        """The events this block declares (rule 15); none by default."""
+        return ()
+
+    def guards(self, t, x, u) -> np.ndarray:
+        """The event functions at (t, x, u), (*batch, len(events)) (rule 15)."""
+        raise NotImplementedError
+
+    def on_event(self, t, x, u, fired):
+        """The state after the events `fired` (rule 15); x unchanged by default."""
+        return x
+
+    def start(self, t, x, u):
+        """The state at t = 0 given the inputs there (rule 15); x by default."""
+        return x
+
     def fused(self, e, x, u) -> dict[str, list[str]] | None:
         """This block's outputs as scalar expressions (rule 12), or None."""
         return None
@@ -192,6 +244,11 @@ class Block:
         """What the block computes, in a few characters of matplotlib mathtext, for pictures
         (e.g. '$J^{-1}(q)$')."""
         return self.type_name
+
+    def glyph(self):
+        """The block's symbol as lines, each a list of (x, y) in the box's [-1, 1] square (a
+        relay's hysteresis loop), drawn in place of `label`'s text; None: the text."""
+        return None
 
     def batched(self, variants: list["Block"], batch: tuple[int, ...]) -> "Block | None":
         """One block computing every variant of this one at once (rule 11), or None."""

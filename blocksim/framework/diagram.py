@@ -125,7 +125,7 @@ class Diagram:
         given = {"t_final": t_final, "dt": dt, "solver": solver, "rtol": rtol, "atol": atol,
                  "log_every": log_every}
         settings = Settings.from_mapping(
-            {**{k: getattr(self.settings, k) for k in given},
+            {**{k: getattr(self.settings, k) for k in Settings.__dataclass_fields__},
              **{k: v for k, v in given.items() if v is not None}}, self.file)
         kept = self._kept(signals)
         check_memory(settings, kept, self.x0, self.batch, force, self.file)

@@ -88,12 +88,30 @@ class Plan:
                 path.append(step)
                 need.update(k for _, k in step.inputs)
         self.path = tuple(reversed(path))
+        self.events_of = {s.name: tuple(bound(s.block.events, s.sig)()) for s in self.computed}
+        self.event_steps = tuple(s for s in self.computed if self.events_of[s.name])  # rule 15
+        read = {k for s in self.event_steps for _, k in s.inputs}
+        guard_path = []
+        for step in reversed(self.computed):
+            if any(k in read for _, k in step.outputs):
+                guard_path.append(step)
+                read.update(k for _, k in step.inputs)
+        self.guard_path = tuple(reversed(guard_path))  # what the event functions read
+        self.terminal = any(e.terminal for s in self.event_steps for e in self.events_of[s.name])
         self.held_read = tuple(k for k in self.hits.columns if k in need)
         self.looked_up = tuple(k for s in self.timed for _, k in s.outputs if k in need)
         self.timed_slots = {k for s in self.timed for _, k in s.outputs}
         self.path_slots = {k for s in self.path for _, k in s.outputs}
         self.x0 = (np.ascontiguousarray(np.concatenate(states, axis=-1)) if states else
                    np.zeros(self.batch + (0,)))  # C order: numpy mixes orders slowly
+
+    def breakpoints(self, grid) -> np.ndarray:
+        """The blocks' breakpoints inside the run (rule 14), sorted, each once. One an ulp off
+        a sample time is kept where it is (a step of an ulp costs nothing), so the step ends
+        exactly where the block switches."""
+        t_final = float(grid[-1])
+        times = [float(b) for s in self.computed for b in np.ravel(s.block.breakpoints(t_final))]
+        return np.unique([b for b in times if 0.0 < b < t_final])
 
     def evaluate(self, t, x, values, checked=False, steps=None) -> None:
         """The outputs at (t, x) into `values`, in order, of `steps` (by default every block

@@ -9,6 +9,7 @@ from ..framework.block import Block
 from .continuous import Integrator, RobotKinematics
 from .custom import ODE, Function
 from .discrete import DiscreteIntegrator, UnitDelay, ZeroOrderHold
+from .hybrid import DeadZone, HitCrossing, Relay, Sign, Stop, Switch
 from .dynamics import Coriolis, Gravity, Inertia, InverseDynamics, JacobianDot, RobotDynamics
 from .ik import InverseKinematics
 from .linear import DiscreteStateSpace, DiscreteTransferFunction, StateSpace, TransferFunction
@@ -125,7 +126,8 @@ CATALOGUE = Registry((
     Function, ODE,
     StateSpace, TransferFunction, DiscreteStateSpace, DiscreteTransferFunction, PID, Product,
     Sine, Ramp, Pulse, Noise, FromFile,
-    RobotDynamics, InverseDynamics, Gravity, Inertia, Coriolis, JacobianDot))
+    RobotDynamics, InverseDynamics, Gravity, Inertia, Coriolis, JacobianDot,
+    HitCrossing, Stop, Relay, Switch, Sign, DeadZone))
 register = CATALOGUE.register
 
 __all__ = ["CATALOGUE", "GROUP", "Registry", "register", *CATALOGUE._types]

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..backends.emit import matvec, reshaped
 from ..errors import ParameterError, ShapeError
-from ..framework.block import Block, Param, Port, numbered_ports
+from ..framework.block import Block, Event, Param, Port, numbered_ports
 
 
 def _same_shape(inputs: dict[str, tuple], block: str) -> tuple:
@@ -158,6 +158,24 @@ class Saturation(Block):
 
     def output(self, t, x, u):
         return {"out": np.clip(u["in"], self.lower, self.upper)}
+
+    def events(self, sig):
+        """Reaching or leaving a bound: adaptive solvers end their step there (rule 15);
+        fixed-step ones take the kink inside a step, as the fused engine does."""
+        if np.all(np.isinf(self.lower)) and np.all(np.isinf(self.upper)):
+            return ()
+        size = int(np.prod(sig.inputs["in"]))
+        return tuple(Event(kind, "either", fixed_step=False)
+                     for kind in ("lower", "upper") for _ in range(size))
+
+    def guards(self, t, x, u, sig):
+        shape = sig.inputs["in"]
+        batch = np.shape(u["in"])[:np.ndim(u["in"]) - len(shape)]
+        flat = np.reshape(u["in"], batch + (-1,))
+        bounds = (np.reshape(b, np.shape(b)[:-len(shape) or None] + (-1,))
+                  if np.ndim(b) > len(shape) else np.broadcast_to(b, shape).reshape(-1)
+                  for b in (self.lower, self.upper))  # batched: (*batch, *shape)
+        return np.concatenate(np.broadcast_arrays(*(flat - b for b in bounds)), axis=-1)
 
     def fused(self, e, x, u, sig):
         shape = sig.inputs["in"]

@@ -108,6 +108,10 @@ class Ramp(_Wave):
     def __init__(self, slope=1.0, start=0.0, offset=0.0):
         self._set(slope=slope, start=start, offset=offset)
 
+    def breakpoints(self, t_final):
+        """The kink at `start` (rule 14)."""
+        return np.ravel(self.values["start"])
+
     def output(self, t, x, u):
         v = self.values
         late = np.maximum(0.0, _spread(t, self.shape) - v["start"])
@@ -137,11 +141,23 @@ class Pulse(_Wave):
             raise ParameterError("width", "width must be a fraction of the period, "
                                           "0 < width <= 1")
 
+    def breakpoints(self, t_final):
+        """Each pulse's rising and falling edge up to t_final (rule 14), as `output` computes
+        them: delay + m period and delay + (m + width) period."""
+        v = self.values
+        count = int(np.max((t_final - v["delay"]) / v["period"])) + 1 if np.min(
+            v["delay"]) < t_final else 0
+        m = np.arange(max(count, 0), dtype=float).reshape((-1,) + (1,) * np.ndim(v["period"]))
+        return np.concatenate([np.ravel(v["delay"] + m * v["period"]),
+                               np.ravel(v["delay"] + (m + v["width"]) * v["period"])])
+
     def output(self, t, x, u):
         v = self.values
-        cycles = (_spread(t, self.shape) - v["delay"]) / v["period"]
-        started = np.floor(np.round(cycles, 9))  # a pulse starts exactly on its time
-        on = (started >= 0) & (np.round(cycles - started, 9) < v["width"])
+        t = _spread(t, self.shape)
+        m = np.floor((t - v["delay"]) / v["period"])  # the pulse t is in, exactly on its edges:
+        m = np.where(v["delay"] + (m + 1) * v["period"] <= t, m + 1, m)
+        m = np.where(v["delay"] + m * v["period"] > t, m - 1, m)
+        on = (m >= 0) & (t < v["delay"] + (m + v["width"]) * v["period"])
         return {"out": np.where(on, v["amplitude"], 0.0)}
 
     def label(self):
@@ -247,6 +263,10 @@ class FromFile(Block):
 
     def shapes(self, inputs):
         return {"out": (len(self.columns),) if len(self.columns) > 1 else ()}
+
+    def breakpoints(self, t_final):
+        """The rows' times, where a zoh or linear table jumps or kinks (rule 14)."""
+        return () if self.interpolation == "spline" else self.times
 
     def output(self, t, x, u):
         t = np.asarray(t, dtype=float)

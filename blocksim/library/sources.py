@@ -59,6 +59,10 @@ class TrajectoryPlanner(Block):
         n = (self.trajectory.size,)
         return {"pos": n, "vel": n, "acc": n}
 
+    def breakpoints(self, t_final):
+        """Where the profile's segments end (rule 14)."""
+        return self.trajectory.breaks()
+
     def output(self, t, x, u):
         pos, vel, acc = self.trajectory(t)
         return {"pos": pos, "vel": vel, "acc": acc}
@@ -139,6 +143,10 @@ class Step(Block):
 
     def shapes(self, inputs):
         return {"out": self.before.shape}
+
+    def breakpoints(self, t_final):
+        """The switching time (every variant's, batched): rule 14."""
+        return np.ravel(self.time)
 
     def output(self, t, x, u):
         switched = np.asarray(t)[self._index] >= self.time

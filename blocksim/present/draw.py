@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import networkx as nx
+import numpy as np
 
 from ..atomic import atomic_path
 from ..errors import DiagramError
@@ -347,6 +348,10 @@ class Picture:
             ax.add_patch(tag(shape, f"block-{name}", "block", f"{name} ({block.type_name}): "
                              f"{block.equation}", block=name, type=block.type_name))
             bbox(f"block-{name}", node.rect())
+            for line in block.glyph() or ():  # a textbook symbol, in the box's inner part
+                xs, ys = np.transpose(line)
+                ax.plot(node.x + xs * (node.w / 2 - 0.14), node.y + ys * (node.h / 2 - 0.1),
+                        color=INK, linewidth=1.2, zorder=3, solid_capstyle="butt")
             if self.texts[name]:
                 text = ax.text(node.x, node.y, self.texts[name], ha="center", va="center",
                                fontsize=SIZES["box"], color=INK, zorder=3, linespacing=1.25)

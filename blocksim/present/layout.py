@@ -434,7 +434,11 @@ class Layout:
             if item.level is None:
                 chains = [i for i in placed + [item] if i.chain and (i is item or i is item.owner or any(
                     i.box[0] <= v <= i.box[1] for v in item.verticals))]
-                raise _Blocked({n.name for i in chains for n in i.chain})
+                blocks = {n.name for i in chains for n in i.chain}
+                if blocks - self.upright:
+                    raise _Blocked(blocks)
+                # every chain in its way is upright already: above the rest, not to loop forever
+                item.level = max([item.min_level - 1, *(i.level for i in placed)]) + 1
             placed.append(item)
             for link in item.links:
                 link.level = item.level

@@ -22,6 +22,7 @@ STYLE = {"axes.spines.top": False, "axes.spines.right": False, "axes.grid": True
          "legend.frameon": False}
 DESIRED = dict(color="#111827", linestyle="--", linewidth=1.2, zorder=3)
 ACTUAL = dict(color="#2563eb", linewidth=1.6)
+EVENT_INK = "#dc2626"  # the ticks of events on the time axis
 MARGINS = dict(left=0.8, right=0.2, bottom=0.55, top=0.4)  # inches around the axes: room
                                                         # for tick labels, axis labels, a title
 BUCKETS = 1000  # a trace of more samples is drawn as each bucket's min and max: the same
@@ -57,10 +58,20 @@ def _thinned(t, y):
     return t[keep], y[keep]
 
 
+def _events(axes, result):
+    """A tick on the time axis at each event of the run (SPEC 7.2), labelled once."""
+    times = [e["t"] for e in getattr(result, "events", ())]
+    if times:
+        axes.plot(times, np.zeros(len(times)), linestyle="none", marker="|", markersize=9,
+                  color=EVENT_INK, transform=axes.get_xaxis_transform(), clip_on=False,
+                  label=f"events ({len(times)})", zorder=4)
+
+
 def _draw(axes, result, name, label_prefix=""):
     trace = result[name].reshape(len(result.t), -1)
     for column, label in zip(trace.T, column_names(name, result.shapes[name])):
         axes.plot(*_thinned(result.t, column), label=label_prefix + label, linewidth=1.4)
+    _events(axes, result)
     axes.set_xlabel("t [s]")
     if trace.shape[1] <= 8:
         axes.legend(loc="best")
@@ -174,6 +185,7 @@ def _scope(plt, result, notation, scope, path):
             column = result[signal].reshape(len(result.t), -1)[:, k]
             label = column_names(signal, shape)[k]
             ax.plot(*_thinned(result.t, column), label=f"{label}  ${symbol}$", **style)
+        _events(ax, result)
         ax.legend(loc="best")
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(f"{scope}: desired {signals[0]} against actual {', '.join(signals[1:])}", fontsize=10)
@@ -245,6 +257,7 @@ def _norm(plt, result, notation, error, law, path):
     positive = norm[norm > 0]
     if positive.size:
         ax.set_ylim(bottom=max(positive.min() / 3, 1e-16 * positive.max()))
+    _events(ax, result)
     ax.set_xlabel("t [s]")
     ax.legend(loc="best")
     _fit(fig)

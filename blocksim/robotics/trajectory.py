@@ -77,6 +77,13 @@ class Profile:
     def __call__(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
 
+    def breaks(self):
+        """The times at which pos, vel or acc jump or kink (its segments' ends); a batched
+        profile's, every variant's."""
+        return np.ravel([getattr(self, name) for name in self.corners])
+
+    corners: tuple[str, ...] = ()  # the attributes that hold those times
+
     def fused(self, e, t: str) -> tuple[list, list, list] | None:
         """pos, vel, acc at the time named `t` as scalar expressions (the fused engine's
         stage, for a swept planner), the same arithmetic as `__call__`; or None."""
@@ -184,6 +191,8 @@ class Circle(Profile):
 
 class _RestToRest(Profile):
     """pos = start + (goal - start) h(s), s = clip(t / duration, 0, 1); vel, acc by the chain rule."""
+
+    corners = ("duration",)
 
     required = ("start", "goal", "duration")
 
@@ -324,6 +333,7 @@ class Via(Profile):
     """
 
     required = ("points", "times")
+    corners = ("times",)
 
     def __init__(self, points, times):
         points = np.asarray(points, dtype=float)
@@ -395,6 +405,7 @@ class PoseLine(Profile):
 
     required = ("start", "goal")
     optional = ("duration", "vmax")
+    corners = ("duration",)
     shape = staticmethod(Line.shape)
     peak = 1.0                                                    # max of h'(s)
 

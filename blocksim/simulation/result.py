@@ -40,12 +40,15 @@ def _includes(spec, folder: Path | None = None) -> dict[str, str]:
     return found
 
 
+EVENTS_KEPT = 10_000  # events run.json lists (it counts them all)
+
+
 class Result:
     """The traces of one run: `t`, `result["block.port"]` of shape (samples, *signal shape);
     of a batched run (a sweep, `batch` the shape of its variants), (samples, *batch, *shape)."""
 
     def __init__(self, diagram, settings, traces, wall_time: float, error=None,
-                 engine: str = "numpy"):
+                 engine: str = "numpy", events=(), stopped: float | None = None):
         self.diagram = diagram
         self.engine = engine  # which engine computed it: "numpy" or "fused" (blocksim.backends)
         self.settings = settings
@@ -56,8 +59,11 @@ class Result:
         self.batch = diagram.batch
         self.wall_time = wall_time
         self.error = error
-        self.status = ("done" if error is None else
-                       "interrupted" if isinstance(error, Interrupted) else "failed")
+        self.events = list(events)  # {"t", "block", "kind"} of each event, in order (SPEC 7.2)
+        self.stopped = stopped      # the time a Stop ended the run at, or None
+        self.status = ("failed" if error is not None and not isinstance(error, Interrupted)
+                       else "interrupted" if error is not None
+                       else "stopped" if stopped is not None else "done")
 
     def __getitem__(self, name: str) -> np.ndarray:
         if name not in self.traces:
@@ -105,6 +111,8 @@ class Result:
             "engine": self.engine,
             "signals": {name: list(shape) for name, shape in self.shapes.items()},
             "status": self.status,
+            "events": self.events[:EVENTS_KEPT],
+            "event_count": len(self.events),
             "error": None if self.error is None else str(self.error),
             "wall_time": round(self.wall_time, 6),
             "blocksim_version": __version__,

@@ -24,6 +24,8 @@ class Settings:
     rtol: float = 1e-8
     atol: float = 1e-10
     log_every: int = 1
+    event_tol: float = 1e-10     # s: the time to which an event's crossing is located
+    max_events: int = 100_000    # events in a run past which it is Zeno (exit 1)
 
     @classmethod
     def from_mapping(cls, values: dict, file: str | None = None, lines=None) -> "Settings":
@@ -72,9 +74,9 @@ def _setting(key, value, file, line):
     if not math.isfinite(value) or value <= 0:
         raise DiagramError(f"simulation: {key} must be a finite number > 0, not {value:g}",
                            file=file, line=line)
-    if key == "log_every":
+    if key in ("log_every", "max_events"):
         if value != int(value):
-            raise DiagramError(f"simulation: log_every must be a whole number, not {value:g}",
+            raise DiagramError(f"simulation: {key} must be a whole number, not {value:g}",
                                file=file, line=line)
         return int(value)
     return float(value)

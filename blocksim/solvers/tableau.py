@@ -33,10 +33,15 @@ class Tableau:
         """The row of stage `stage` (from 0) in `times`."""
         return self.times.index(self.c[stage])
 
-    def stage_times(self, grid) -> np.ndarray:
-        """(steps, len(times)): t_k + c h_k for each step of `grid` and each distinct c."""
+    def stage_times(self, grid, left=None) -> np.ndarray:
+        """(steps, len(times)): t_k + c h_k for each step of `grid` and each distinct c; where
+        `left` (a bool per step) the stage at c = 1 sees the left limit of the step's end."""
         t, h = grid[:-1], np.diff(grid)
-        return np.stack([t if c == 0 else t + c * h for c in self.times], axis=-1)
+        times = [t if c == 0 else t + c * h for c in self.times]
+        if left is not None and 1.0 in self.times:
+            end = self.times.index(1.0)
+            times[end] = np.where(left, np.nextafter(grid[1:], -np.inf), times[end])
+        return np.stack(times, axis=-1)
 
     def stages(self):
         """For each stage after the first: its c and its terms [(a_ij, j)], zeros left out."""
@@ -47,19 +52,22 @@ class Tableau:
         """The step's terms [(b_i, i)], zeros left out."""
         return [(b, i) for i, b in enumerate(self.b) if b]
 
-    def step(self, f, t: float, x, h: float, k1):
-        """x after one step of h from (t, x), k1 = f(t, x) given."""
+    def step(self, f, t, x, h, k1, end=None):
+        """x after one step of h from (t, x), k1 = f(t, x) given; `end`, the time its stage at
+        c = 1 sees (the left limit of a breakpoint), t + h if None. t and h may be arrays of
+        the batch's shape (each variant its own step: events)."""
         ks = [k1]
+        hx = h if np.ndim(h) == 0 else np.asarray(h)[..., None]
         for c, terms in self.stages():
             y = x
             for a, j in terms:
-                y = y + (a * h) * ks[j]
-            ks.append(f(t + c * h, y))
+                y = y + (a * hx) * ks[j]
+            ks.append(f(end if c == 1 and end is not None else t + c * h, y))
         (first, i), *rest = self.weights()
         total = ks[i] if first == 1 else first * ks[i]
         for b, i in rest:
             total = total + (ks[i] if b == 1 else b * ks[i])
-        return x + (h if self.scale == 1 else h / self.scale) * total
+        return x + (hx if self.scale == 1 else hx / self.scale) * total
 
 
 TABLEAUX = {

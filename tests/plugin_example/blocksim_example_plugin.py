@@ -1,8 +1,9 @@
-"""An example blocksim plugin: one block type, made known by its entry point (pyproject.toml)."""
+"""An example blocksim plugin: two block types, made known by their entry points (pyproject.toml):
+Lag, with continuous state, and Ball, with events."""
 
 import numpy as np
 
-from blocksim import Block, Param, Port
+from blocksim import Block, Event, Param, Port
 from blocksim.errors import ParameterError, ShapeError
 
 
@@ -39,3 +40,44 @@ class Lag(Block):
 
     def derivative(self, t, x, u):
         return (u["u"] - x) / self.tau
+
+
+class Ball(Block):
+    """h'' = -g, and h' := -e h' where h falls through 0: a bouncing ball, its bounces events.
+
+    Ports: (none) -> h, v (no direct feedthrough). Block rule 15: `events` declares the
+    bounce, `guards` is its function h, `on_event` the state after it.
+    """
+
+    params = (Param("h0", "the height it is dropped from, > 0", 1.0),
+              Param("e", "the restitution: the share of its speed a bounce keeps", 0.9),
+              Param("g", "gravity", 9.81))
+    equation = "h'' = -g; at h = 0 falling, h' := -e h'"
+
+    def __init__(self, h0=1.0, e=0.9, g=9.81):
+        self.h0, self.e, self.g = float(h0), float(e), float(g)
+        if not self.h0 > 0:
+            raise ParameterError("h0", f"h0 must be > 0, not {self.h0:g}")
+        self.inputs = ()
+        self.outputs = (Port("h", feedthrough=False), Port("v", feedthrough=False))
+
+    def initial_state(self):
+        return np.array([self.h0, 0.0])
+
+    def shapes(self, inputs):
+        return {"h": (), "v": ()}
+
+    def output(self, t, x, u):
+        return {"h": x[..., 0], "v": x[..., 1]}
+
+    def derivative(self, t, x, u):
+        return np.stack(np.broadcast_arrays(x[..., 1], -self.g + 0 * x[..., 1]), axis=-1)
+
+    def events(self):
+        return (Event("bounce", "falling"),)
+
+    def guards(self, t, x, u):
+        return x[..., :1]
+
+    def on_event(self, t, x, u, fired):
+        return np.where(fired, x * [1.0, -self.e], x)

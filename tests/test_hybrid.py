@@ -1,0 +1,273 @@
+"""Hybrid time (SPEC 7): breakpoints and events, against closed forms."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+import blocksim
+from blocksim.cli import main
+from blocksim.errors import DiagramError, SimulationError
+
+HYBRID = Path(__file__).resolve().parent.parent / "diagrams" / "hybrid"
+G, E, H0 = 9.81, 0.9, 1.0
+
+
+def loop_error(ts, dt, solver="rk4"):
+    """bdsim's eg1 with its step at ts, against 5/6 (1 - e^(-3 (t - ts)))."""
+    result = blocksim.load(HYBRID / "step_in_the_loop.yaml").run(
+        dt=dt, solver=solver, set={"ts": ts}, engine="numpy")
+    t = result.t
+    exact = np.where(t >= ts, 5 / 6 * (1 - np.exp(-3 * (t - ts))), 0.0)
+    return np.max(np.abs(result["plant.out"] - exact))
+
+
+@pytest.mark.parametrize("ts", [1.0, 1.0005])  # on the dt grid, and off it
+def test_a_step_in_the_loop_keeps_rk4_fourth_order(ts):
+    coarse, fine = loop_error(ts, 0.002), loop_error(ts, 0.001)
+    assert fine < 1e-10
+    assert 12 < coarse / fine < 20  # 2^4 = 16
+
+
+@pytest.mark.parametrize("solver", ["rk45", "dop853", "radau"])
+def test_adaptive_solvers_stop_and_restart_at_the_step(solver):
+    assert loop_error(1.0005, 0.001, solver) < 1e-8
+
+
+def bounce_times(count):
+    times = [np.sqrt(2 * H0 / G)]
+    for k in range(1, count):
+        times.append(times[-1] + 2 * E ** k * np.sqrt(2 * G * H0) / G)
+    return np.array(times)
+
+
+@pytest.mark.parametrize("solver, tol", [("rk4", 1e-9), ("rk45", 1e-8), ("dop853", 1e-8)])
+def test_the_bouncing_ball_bounces_at_the_closed_form_times(tmp_path, solver, tol):
+    result = CliRunner().invoke(main, ["run", str(HYBRID / "bouncing_ball.yaml"), "-o",
+                                       str(tmp_path), "--no-plots", "--solver", solver])
+    assert result.exit_code == 0, result.output
+    info = json.loads((tmp_path / "run.json").read_text())
+    assert info["event_count"] == 11 and info["status"] == "done"
+    assert {(e["block"], e["kind"]) for e in info["events"]} == {("velocity", "reset")}
+    times = np.array([e["t"] for e in info["events"]])
+    np.testing.assert_allclose(times, bounce_times(11), rtol=0, atol=tol)
+
+
+def test_the_ball_follows_the_parabolas_between_its_bounces():
+    result = blocksim.load(HYBRID / "bouncing_ball.yaml").run(engine="numpy")
+    t, h = result.t, result["position.out"]
+    starts = np.concatenate([[0.0], bounce_times(11)])
+    k = np.searchsorted(starts, t, side="right") - 1
+    speed = np.where(k == 0, 0.0, E ** k * np.sqrt(2 * G * H0))
+    tau = t - starts[k]
+    exact = np.where(k == 0, H0, 0.0) + speed * tau - G * tau ** 2 / 2
+    np.testing.assert_allclose(h, exact, rtol=0, atol=1e-9)
+    assert [e["t"] for e in result.events] == pytest.approx(bounce_times(11), abs=1e-9)
+
+
+def test_a_sweep_of_restitution_is_each_variants_own_run():
+    diagram = blocksim.load(HYBRID / "bouncing_ball.yaml")
+    es = np.array([0.5, 0.7, 0.9])
+    swept = diagram.run(set={"e": es}, t_final=1.3, engine="numpy")
+    for j, e in enumerate(es):
+        one = diagram.run(set={"e": e}, t_final=1.3, engine="numpy")
+        np.testing.assert_allclose(swept["position.out"][:, j], one["position.out"], rtol=0,
+                                   atol=1e-12)
+        assert [r["t"] for r in swept.events if r["variant"] == j] == pytest.approx(
+            [r["t"] for r in one.events], abs=1e-12)
+
+
+def test_bounces_that_pile_up_are_zeno_naming_the_block_and_keeping_the_traces():
+    # e = 0.5: the bounces accumulate at t_inf = t_1 + 2 e sqrt(2 g h0) / (g (1 - e))
+    t_inf = np.sqrt(2 * H0 / G) + 2 * 0.5 * np.sqrt(2 * G * H0) / (G * 0.5)
+    with pytest.raises(SimulationError) as caught:
+        blocksim.load(HYBRID / "bouncing_ball.yaml").run(set={"e": 0.5}, engine="numpy")
+    error = caught.value
+    assert str(error).startswith("block 'velocity': Zeno behaviour: its events come closer "
+                                 "than event_tol = 1e-10 s at t = 1.35457 s")
+    assert error.time == pytest.approx(t_inf, abs=1e-6)
+    assert error.partial.t[-1] == pytest.approx(t_inf, abs=1e-3)
+
+
+def test_stop_ends_the_run_at_the_crossing(tmp_path):
+    result = CliRunner().invoke(main, ["run", str(HYBRID / "task_space_stop.yaml"), "-o",
+                                       str(tmp_path), "--no-plots"])
+    assert result.exit_code == 0, result.output
+    info = json.loads((tmp_path / "run.json").read_text())
+    assert info["status"] == "stopped"
+    traces = np.load(tmp_path / "traces.npz")
+    e0 = np.linalg.norm(traces["error.out"][0])
+    t_star = np.log(e0 / 1e-4) / 5.0  # ln(|e0| / tol) / Gamma
+    assert traces["t"][-1] == pytest.approx(t_star, abs=1e-9)
+    assert info["events"] == [{"t": traces["t"][-1], "block": "stop", "kind": "stop"}]
+    assert np.linalg.norm(traces["error.out"][-1]) == pytest.approx(1e-4, rel=1e-9)
+
+
+def test_relay_feedback_around_an_integrator_is_the_exact_triangle_wave():
+    result = blocksim.load(HYBRID / "relay_oscillator.yaml").run(engine="numpy")
+    a, t = 0.5, result.t
+    exact = np.where(t < a, t, np.abs(np.mod(t - a, 4 * a) - 2 * a) - a)
+    np.testing.assert_allclose(result["x.out"], exact, rtol=0, atol=1e-12)
+    assert [e["t"] for e in result.events] == pytest.approx([0.5, 1.5, 2.5, 3.5, 4.5], abs=1e-12)
+    assert [e["kind"] for e in result.events] == ["on", "off", "on", "off", "on"]
+
+
+def clipped_sine(t):
+    """x' = cos t, x(0) = 0 within [-0.5, 0.5]: sin t up to 0.5 at pi/6, held to pi/2, then
+    falling as sin t - 0.5 to -0.5 at pi, held to 3 pi/2, rising as sin t + 0.5, and so on."""
+    times = np.pi * np.array([1 / 6, 1 / 2, 1, 3 / 2, 2, 5 / 2, 3, 7 / 2])
+    pieces = [np.sin(t), 0.5 + 0 * t, np.sin(t) - 0.5, -0.5 + 0 * t, np.sin(t) + 0.5,
+              0.5 + 0 * t, np.sin(t) - 0.5, -0.5 + 0 * t, np.sin(t) + 0.5]
+    return np.choose(np.searchsorted(times, t, side="right"), pieces)
+
+
+def test_a_limited_integrator_of_cos_is_the_exact_clipped_solution():
+    diagram = blocksim.load({
+        "blocks": {"c": {"type": "Sine", "phase": np.pi / 2},
+                   "x": {"type": "Integrator", "x0": 0.0, "lower": -0.5, "upper": 0.5}},
+        "wires": ["c -> x"], "simulation": {"t_final": 10.0, "dt": 0.001}})
+    result = diagram.run(engine="numpy")
+    np.testing.assert_allclose(result["x.out"], clipped_sine(result.t), rtol=0, atol=1e-9)
+    kinds = [e["kind"] for e in result.events]
+    assert kinds[:4] == ["upper", "leaves upper", "lower", "leaves lower"]
+    np.testing.assert_allclose([e["t"] for e in result.events[:4]],
+                               [np.pi / 6, np.pi / 2, np.pi, 3 * np.pi / 2], atol=1e-9)
+
+
+def test_a_joint_commanded_into_its_limit_follows_the_exact_clipped_path():
+    diagram = blocksim.load({
+        "robots": {"arm": {"model": "planar", "links": [1.0, 0.8],
+                           "qlim": [[-1.0, 0.5], [-2.0, 2.0]]}},
+        "blocks": {"cmd": {"type": "Step", "time": 2.0, "before": [0.4, -0.3],
+                           "after": [-0.4, 0.3]},
+                   "robot": {"type": "RobotKinematics", "robot": "arm", "q0": [0.0, 0.0],
+                             "limits": True}},
+        "wires": ["cmd -> robot"], "simulation": {"t_final": 4.0, "dt": 0.001}})
+    result = diagram.run(engine="numpy")
+    t, q = result.t, result["robot.q"]
+    np.testing.assert_allclose(q[:, 0], np.where(t < 2, np.minimum(0.4 * t, 0.5),
+                                                 0.5 - 0.4 * (t - 2)), atol=1e-12)
+    np.testing.assert_allclose(q[:, 1], np.where(t < 2, -0.3 * t, -0.6 + 0.3 * (t - 2)),
+                               atol=1e-12)
+    assert [(e["kind"], round(e["t"], 9)) for e in result.events] == [
+        ("upper", 1.25), ("leaves upper", 2.0)]
+
+
+def leave_time(diagram, **values):
+    result = blocksim.load(HYBRID / diagram).run(engine="numpy", set=values, t_final=5)
+    return next(e["t"] for e in result.events if e["block"] == "robot"
+                and e["kind"] == "leaves upper")
+
+
+def test_p_control_leaves_the_limit_at_once_and_pi_winds_up():
+    p = leave_time("joint_space_pi_limits.yaml", Ki=0.0)
+    assert p == pytest.approx(np.pi - np.arcsin(0.3 / 0.5), abs=1e-9)
+    pi = leave_time("joint_space_pi_limits.yaml")
+    assert pi > p + 0.3  # the wound-up integral holds the joint on its stop
+    bounded = leave_time("joint_space_pi_antiwindup.yaml")
+    assert p <= bounded <= np.pi - np.arcsin((0.6 - 3.0 * 0.02 / 4.0 - 0.3) / 0.5)
+
+
+def test_saturation_ends_an_adaptive_step_where_it_saturates():
+    # x' = clip(1 - x, -0.5, 0.5), x(0) = 0: x = t/2 to t = 1, then 1 - e^(-(t - 1)) / 2
+    diagram = blocksim.load({
+        "blocks": {"one": {"type": "Constant", "value": 1.0},
+                   "e": {"type": "Sum", "signs": "+-"},
+                   "sat": {"type": "Saturation", "lower": -0.5, "upper": 0.5},
+                   "x": {"type": "Integrator", "x0": 0.0}},
+        "wires": ["one -> e.in1", "x -> e.in2", "e -> sat", "sat -> x"],
+        "simulation": {"t_final": 3.0, "dt": 0.01, "solver": "rk45", "rtol": 1e-10,
+                       "atol": 1e-12}})
+    result = diagram.run()  # located on the dense output of the step that crossed
+    t = result.t
+    exact = np.where(t < 1, t / 2, 1 - np.exp(-(t - 1)) / 2)
+    np.testing.assert_allclose(result["x.out"], exact, rtol=0, atol=1e-8)
+    assert [(e["block"], e["kind"]) for e in result.events] == [("sat", "upper")]
+    assert result.events[0]["t"] == pytest.approx(1.0, abs=1e-9)
+    plain = diagram.run(set={"sat.upper": 1e9})  # no crossing: no event, the ramp to 1
+    assert plain.events == []
+    assert diagram.run(solver="rk4").events == []  # fixed-step: the kink inside a step
+
+
+def test_hit_crossing_counts_and_switch_sign_dead_zone_follow_their_input():
+    diagram = blocksim.load({
+        "blocks": {"s": {"type": "Sine", "omega": 2.0},
+                   "hits": {"type": "HitCrossing", "level": 0.5, "direction": "rising"},
+                   "sign": {"type": "Sign"}, "dz": {"type": "DeadZone", "lower": -0.5,
+                                                    "upper": 0.5},
+                   "a": {"type": "Constant", "value": 1.0}, "b": {"type": "Constant", "value": -1.0},
+                   "sw": {"type": "Switch", "threshold": 0.2},
+                   "x": {"type": "Integrator"}},
+        "wires": ["s -> hits", "s -> sign", "s -> dz", "a -> sw.in1", "s -> sw.control",
+                  "b -> sw.in2", "sw -> x"],
+        "simulation": {"t_final": 5.0, "dt": 0.001}})
+    result = diagram.run(engine="numpy")
+    t, s = result.t, np.sin(2 * result.t)
+    rising = np.pi / 12 + np.pi * np.arange(2)  # sin 2t rises through 0.5 at pi/12 + k pi
+    np.testing.assert_array_equal(result["hits.count"], np.searchsorted(rising, t, "right"))
+    np.testing.assert_array_equal(result["sign.out"], np.sign(s))
+    np.testing.assert_allclose(result["dz.out"], np.where(np.abs(s) > 0.5,
+                                                          s - 0.5 * np.sign(s), 0), atol=1e-15)
+    # x' = +1 where sin 2t >= 0.2, else -1: the switch's crossings are events, so exact
+    a = np.arcsin(0.2) / 2
+    ups = np.sort(np.concatenate([a + np.pi * np.arange(2), np.pi / 2 - a + np.pi * np.arange(2)]))
+    edges = np.concatenate([[0.0], ups[ups < 5], [5.0]])
+    signs = np.where(np.sin(2 * (edges[:-1] + 1e-6)) >= 0.2, 1.0, -1.0)
+    x_at = np.concatenate([[0.0], np.cumsum(signs * np.diff(edges))])
+    k = np.searchsorted(edges, t, side="right") - 1
+    exact = x_at[np.minimum(k, len(signs) - 1)] + signs[np.minimum(k, len(signs) - 1)] * (
+        t - edges[np.minimum(k, len(signs) - 1)])
+    np.testing.assert_allclose(result["x.out"], exact, rtol=0, atol=1e-12)
+
+
+def test_the_fused_engine_runs_a_step_on_the_grid_as_numpy_and_refuses_events():
+    diagram = blocksim.load(HYBRID / "step_in_the_loop.yaml")
+    fused, numpy_ = diagram.run(engine="fused"), diagram.run(engine="numpy")
+    assert fused.engine == "fused"
+    np.testing.assert_allclose(fused["plant.out"], numpy_["plant.out"], rtol=0, atol=1e-12)
+    with pytest.raises(DiagramError, match="switches at t = 1.0005 s, off the dt grid"):
+        diagram.run(engine="fused", set={"ts": 1.0005})
+    assert diagram.run(set={"ts": 1.0005}, t_final=60).engine == "numpy"
+    ball = blocksim.load(HYBRID / "bouncing_ball.yaml")
+    with pytest.raises(DiagramError) as caught:
+        ball.run(engine="fused")
+    assert str(caught.value) == (f"{HYBRID / 'bouncing_ball.yaml'}:15: block 'velocity' "
+                                 "(Integrator) has events, which the fused "
+                                 "engine does not locate; run it with --engine numpy "
+                                 "(engine=\"numpy\"), which locates every event")
+    assert ball.run(t_final=8).engine == "numpy"  # (its bounces pile up at t = 8.58 s)
+
+
+@pytest.mark.parametrize("block, message", [
+    ({"type": "Relay", "on": 0.0, "off": 1.0},
+     "block 'r' (Relay): the switch-off point is above the switch-on point (off = 1 > on = 0)"),
+    ({"type": "Integrator", "lower": 1.0, "upper": 0.0}, "block 'r' (Integrator): lower > upper (1 > 0)"),
+    ({"type": "Integrator", "reset_value": "external"},
+     "block 'r' (Integrator): reset_value: external needs reset; give reset: rising, falling "
+     "or either"),
+    ({"type": "Integrator", "reset": "up"},
+     "block 'r': 'reset' must be one of rising, falling, either, not 'up'"),
+    ({"type": "HitCrossing", "direction": "down"},
+     "block 'r': 'direction' must be one of rising, falling, either, not 'down'"),
+    ({"type": "DeadZone", "lower": 1.0, "upper": -1.0}, "block 'r' (DeadZone): lower > upper (1 > -1)"),
+])
+def test_bad_hybrid_parameters_are_exit_2_naming_block_and_key(tmp_path, block, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump({"blocks": {"c": {"type": "Constant", "value": 0.0},
+                                               "r": block},
+                                    "wires": ["c -> r"] + (
+                                        ["c -> r.reset"] if "reset" in block else [])}))
+    result = CliRunner().invoke(main, ["validate", str(path)])
+    assert result.exit_code == 2
+    assert message in result.stderr, result.stderr
+
+
+def test_a_stop_whose_input_is_not_wired_is_exit_2(tmp_path):
+    path = tmp_path / "stop.yaml"
+    path.write_text("blocks:\n  stop: {type: Stop}\n")
+    result = CliRunner().invoke(main, ["validate", str(path)])
+    assert result.exit_code == 2
+    assert "stop.in" in result.stderr
