@@ -1,4 +1,4 @@
-"""The `blocksim` command: run, sweep, validate, draw, linearize, blocks, serve. Errors become
+"""The `blocksim` command: run, sweep, tune, validate, draw, linearize, blocks, serve. Errors become
 `error: FILE:LINE: ...` lines on stderr and exit codes (0 done, 1 the simulation failed, 2 the
 diagram or command is wrong); never a traceback."""
 
@@ -341,6 +341,49 @@ def sweep(diagram, grids, out, sets, t_final, dt, solver, metric_signal, keep_tr
     click.echo(f"{Path(diagram).name}: {info['variants']} variants "
                f"({' x '.join(map(str, info['points']))}) in {info['wall_time']:.3f} s -> "
                f"{out}/sweep.csv")
+
+
+@main.command()
+@click.argument("diagram")
+@click.option("--vary", "varies", multiple=True, required=True, metavar="NAME=LO:HI",
+              help="a parameter to tune (lambda, gain.gain, arm.m1) and its bounds")
+@click.option("--minimize", required=True, metavar="OBJECTIVE", help="an expression over "
+              "metrics of signals: ise, iae, itae, max_abs, final_abs, overshoot(S, target), "
+              "settling_time(S, tol), e.g. 'ise(error.out) + 0.0625 * ise(gain.out)'")
+@click.option("--subject-to", "constraints", multiple=True, metavar="METRIC <= VALUE",
+              help="a constraint, e.g. 'overshoot(joint.out, 1) <= 0.05'")
+@click.option("--method", type=click.Choice(["auto", "gradient", "population"]),
+              default="auto", show_default=True, help="gradient (scipy's L-BFGS-B on exact "
+              "sensitivities), population (differential evolution, a generation per batched "
+              "run), or auto")
+@click.option("--max-evals", type=click.IntRange(min=1), help="runs at most (a generation is "
+              "one; default 30 gradient, 20 population)")
+@click.option("--seed", type=int, default=0, show_default=True, help="the population's seed")
+@click.option("-o", "--out", type=click.Path(file_okay=False), help="output folder "
+              "(default runs/<diagram stem>-tune/)")
+@click.option("--set", "sets", multiple=True, metavar="NAME=VALUE", help="as for run")
+@click.option("--t-final", type=float, help="simulated time [s]")
+@click.option("--dt", type=float, help="step of fixed-step solvers and sample interval [s]")
+@click.option("--solver", help="euler, rk4, rk45, rk23, dop853, radau, bdf, lsoda")
+def tune(diagram, varies, minimize, constraints, method, max_evals, seed, out, sets, t_final,
+         dt, solver):
+    """Tune the --vary parameters of DIAGRAM to minimise OBJECTIVE; write tune.json,
+    convergence.png and tuned.yaml (the diagram with the tuned values, comments kept)."""
+    from .analysis.tune import tune as run_tune
+    from .analysis.tune import write
+    from .present.tuning import convergence
+    model = _load(diagram, _overrides(sets))
+    out = Path(out) if out else Path("runs") / f"{Path(diagram).stem}-tune"
+    with _warnings(lambda: []):
+        tuned = run_tune(model, varies, minimize, constraints, method, max_evals,
+                         {"t_final": t_final, "dt": dt, "solver": solver}, seed)
+    write(out, model, tuned)
+    convergence(tuned, out / "convergence.png")
+    values = ", ".join(f"{name} = {value:.10g}" for name, value in tuned["best"].items())
+    feasible = "" if tuned["violation"] == 0 else f" (constraints violated by {tuned['violation']:.3g})"
+    click.echo(f"{Path(diagram).name}: {values}; objective {tuned['objective']:.10g}{feasible}; "
+               f"{tuned['runs']} runs ({tuned['method']}, {tuned['variants']} points) -> "
+               f"{out}/tune.json")
 
 
 DELAY = 2.0          # seconds of work before a progress bar shows

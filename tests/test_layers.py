@@ -20,6 +20,7 @@ LEVEL = {name: level for level, names in enumerate(LAYERS) for name in names}
 UPWARD = {  # lazy imports of an engine, an analysis or a picture: the only ones that point up
     ("blocksim.framework.diagram", "blocksim.backends.engine"),
     ("blocksim.framework.diagram", "blocksim.analysis.linearize"),
+    ("blocksim.framework.diagram", "blocksim.analysis.tune"),
     ("blocksim.framework.diagram", "blocksim.present.notebook"),
     ("blocksim.simulation.result", "blocksim.present.plotting"),
     ("blocksim.simulation.result", "blocksim.present.notebook"),

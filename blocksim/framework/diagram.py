@@ -134,6 +134,14 @@ class Diagram:
         from ..backends.engine import run
         return run(self, settings, kept, engine, progress)
 
+    def tune(self, vary, minimize: str, subject_to=(), method: str = "auto",
+             max_evals: int | None = None, seed=0, **settings) -> dict:
+        """The values of the `vary` parameters ({NAME: (LO, HI)} or "NAME=LO:HI" items)
+        that minimise the objective `minimize` under the constraints `subject_to`, with
+        the runs and history (blocksim.analysis.tune); `settings`: t_final, dt, solver."""
+        from ..analysis.tune import tune
+        return tune(self, vary, minimize, subject_to, method, max_evals, settings, seed)
+
     def linearize(self, t, inputs=(), outputs=()):
         """A, B, C, D and the eigenvalues of A about the trajectory at time t, the signals
         `inputs` perturbed and `outputs` read (blocksim.analysis.linearize)."""

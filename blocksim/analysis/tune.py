@@ -1,0 +1,278 @@
+"""Tuning: the values of a diagram's parameters that minimise an objective over its traces.
+
+`Problem` is what is tuned: the varied parameters with their bounds, the objective and the
+constraints (blocksim.analysis.metrics), and the run's settings. It evaluates many points
+in one batched run (blocksim.files.batch), so the population method runs each generation
+of scipy's differential evolution (`vectorized=True`) as one pass of the solver. The
+gradient method feeds scipy.optimize with exact derivatives from one run with sensitivities
+(blocksim.analysis.sensitivity) per point. `tune` picks one (`auto`: the gradient where
+every metric has a derivative and nothing is constrained, else the population) and returns
+what `blocksim tune` prints and writes: the best values, the objective, the runs, the history.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..errors import DiagramError, SimulationError
+from ..files import expr
+from ..files.batch import own_shape, prepare
+from ..framework.diagram import Diagram
+from .metrics import Constraint, Objective
+
+METHODS = ("auto", "gradient", "population")
+GENERATIONS = 20       # the population method's default number of generations (batched runs)
+GRADIENT_RUNS = 30     # the gradient method's default number of runs
+POPULATION = 20        # members of a generation per varied parameter
+INFEASIBLE = 1e100     # an infeasible point's objective: BIG * (1 + its violation), so that
+                       # any feasible point beats it, and a smaller violation a larger one
+SMOOTH = ("ise", "iae", "itae", "max_abs", "final_abs", "overshoot")  # have a derivative
+
+
+@dataclass(frozen=True)
+class Vary:
+    """A varied parameter (a diagram parameter, `block.param` or `robot.key`) and its bounds."""
+
+    name: str
+    low: float
+    high: float
+
+
+def varied(diagram: Diagram, items) -> list[Vary]:
+    """`NAME=LO:HI` items as Vary; DiagramError naming a wrong one."""
+    if isinstance(items, Mapping):
+        items = [f"{name}={bounds[0]}:{bounds[1]}" if not isinstance(bounds, str)
+                 else f"{name}={bounds}" for name, bounds in items.items()]
+    found: list[Vary] = []
+    for item in items:
+        name, equals, text = str(item).partition("=")
+        name, text = name.strip(), text.strip()
+        parts = text.split(":")
+        if not equals or not name or len(parts) != 2:
+            raise DiagramError(f"--vary {item!r}: expected NAME=LO:HI", hint="e.g. --vary "
+                                                                              "lambda=0.5:20")
+        if any(v.name == name for v in found):
+            raise DiagramError(f"--vary {name}: given twice", hint="give each parameter once")
+        shape = own_shape(diagram.spec, diagram, name)
+        if shape != ():
+            raise DiagramError(f"--vary {name}: '{name}' has shape {shape}; only a number can "
+                               "be tuned", hint="tune a scalar parameter that it is made of")
+        try:
+            low, high = (float(expr.evaluate_value(p.strip(), diagram.parameters))
+                         for p in parts)
+        except (DiagramError, TypeError) as error:
+            raise DiagramError(f"--vary {item}: {getattr(error, 'message', error)}",
+                               hint="LO and HI are numbers, e.g. --vary lambda=0.5:20") from None
+        if not low < high:
+            raise DiagramError(f"--vary {item}: LO must be less than HI ({low:g} >= {high:g})")
+        found.append(Vary(name, low, high))
+    if not found:
+        raise DiagramError("nothing to tune", hint="give one --vary NAME=LO:HI or more")
+    return found
+
+
+@dataclass
+class Problem:
+    """A diagram, what is varied, minimised and constrained, and the run's settings."""
+
+    diagram: Diagram
+    vary: list[Vary]
+    objective: Objective
+    constraints: list[Constraint]
+    settings: dict = field(default_factory=dict)
+    runs: int = 0        # passes of the solver so far
+    variants: int = 0    # points simulated so far
+    history: list = field(default_factory=list)
+
+    @property
+    def signals(self) -> list[str]:
+        names = self.objective.signals + [s for c in self.constraints for s in c.signals]
+        return list(dict.fromkeys(names))
+
+    @property
+    def bounds(self) -> list[tuple[float, float]]:
+        return [(v.low, v.high) for v in self.vary]
+
+    def values(self, point) -> dict[str, float]:
+        return {v.name: float(x) for v, x in zip(self.vary, point)}
+
+    def evaluate(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The objective and the total violation at each of `points` (S, N), in one batched
+        run; a batch that fails is split until the failing points are alone (theirs: inf)."""
+        points = np.atleast_2d(points)
+        try:
+            traces, t = self._traces(points)
+        except SimulationError:
+            if len(points) == 1:
+                return np.array([np.inf]), np.array([np.inf])
+            half = len(points) // 2
+            parts = [self.evaluate(points[:half]), self.evaluate(points[half:])]
+            return tuple(np.concatenate(p) for p in zip(*parts))
+        objective = self.objective(t, traces, 1)
+        violation = sum((c.violation(t, traces, 1) for c in self.constraints),
+                        np.zeros(len(points)))
+        for point, j, v in zip(points, objective, violation):
+            self.history.append({"run": self.runs, **self.values(point),
+                                 "objective": float(j), "violation": float(v)})
+        return objective, violation
+
+    def _traces(self, points: np.ndarray):
+        swept = {v.name: np.ascontiguousarray(points[:, i]) for i, v in enumerate(self.vary)}
+        self.runs += 1
+        self.variants += len(points)
+        diagram = prepare(self.diagram.spec, {**self.diagram.overrides, **swept})
+        result = diagram.run(**self.settings, signals=self.signals)
+        return {name: result[name] for name in self.signals}, result.t
+
+    def penalised(self, points: np.ndarray) -> np.ndarray:
+        """The objective where feasible, else INFEASIBLE * (1 + violation)."""
+        objective, violation = self.evaluate(points)
+        return np.where(violation > 0, INFEASIBLE * (1 + violation), objective)
+
+
+def population(problem: Problem, generations: int, seed=0) -> None:
+    """scipy's differential evolution, each generation one batched run (the first is the
+    initial population), then one run at the vertex of the quadratic through its best
+    points: `generations` runs in all, their points in the history."""
+    from scipy.optimize import differential_evolution
+    found = differential_evolution(
+        lambda x: problem.penalised(x.T), problem.bounds, vectorized=True, updating="deferred",
+        maxiter=max(0, generations - 2), popsize=POPULATION, polish=False, tol=0, atol=0,
+        init="latinhypercube", seed=seed)
+    if generations > 1:
+        vertex = _vertex(found.population_energies, found.population, problem.bounds)
+        if vertex is not None:
+            problem.evaluate(vertex[None])
+
+
+def _vertex(energies: np.ndarray, points: np.ndarray, bounds) -> np.ndarray | None:
+    """The least point of the quadratic fitted (least squares) to the best points, within
+    the bounds; None when the fit has no minimum. DE closes in on an optimum fast but
+    settles it slowly; a smooth objective is near a quadratic there."""
+    n = points.shape[1]
+    terms = (n + 1) * (n + 2) // 2
+    usable = np.flatnonzero(energies < INFEASIBLE)
+    best = usable[np.argsort(energies[usable])][:2 * terms]
+    if len(best) < terms + 1:
+        return None
+    center = points[best[0]]
+    scale = np.ptp(points[best], axis=0)
+    scale[scale == 0] = 1.0
+    z = (points[best] - center) / scale
+    pairs = [(i, j) for i in range(n) for j in range(i, n)]
+    design = np.column_stack([np.ones(len(z)), z, *(z[:, i] * z[:, j] for i, j in pairs)])
+    coefficients = np.linalg.lstsq(design, energies[best] - energies[best[0]], rcond=None)[0]
+    slope, hessian = coefficients[1:n + 1], np.zeros((n, n))
+    for (i, j), a in zip(pairs, coefficients[n + 1:]):
+        hessian[i, j] += a
+        hessian[j, i] += a
+    if not np.all(np.linalg.eigvalsh(hessian) > 0):
+        return None
+    low, high = np.array(bounds).T
+    return np.clip(center + scale * np.linalg.solve(hessian, -slope), low, high)
+
+
+def gradient(problem: Problem, runs: int) -> None:
+    """scipy's L-BFGS-B from the middle of the bounds, the objective and its gradient from
+    one run with sensitivities per point, `runs` at most; its points go into the history."""
+    from scipy.optimize import minimize
+
+    from .sensitivity import objective_gradient
+    start = np.array([(v.low + v.high) / 2 for v in problem.vary])
+    cache: dict = {}
+
+    def both(point):
+        key = tuple(np.round(point, 15))
+        if key not in cache:
+            if problem.runs >= runs:
+                raise _Spent()
+            cache[key] = objective_gradient(problem, point)
+        return cache[key]
+
+    try:
+        minimize(both, start, jac=True, method="L-BFGS-B", bounds=problem.bounds,
+                 options={"maxfun": runs, "ftol": 1e-15, "gtol": 1e-12})
+    except _Spent:
+        pass
+
+
+class _Spent(Exception):
+    """The gradient method has used its runs."""
+
+
+def choose(method: str, objective: Objective, constraints) -> str:
+    """`auto`: the gradient where every metric has a derivative and nothing is constrained
+    (scipy's L-BFGS-B takes bounds only), else the population."""
+    if method not in METHODS:
+        raise DiagramError(f"--method {method}: unknown", hint=f"methods: {', '.join(METHODS)}")
+    if method != "auto":
+        return method
+    smooth = all(use.metric in SMOOTH for use in objective.uses.values())
+    return "gradient" if smooth and not constraints else "population"
+
+
+def tune(diagram: Diagram, vary, minimize: str, subject_to=(), method: str = "auto",
+         max_evals: int | None = None, settings: Mapping[str, Any] | None = None,
+         seed=0) -> dict:
+    """Tune `diagram`: {"best": {NAME: value}, "objective", "violation", "runs", "variants",
+    "method", "history", "wall_time"}. `vary` is NAME=LO:HI items or {NAME: (LO, HI)};
+    `max_evals` the runs (passes of the solver: a generation is one)."""
+    names = [s.name for s in diagram.signals]
+    objective = Objective(minimize, names)
+    constraints = [Constraint(text, names) for text in subject_to]
+    chosen = choose(method, objective, constraints)
+    if chosen == "gradient":
+        rough = [u for u in objective.uses.values() if u.metric not in SMOOTH]
+        if rough or constraints:
+            raise DiagramError(f"--method gradient: {rough[0].metric}() has no derivative"
+                               if rough else "--method gradient takes no --subject-to",
+                               hint="use --method population")
+    if max_evals is not None and max_evals < 1:
+        raise DiagramError(f"--max-evals {max_evals}: must be at least 1")
+    settings = {k: v for k, v in (settings or {}).items() if v is not None}
+    problem = Problem(diagram, varied(diagram, vary), objective, constraints, settings)
+    started = time.perf_counter()
+    if chosen == "population":
+        population(problem, max_evals or GENERATIONS, seed)
+    else:
+        gradient(problem, max_evals or GRADIENT_RUNS)
+    best = min(problem.history, key=lambda h: (h["violation"] > 0, h["violation"] if
+                                               h["violation"] > 0 else h["objective"]))
+    return {"best": {v.name: best[v.name] for v in problem.vary},
+            "objective": best["objective"], "violation": best["violation"],
+            "runs": problem.runs, "variants": problem.variants, "method": chosen,
+            "minimize": minimize, "subject_to": list(subject_to),
+            "bounds": {v.name: [v.low, v.high] for v in problem.vary},
+            "history": problem.history, "wall_time": round(time.perf_counter() - started, 6)}
+
+
+def write(out, diagram: Diagram, tuned: dict):
+    """tune.json and tuned.yaml (the file with the tuned values written in, its comments
+    kept) into `out`, each atomically."""
+    import json
+    from pathlib import Path
+
+    from ..atomic import write_text
+    from ..files.rewrite import rewritten
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_text(out / "tune.json", json.dumps(_jsonable(tuned), indent=2) + "\n")
+    if diagram.spec.text is not None:
+        write_text(out / "tuned.yaml", rewritten(diagram.spec, tuned["best"]))
+    return out
+
+
+def _jsonable(value):
+    """inf as a string JSON can hold ("inf"); everything else as it is."""
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    return value
