@@ -147,10 +147,10 @@ class Objective:
             if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and \
                     node.func.id in METRICS:
                 self.uses[node] = self._use(node, set(signals))
+        self._read(dict.fromkeys(self.uses, np.float64(1.0)))  # its form checked now
         if not self.uses:
             self._fail("it measures no signal", f"use the metrics {', '.join(METRICS)}: "
                                                 f"{_EXAMPLE}")
-        self._read(dict.fromkeys(self.uses, np.float64(1.0)))  # its form checked now
 
     def _parsed(self, text: str) -> ast.AST:
         try:

@@ -21,8 +21,6 @@ import numpy as np
 
 from ..errors import DiagramError, SimulationError
 from ..files import expr
-from ..files.batch import own_shape, prepare
-from ..framework.diagram import Diagram
 from .metrics import Constraint, Objective
 
 METHODS = ("auto", "gradient", "population")
@@ -43,7 +41,7 @@ class Vary:
     high: float
 
 
-def varied(diagram: Diagram, items) -> list[Vary]:
+def varied(diagram, items) -> list[Vary]:
     """`NAME=LO:HI` items as Vary; DiagramError naming a wrong one."""
     if isinstance(items, Mapping):
         items = [f"{name}={bounds[0]}:{bounds[1]}" if not isinstance(bounds, str)
@@ -58,9 +56,8 @@ def varied(diagram: Diagram, items) -> list[Vary]:
                                                                               "lambda=0.5:20")
         if any(v.name == name for v in found):
             raise DiagramError(f"--vary {name}: given twice", hint="give each parameter once")
-        shape = own_shape(diagram.spec, diagram, name)
-        if shape != ():
-            raise DiagramError(f"--vary {name}: '{name}' has shape {shape}; only a number can "
+        if diagram.remade({name: np.zeros(2)}).batch != (2,):  # names it when unknown
+            raise DiagramError(f"--vary {name}: '{name}' is not a number; only a number can "
                                "be tuned", hint="tune a scalar parameter that it is made of")
         try:
             low, high = (float(expr.evaluate_value(p.strip(), diagram.parameters))
@@ -80,7 +77,7 @@ def varied(diagram: Diagram, items) -> list[Vary]:
 class Problem:
     """A diagram, what is varied, minimised and constrained, and the run's settings."""
 
-    diagram: Diagram
+    diagram: Any  # blocksim.framework.diagram.Diagram
     vary: list[Vary]
     objective: Objective
     constraints: list[Constraint]
@@ -125,8 +122,7 @@ class Problem:
         swept = {v.name: np.ascontiguousarray(points[:, i]) for i, v in enumerate(self.vary)}
         self.runs += 1
         self.variants += len(points)
-        diagram = prepare(self.diagram.spec, {**self.diagram.overrides, **swept})
-        result = diagram.run(**self.settings, signals=self.signals)
+        result = self.diagram.run(**self.settings, set=swept, signals=self.signals)
         return {name: result[name] for name in self.signals}, result.t
 
     def penalised(self, points: np.ndarray) -> np.ndarray:
@@ -216,7 +212,7 @@ def choose(method: str, objective: Objective, constraints) -> str:
     return "gradient" if smooth and not constraints else "population"
 
 
-def tune(diagram: Diagram, vary, minimize: str, subject_to=(), method: str = "auto",
+def tune(diagram, vary, minimize: str, subject_to=(), method: str = "auto",
          max_evals: int | None = None, settings: Mapping[str, Any] | None = None,
          seed=0) -> dict:
     """Tune `diagram`: {"best": {NAME: value}, "objective", "violation", "runs", "variants",
@@ -251,7 +247,7 @@ def tune(diagram: Diagram, vary, minimize: str, subject_to=(), method: str = "au
             "history": problem.history, "wall_time": round(time.perf_counter() - started, 6)}
 
 
-def write(out, diagram: Diagram, tuned: dict):
+def write(out, diagram, tuned: dict):
     """tune.json and tuned.yaml (the file with the tuned values written in, its comments
     kept) into `out`, each atomically."""
     import json

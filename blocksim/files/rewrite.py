@@ -16,7 +16,7 @@ import yaml
 from ..errors import DiagramError
 from .spec import SUBSYSTEM, DiagramSpec
 
-_SCALAR = r"""("(?:[^"\\]|\\.)*"|'(?:[^']|'')*'|[^,}\]#\s](?:[^,}\]#]*[^,}\]#\s])?)"""
+_SCALAR = r"""("(?:[^"\\]|\\.)*"|'(?:[^']|'')*'|[^,{}\[\]#\s'"](?:[^,}\]#]*[^,}\]#\s])?)"""
 
 
 def _place(spec: DiagramSpec, name: str) -> tuple[list[str], str, int | None]:

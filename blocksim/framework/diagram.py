@@ -116,10 +116,7 @@ class Diagram:
         """
         engine = "fused" if fused else engine
         if set:
-            if self._remake is None:
-                raise DiagramError("run(set=...) needs a diagram made by blocksim.load",
-                                   file=self.file, hint="load it from a file or a mapping")
-            return self._remake({**self.overrides, **set}).run(
+            return self.remade(set).run(
                 t_final, dt, solver, None, rtol, atol, log_every, progress, signals, force,
                 engine=engine)
         given = {"t_final": t_final, "dt": dt, "solver": solver, "rtol": rtol, "atol": atol,
@@ -133,6 +130,13 @@ class Diagram:
             self.plan.hits.check_steps(settings.dt)
         from ..backends.engine import run
         return run(self, settings, kept, engine, progress)
+
+    def remade(self, set: Mapping[str, Any]) -> "Diagram":
+        """This diagram with the overrides `set` too (arrays with batch axes: a sweep)."""
+        if self._remake is None:
+            raise DiagramError("run(set=...) needs a diagram made by blocksim.load",
+                               file=self.file, hint="load it from a file or a mapping")
+        return self._remake({**self.overrides, **set})
 
     def tune(self, vary, minimize: str, subject_to=(), method: str = "auto",
              max_evals: int | None = None, seed=0, **settings) -> dict:
