@@ -21,6 +21,7 @@ UPWARD = {  # lazy imports of an engine, an analysis or a picture: the only ones
     ("blocksim.framework.diagram", "blocksim.backends.engine"),
     ("blocksim.framework.diagram", "blocksim.analysis.linearize"),
     ("blocksim.framework.diagram", "blocksim.analysis.tune"),
+    ("blocksim.framework.diagram", "blocksim.analysis.sensitivity"),
     ("blocksim.framework.diagram", "blocksim.present.notebook"),
     ("blocksim.simulation.result", "blocksim.present.plotting"),
     ("blocksim.simulation.result", "blocksim.present.notebook"),

@@ -103,7 +103,7 @@ class Diagram:
 
     def run(self, t_final=None, dt=None, solver=None, set=None, rtol=None, atol=None,
             log_every=None, progress=None, signals=None, force=False, fused=False,
-            engine="auto") -> Result:
+            engine="auto", sensitivities=None) -> Result:
         """Simulate and return the traces of every signal (or only of the names in `signals`).
 
         `set` overrides parameters as `--set` does; a numpy array with more axes than the
@@ -112,13 +112,16 @@ class Diagram:
         "numpy" or "fused" (DiagramError before it starts when a block on the way has no
         fused form); `fused=True` is engine="fused". SimulationError (with `.partial`, the
         traces up to the failure) when the run fails. DiagramError before it starts when its
-        traces would not fit in memory, unless `force`.
+        traces would not fit in memory, unless `force`. `sensitivities`: parameter names
+        (`Gamma`, `robot.q0`, `arm.links`) whose derivatives the run computes too, exact for
+        the solver's discrete map, read by `result.sensitivity(signal, parameter)`
+        (blocksim.analysis.sensitivity; the numpy engine, a fixed-step solver).
         """
         engine = "fused" if fused else engine
         if set:
             return self.remade(set).run(
                 t_final, dt, solver, None, rtol, atol, log_every, progress, signals, force,
-                engine=engine)
+                engine=engine, sensitivities=sensitivities)
         given = {"t_final": t_final, "dt": dt, "solver": solver, "rtol": rtol, "atol": atol,
                  "log_every": log_every}
         settings = Settings.from_mapping(
@@ -128,6 +131,9 @@ class Diagram:
         check_memory(settings, kept, self.x0, self.batch, force, self.file)
         if settings.solver in FIXED_STEP and not self._rates_differ:  # else each variant checks
             self.plan.hits.check_steps(settings.dt)
+        if sensitivities:
+            from ..analysis.sensitivity import run as run_sensitivities
+            return run_sensitivities(self, list(sensitivities), settings, kept, engine)
         from ..backends.engine import run
         return run(self, settings, kept, engine, progress)
 

@@ -146,7 +146,8 @@ def _solve(J, v):
             x, y = v[..., 0], v[..., 1]
             ad, bc = a * d, b * c
             det = np.where(np.abs(ad - bc) <= ROUNDING * (np.abs(ad) + np.abs(bc)), 0.0, ad - bc)
-            qdot = np.empty(np.broadcast_shapes(det.shape, x.shape) + (2,))
+            qdot = np.empty(np.broadcast_shapes(det.shape, x.shape) + (2,),
+                            np.result_type(det, x))  # complex for sensitivities
             np.divide(d * x - b * y, det, out=qdot[..., 0])
             np.divide(a * y - c * x, det, out=qdot[..., 1])
     except (np.linalg.LinAlgError, ZeroDivisionError):

@@ -131,7 +131,8 @@ class _Links:
     @staticmethod
     def shift(a, start=None):
         """[start's first link (or 0), a_0, ..., a_(n-2)]."""
-        shifted = np.zeros(a.shape if start is None else np.broadcast_shapes(a.shape, start.shape))
+        shape = a.shape if start is None else np.broadcast_shapes(a.shape, start.shape)
+        shifted = np.zeros(shape, np.result_type(a, 0.0 if start is None else start))
         shifted[..., 1:, :] = a[..., :-1, :]
         if start is not None:
             shifted[..., 0, :] = start[..., 0, :]
@@ -219,7 +220,7 @@ class Dynamics:
     def _bodies(self, q):
         """(z, p, c, I) of every link in the base frame: (..., n, 3) and (..., n, 3, 3)."""
         inertials = self.require_dynamics()
-        z, p, R, o = self._geometry(np.asarray(q, dtype=float))
+        z, p, R, o = self._geometry(numeric(q))
         centres = o + (R @ inertials.r[..., None])[..., 0]
         return z, p, centres, R @ inertials.I @ np.swapaxes(R, -1, -2)
 
@@ -227,12 +228,12 @@ class Dynamics:
         """tau (..., n) of the links alone; qd, qdd, gravity may carry rows that q has not,
         in front of q's axes (`_passes`), so that a batch of models' parameters meet their q."""
         return newton_euler(LINKS, self._bodies(q), self.require_dynamics().m, self.prismatic,
-                            np.asarray(qd, dtype=float), np.asarray(qdd, dtype=float),
-                            np.asarray(gravity, dtype=float))
+                            numeric(qd), numeric(qdd),
+                            numeric(gravity))
 
     def inertia(self, q) -> np.ndarray:
         """M(q), (..., n, n), symmetric positive definite."""
-        q = np.asarray(q, dtype=float)
+        q = numeric(q)
         columns = self._rigid(q, 0.0, _passes(np.eye(self.n), q.ndim), np.zeros(3))   # (j, ..., i)
         return np.moveaxis(columns, 0, -1) + self._motor_matrix()
 
@@ -242,7 +243,7 @@ class Dynamics:
 
     def coriolis(self, q, qd) -> np.ndarray:
         """C(q, qd), (..., n, n): Christoffel's, C qd the centripetal and Coriolis torques."""
-        q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+        q, qd = numeric(q), numeric(qd)
         pairs = np.eye(self.n)[:, None, :] + np.eye(self.n)[None, :, :]          # e_i + e_j
         h = self._rigid(q, _passes(pairs.reshape(-1, self.n), q.ndim), 0.0, np.zeros(3))
         h = np.moveaxis(h.reshape((self.n, self.n) + h.shape[1:]), (0, 1),
@@ -262,7 +263,7 @@ class Dynamics:
     def friction(self, qd) -> np.ndarray:
         """G² B qd + |G| Tc (Tc+ for qd > 0, Tc- for qd < 0, 0 at rest), (..., n)."""
         inertials = self.require_dynamics()
-        qd = np.asarray(qd, dtype=float)
+        qd = numeric(qd)
         coulomb = np.where(qd > 0, inertials.Tc[..., 0],
                            np.where(qd < 0, inertials.Tc[..., 1], 0.0))
         return inertials.G ** 2 * inertials.B * qd + np.abs(inertials.G) * coulomb
@@ -276,7 +277,7 @@ class Dynamics:
     def forward_dynamics(self, q, qd, tau) -> np.ndarray:
         """qdd = M(q)^-1 (tau - C(q, qd) qd - g(q) - friction(qd)), (..., n)."""
         inertials = self.require_dynamics()
-        q, qd, tau = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (q, qd, tau)))
+        q, qd, tau = np.broadcast_arrays(*(numeric(a) for a in (q, qd, tau)))
         n = self.n
         rows = np.concatenate((qd[None], np.zeros((n,) + qd.shape)))
         accelerations = _passes(np.concatenate((np.zeros((1, n)), np.eye(n))), q.ndim)
@@ -290,7 +291,7 @@ class Dynamics:
     def jacobian_dot(self, q, qd, task: str | None = None) -> np.ndarray:
         """J'(q, qd) qd, (..., m): the task acceleration at qdd = 0 (mu'' = J qdd + J' qd), the
         end effector's from `motion` (its linear rows) and the last link's dw (angular ones)."""
-        q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+        q, qd = numeric(q), numeric(qd)
         z, p, _, _ = self._geometry(q)
         end = np.broadcast_to(self.fkine(q)[..., None, :3, 3], p.shape[:-2] + (1, 3))
         _, dw, acc = motion(LINKS, z, p, np.concatenate((p[..., 1:, :], end), axis=-2),
@@ -300,7 +301,7 @@ class Dynamics:
 
     def kinetic_energy(self, q, qd) -> np.ndarray:
         """1/2 qdᵀ M(q) qd (the motors' too), (...)."""
-        qd = np.asarray(qd, dtype=float)
+        qd = numeric(qd)
         return 0.5 * np.einsum("...i,...ij,...j->...", qd, self.inertia(q), qd)
 
     def potential_energy(self, q) -> np.ndarray:
@@ -397,6 +398,12 @@ class Dynamics:
         v = Scalars(e)
         bias = self.fused_inverse_dynamics(e, q, qd, None, ("bias", "gravity", "friction"))
         return cholesky_solve(e, M, [v.minus(t, b) for t, b in zip(tau, bias)])
+
+
+def numeric(value) -> np.ndarray:
+    """`value` as a float array, or as the complex array it is (a run with sensitivities)."""
+    value = np.asarray(value)
+    return value if value.dtype.kind in "fc" else value.astype(float)
 
 
 def _passes(rows, ndim: int) -> np.ndarray:

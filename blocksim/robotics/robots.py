@@ -210,7 +210,8 @@ class Planar(Robot):
         elif c.ndim == 1:
             position = np.cos(c[..., None, :] - _COS_SIN) @ self.links
         else:  # batch axes (a sweep, a trace's samples): cos and sin apart, each product written
-            position = np.empty(c.shape[:-1] + (2,))  # into its place (fewer, longer numpy loops)
+            position = np.empty(c.shape[:-1] + (2,), np.result_type(c, self.links))  # into its
+            # place (fewer, longer numpy loops); complex for sensitivities
             np.matmul(np.cos(c), self.links, out=position[..., 0])
             np.matmul(np.sin(c), self.links, out=position[..., 1])
         if (task or self.task) == "position":
@@ -227,7 +228,7 @@ class Planar(Robot):
         elif c.ndim == 1:
             jac = np.cos(c[..., None, :] - _MINUS_SIN_COS) @ self._tails
         else:  # batch axes: as in task_value
-            jac = np.empty(c.shape[:-1] + (2, self.n))
+            jac = np.empty(c.shape[:-1] + (2, self.n), np.result_type(c, self._tails))
             np.matmul(np.sin(c), -self._tails, out=jac[..., 0, :])
             np.matmul(np.cos(c), self._tails, out=jac[..., 1, :])
         if (task or self.task) == "position":
@@ -296,7 +297,7 @@ class Planar(Robot):
         x, y = cos * self.links, sin * self.links             # (*batch, n) for a batch of arms
         steps = np.stack((x, y, np.zeros_like(x)), axis=-1)
         p = np.cumsum(steps, axis=-2) - steps
-        R = np.zeros(c.shape + (3, 3))
+        R = np.zeros(c.shape + (3, 3), cos.dtype)
         R[..., 0, 0] = R[..., 1, 1] = cos
         R[..., 1, 0] = sin
         R[..., 0, 1] = -sin

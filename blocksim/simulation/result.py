@@ -65,6 +65,19 @@ class Result:
             raise KeyError(f"no signal '{name}'" + (f"; {hint}" if hint else ""))
         return self.traces[name]
 
+    def sensitivity(self, signal: str, parameter: str) -> np.ndarray:
+        """d signal / d parameter at the samples, the trace's shape and one more axis for a
+        vector parameter, of a run with `sensitivities=[parameter, ...]`."""
+        computed = getattr(self, "sensitivities", {})
+        if parameter not in computed:
+            shown = ", ".join(computed) or "none"
+            raise KeyError(f"no sensitivity to '{parameter}' (computed: {shown}); run with "
+                           f"sensitivities=[{parameter!r}]")
+        if signal not in computed[parameter]:
+            hint = suggest(signal, computed[parameter])
+            raise KeyError(f"no signal '{signal}'" + (f"; {hint}" if hint else ""))
+        return computed[parameter][signal]
+
     def __contains__(self, name) -> bool:
         return name in self.traces
 
