@@ -13,7 +13,7 @@ from blocksim.analysis import metrics
 from blocksim.analysis.metrics import Constraint, Objective
 from blocksim.cli import main
 from blocksim.errors import DiagramError
-from conftest import LECTURE
+from conftest import LECTURE, ROOT
 
 JOINT = LECTURE / "joint_space_control.yaml"
 TASK = LECTURE / "task_space_control.yaml"
@@ -127,6 +127,56 @@ def test_a_constraint_keeps_the_tuned_point_feasible():
     assert tuned["best"]["lambda"] <= 2 / largest
 
 
+def test_the_gradient_method_finds_the_joint_space_optimum_in_30_runs():
+    tuned = blocksim.load(JOINT).tune({"lambda": (0.5, 20)}, OBJECTIVE, method="gradient")
+    assert tuned["method"] == "gradient" and tuned["runs"] <= 30
+    assert tuned["best"]["lambda"] == pytest.approx(1 / np.sqrt(RHO), rel=1e-4)
+    assert tuned["variants"] == tuned["runs"] == len(tuned["history"])
+
+
+def test_the_gradient_method_under_a_constraint():
+    diagram = blocksim.load(JOINT)
+    largest = np.abs(diagram.run(t_final=0.01)["error.out"][0]).max()
+    tuned = diagram.tune(["lambda=0.5:20"], "ise(error.out)", ["max_abs(gain.out) <= 2"],
+                         method="gradient")
+    assert tuned["violation"] == 0 and tuned["runs"] <= 30
+    assert tuned["best"]["lambda"] == pytest.approx(2 / largest, rel=1e-6)
+
+
+@pytest.mark.parametrize("objective, constraints, method", [
+    (OBJECTIVE, [], "gradient"),
+    ("itae(error.out) + final_abs(gain.out)", ["iae(gain.out) <= 3"], "gradient"),
+    ("max_abs(error.out)", [], "population"),                    # a maximum over time: kinks
+    ("ise(error.out)", ["settling_time(error.out, 0.01) <= 1"], "population"),
+])
+def test_auto_picks_the_gradient_where_every_metric_is_smooth(objective, constraints, method):
+    from blocksim.analysis.tune import Problem, choose, varied
+    diagram = blocksim.load(JOINT)
+    names = [s.name for s in diagram.signals]
+    problem = Problem(diagram, varied(diagram, ["lambda=1:5"]), Objective(objective, names),
+                      [Constraint(c, names) for c in constraints])
+    assert choose("auto", problem) == method
+
+
+def test_pid_under_an_overshoot_constraint_lands_on_the_best_of_a_dense_grid():
+    """itae of the lagged joint's PID under 5 % overshoot, over Kp and Kd: the population's
+    best is within 1 % of the best feasible point of a 60 x 60 grid run as one sweep."""
+    diagram = blocksim.load(ROOT / "diagrams" / "control" / "joint_lag_pid.yaml")
+    settings = {"t_final": 6.0, "dt": 2e-3}
+    objective, constraint = "itae(error.out)", "overshoot(joint.out, 1) <= 0.05"
+    tuned = diagram.tune({"Kp": (1, 20), "Kd": (0, 3)}, objective, [constraint],
+                         method="population", **settings)
+    kp, kd = (a.ravel() for a in np.meshgrid(np.linspace(1, 20, 60), np.linspace(0, 3, 60),
+                                            indexing="ij"))
+    names = ["error.out", "joint.out"]
+    grid = diagram.run(set={"Kp": kp, "Kd": kd}, signals=names, **settings)
+    traces = {name: grid[name] for name in names}
+    values = Objective(objective, names)(grid.t, traces, 1)
+    feasible = Constraint(constraint, names).violation(grid.t, traces, 1) == 0
+    assert tuned["violation"] == 0
+    assert tuned["objective"] <= 1.01 * values[feasible].min()
+
+
 def test_blocksim_tune_writes_tune_json_the_plot_and_tuned_yaml(tmp_path):
     out = tmp_path / "out"
     result = CliRunner().invoke(main, ["tune", str(JOINT), "--vary", "lambda=0.5:20",
@@ -161,8 +211,9 @@ def test_tuned_yaml_writes_a_block_parameter_in_a_flow_mapping(tmp_path):
                               "parameter 'lamda'"),
     (["--vary", "robot.q0=0:1"], "error: --vary robot.q0: 'robot.q0' is not a number; only a "
                                  "number can be tuned"),
-    (["--vary", "lambda=1:5", "--method", "gradient", "--subject-to", "max_abs(gain.out) <= 1"],
-     "error: --method gradient takes no --subject-to"),
+    (["--vary", "lambda=1:5", "--method", "gradient", "--subject-to",
+      "settling_time(error.out, 0.01) <= 1"],
+     "error: --method gradient: settling_time() has no derivative"),
 ])
 def test_a_wrong_tune_command_is_exit_2_with_one_line(args, message, tmp_path):
     result = CliRunner().invoke(main, ["tune", str(JOINT), "--minimize", OBJECTIVE, *args,

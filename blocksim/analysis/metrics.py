@@ -13,6 +13,10 @@ An objective is an expression in the parameters' language (blocksim.files.expr) 
 are the metrics, called on a signal `block.port`, e.g. "ise(error.out) + 0.0625 *
 ise(gain.out)"; a constraint is "EXPRESSION <= VALUE" (or >=). Both are parsed once and
 evaluated on every variant of a batched run at once; nothing reaches Python's eval.
+
+The metrics and the expressions also take complex traces s + i h ds (the complex step of
+blocksim.analysis.sensitivity): |x| is written x sign(Re x), and max picks by the real
+part, so the imaginary part of a metric is h times its derivative (the gradient method's).
 """
 
 from __future__ import annotations
@@ -29,6 +33,11 @@ from ..files.expr import CONSTANTS, _Evaluator, _parse, _quote, _Reject
 def _components(trace: np.ndarray, batch: int) -> np.ndarray:
     """The trace as (samples, *batch, components)."""
     return trace.reshape(trace.shape[:1 + batch] + (-1,))
+
+
+def _abs(x):
+    """|x|, and for a complex step x + i h dx, |x| + i h sign(x) dx."""
+    return x * np.sign(x.real) if np.iscomplexobj(x) else np.abs(x)
 
 
 def _integral(t: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -49,23 +58,23 @@ def ise(t, trace, batch: int = 0):
 
 def iae(t, trace, batch: int = 0):
     """The integral of the absolute signal, summed over its components."""
-    return _integral(t, np.abs(_components(trace, batch)).sum(axis=-1))
+    return _integral(t, _abs(_components(trace, batch)).sum(axis=-1))
 
 
 def itae(t, trace, batch: int = 0):
     """The integral of t times the absolute signal, summed over its components."""
-    weighted = np.abs(_components(trace, batch)).sum(axis=-1)
+    weighted = _abs(_components(trace, batch)).sum(axis=-1)
     return _integral(t, weighted * t.reshape((-1,) + (1,) * batch))
 
 
 def max_abs(t, trace, batch: int = 0):
     """The largest |component| over the run."""
-    return np.abs(_components(trace, batch)).max(axis=(0, -1))
+    return _abs(_components(trace, batch)).max(axis=(0, -1))
 
 
 def final_abs(t, trace, batch: int = 0):
     """The largest |component| at the end of the run."""
-    return np.abs(_components(trace, batch)[-1]).max(axis=-1)
+    return _abs(_components(trace, batch)[-1]).max(axis=-1)
 
 
 def overshoot(t, trace, batch: int = 0, target=0.0):
@@ -73,14 +82,15 @@ def overshoot(t, trace, batch: int = 0, target=0.0):
     flat = _components(trace, batch)
     goal = np.broadcast_to(np.asarray(target, dtype=float).reshape(-1), flat.shape[-1:])
     move = goal - flat[0]
-    beyond = ((flat - goal) * np.sign(move)).max(axis=0)
-    fraction = np.where(move != 0, beyond / np.where(move != 0, np.abs(move), 1.0), 0.0)
+    moves = move.real != 0
+    beyond = ((flat - goal) * np.sign(move.real)).max(axis=0)
+    fraction = np.where(moves, beyond / np.where(moves, _abs(move), 1.0), 0.0)
     return np.maximum(fraction, 0.0).max(axis=-1)
 
 
 def settling_time(t, trace, batch: int = 0, tol=0.02):
     """The time from which every component stays within +-tol; inf when it ends outside."""
-    outside = (np.abs(_components(trace, batch)) > tol).any(axis=-1)
+    outside = (np.abs(_components(trace, batch).real) > tol).any(axis=-1)
     samples = len(t)
     last = samples - 1 - np.argmax(outside[::-1], axis=0)  # the last sample outside the band
     settled = np.where(outside.any(axis=0), t[np.minimum(last + 1, samples - 1)], t[0])
@@ -126,6 +136,9 @@ class _Reader(_Evaluator):
     def compute(self, node, depth):
         if isinstance(node, ast.Call) and node in self.values:
             return self.values[node]
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and \
+                node.func.id == "abs" and len(node.args) == 1:
+            return _abs(self.value(node.args[0], depth))
         if isinstance(node, ast.Attribute):
             shown = _signal(node) or ast.unparse(node)
             raise _Reject(f"the signal '{shown}' must be inside a metric, e.g. ise({shown})",
@@ -188,7 +201,8 @@ class Objective:
     def _read(self, values: dict) -> np.ndarray:
         try:
             with np.errstate(all="ignore"):
-                return np.asarray(_Reader(values).value(self.tree), dtype=float)
+                value = np.asarray(_Reader(values).value(self.tree))
+                return value if np.iscomplexobj(value) else value.astype(float)
         except _Reject as reason:
             self._fail(reason.message, reason.hint)
 
@@ -233,3 +247,7 @@ class Constraint:
         """max(0, lhs - rhs) for <=, max(0, rhs - lhs) for >=; inf where it is not a number."""
         gap = self.sign * self.gap.values(t, traces, batch)
         return np.where(np.isnan(gap), np.inf, np.maximum(gap, 0.0))
+
+    def gap_values(self, t, traces, batch: int = 0) -> np.ndarray:
+        """lhs - rhs for <=, rhs - lhs for >=: the constraint holds where it is <= 0."""
+        return self.sign * self.gap.values(t, traces, batch)

@@ -4,10 +4,11 @@
 constraints (blocksim.analysis.metrics), and the run's settings. It evaluates many points
 in one batched run (blocksim.files.batch), so the population method runs each generation
 of scipy's differential evolution (`vectorized=True`) as one pass of the solver. The
-gradient method feeds scipy.optimize with exact derivatives from one run with sensitivities
-(blocksim.analysis.sensitivity) per point. `tune` picks one (`auto`: the gradient where
-every metric has a derivative and nothing is constrained, else the population) and returns
-what `blocksim tune` prints and writes: the best values, the objective, the runs, the history.
+gradient method feeds scipy.optimize (L-BFGS-B, SLSQP under constraints) with exact
+derivatives from one run with sensitivities (blocksim.analysis.sensitivity) per point.
+`tune` picks one (`auto`: the gradient where every metric is smooth and the run has
+sensitivities, else the population) and returns what `blocksim tune` prints and writes: the
+best values, the objective, the runs, the history.
 """
 
 from __future__ import annotations
@@ -30,6 +31,8 @@ POPULATION = 20        # members of a generation per varied parameter
 INFEASIBLE = 1e100     # an infeasible point's objective: BIG * (1 + its violation), so that
                        # any feasible point beats it, and a smaller violation a larger one
 SMOOTH = ("ise", "iae", "itae", "max_abs", "final_abs", "overshoot")  # have a derivative
+SMOOTHEST = ("ise", "iae", "itae", "final_abs")  # have no kinks where a maximum moves
+STEP = 1e-30           # the complex step that carries the sensitivities into the metrics
 
 
 @dataclass(frozen=True)
@@ -125,6 +128,33 @@ class Problem:
         result = self.diagram.run(**self.settings, set=swept, signals=self.signals)
         return {name: result[name] for name in self.signals}, result.t
 
+    def derivatives(self, point: np.ndarray):
+        """The objective and the constraints' gaps (<= 0 where they hold) at `point`, and
+        their gradients, from one run with the sensitivities to the varied parameters: the
+        traces s + i STEP ds/dp, one complex variant per parameter, through the metrics."""
+        names = [v.name for v in self.vary]
+        self.runs += 1
+        self.variants += 1
+        try:
+            result = self.diagram.run(**self.settings, set=self.values(point),
+                                      sensitivities=names, signals=self.signals)
+        except SimulationError:
+            self.history.append({"run": self.runs, **self.values(point),
+                                 "objective": np.inf, "violation": np.inf})
+            return np.inf, np.zeros(len(names)), [np.inf] * len(self.constraints), \
+                [np.zeros(len(names))] * len(self.constraints)
+        traces = {s: result[s][:, None] + 1j * STEP * np.stack(
+                      [result.sensitivity(s, n) for n in names], axis=1) for s in self.signals}
+        objective = self.objective.values(result.t, traces, 1)
+        gaps = [c.gap_values(result.t, traces, 1) for c in self.constraints]
+        value = float(objective.real[0])
+        violation = float(sum(max(0.0, g.real[0]) for g in gaps))
+        self.history.append({"run": self.runs, **self.values(point),
+                             "objective": value if np.isfinite(value) else np.inf,
+                             "violation": violation})
+        return (value, objective.imag / STEP, [float(g.real[0]) for g in gaps],
+                [g.imag / STEP for g in gaps])
+
     def penalised(self, points: np.ndarray) -> np.ndarray:
         """The objective where feasible, else INFEASIBLE * (1 + violation)."""
         objective, violation = self.evaluate(points)
@@ -174,25 +204,34 @@ def _vertex(energies: np.ndarray, points: np.ndarray, bounds) -> np.ndarray | No
 
 
 def gradient(problem: Problem, runs: int) -> None:
-    """scipy's L-BFGS-B from the middle of the bounds, the objective and its gradient from
-    one run with sensitivities per point, `runs` at most; its points go into the history."""
+    """scipy's L-BFGS-B (SLSQP under constraints) from the middle of the bounds, the
+    objective, the constraints and their gradients from one run with sensitivities per
+    point, `runs` at most; its points go into the history."""
     from scipy.optimize import minimize
-
-    from .sensitivity import objective_gradient
     start = np.array([(v.low + v.high) / 2 for v in problem.vary])
     cache: dict = {}
 
-    def both(point):
-        key = tuple(np.round(point, 15))
+    def at(point):
+        key = tuple(np.asarray(point, dtype=float).tolist())
         if key not in cache:
             if problem.runs >= runs:
                 raise _Spent()
-            cache[key] = objective_gradient(problem, point)
+            cache[key] = problem.derivatives(np.asarray(point, dtype=float))
         return cache[key]
 
+    def gap(i, part):
+        return lambda point: -at(point)[2 + part][i]
+    constraints = [{"type": "ineq", "fun": gap(i, 0), "jac": gap(i, 1)}
+                   for i in range(len(problem.constraints))]
     try:
-        minimize(both, start, jac=True, method="L-BFGS-B", bounds=problem.bounds,
-                 options={"maxfun": runs, "ftol": 1e-15, "gtol": 1e-12})
+        if constraints:
+            minimize(lambda x: at(x)[:2], start, jac=True, method="SLSQP",
+                     bounds=problem.bounds, constraints=constraints,
+                     options={"maxiter": runs, "ftol": 1e-15})
+        else:
+            minimize(lambda x: at(x)[:2], start, jac=True, method="L-BFGS-B",
+                     bounds=problem.bounds,
+                     options={"maxfun": runs, "ftol": 1e-15, "gtol": 1e-12})
     except _Spent:
         pass
 
@@ -201,15 +240,26 @@ class _Spent(Exception):
     """The gradient method has used its runs."""
 
 
-def choose(method: str, objective: Objective, constraints) -> str:
-    """`auto`: the gradient where every metric has a derivative and nothing is constrained
-    (scipy's L-BFGS-B takes bounds only), else the population."""
+def choose(method: str, problem: Problem) -> str:
+    """`auto`: the gradient where every metric is smooth in the parameters (integrals and
+    final values: a maximum over time has kinks) and the run has sensitivities (a
+    fixed-step solver, no sample times), else the population."""
     if method not in METHODS:
         raise DiagramError(f"--method {method}: unknown", hint=f"methods: {', '.join(METHODS)}")
+    uses = [*problem.objective.uses.values(), *(u for c in problem.constraints
+                                                for u in c.gap.uses.values())]
+    if method == "gradient":
+        rough = [u.metric for u in uses if u.metric not in SMOOTH]
+        if rough:
+            raise DiagramError(f"--method gradient: {rough[0]}() has no derivative",
+                               hint="use --method population")
     if method != "auto":
         return method
-    smooth = all(use.metric in SMOOTH for use in objective.uses.values())
-    return "gradient" if smooth and not constraints else "population"
+    from ..solvers import FIXED_STEP
+    solver = problem.settings.get("solver") or problem.diagram.settings.solver
+    smooth = all(u.metric in SMOOTHEST for u in uses)
+    runs = solver in FIXED_STEP and not problem.diagram.plan.hits.sampled
+    return "gradient" if smooth and runs else "population"
 
 
 def tune(diagram, vary, minimize: str, subject_to=(), method: str = "auto",
@@ -221,17 +271,11 @@ def tune(diagram, vary, minimize: str, subject_to=(), method: str = "auto",
     names = [s.name for s in diagram.signals]
     objective = Objective(minimize, names)
     constraints = [Constraint(text, names) for text in subject_to]
-    chosen = choose(method, objective, constraints)
-    if chosen == "gradient":
-        rough = [u for u in objective.uses.values() if u.metric not in SMOOTH]
-        if rough or constraints:
-            raise DiagramError(f"--method gradient: {rough[0].metric}() has no derivative"
-                               if rough else "--method gradient takes no --subject-to",
-                               hint="use --method population")
     if max_evals is not None and max_evals < 1:
         raise DiagramError(f"--max-evals {max_evals}: must be at least 1")
     settings = {k: v for k, v in (settings or {}).items() if v is not None}
     problem = Problem(diagram, varied(diagram, vary), objective, constraints, settings)
+    chosen = choose(method, problem)
     started = time.perf_counter()
     if chosen == "population":
         population(problem, max_evals or GENERATIONS, seed)
