@@ -66,7 +66,8 @@ def run(diagram, names, settings, kept, engine: str = "auto") -> Result:
     if variants.batch != (1 + 4 * m,) + batch:
         raise DiagramError(f"sensitivities: no block depends on {', '.join(names)}",
                            file=diagram.file)
-    tangent = _Tangent(1 + 4 * m, deltas)
+    squeezed = m == 1 and not batch  # one direction of one run: no batch axis at all, so
+    tangent = _Tangent(1 + 4 * m, deltas, squeezed)  # the blocks take their single-run paths
     memo: dict = {}
     blocks = {name: _converted(block, diagram.blocks[name], tangent, memo, name)
               for name, block in variants.blocks.items()}
@@ -77,9 +78,9 @@ def run(diagram, names, settings, kept, engine: str = "auto") -> Result:
                                "them", file=diagram.file, block=name)
     with warnings.catch_warnings():  # the plan's real x0 is not used: x0 below is complex
         warnings.simplefilter("ignore", np.exceptions.ComplexWarning)
-        complex_diagram = diagram.batched(blocks, (m,) + batch)
+        complex_diagram = diagram.batched(blocks, () if squeezed else (m,) + batch)
     x0 = tangent(variants.plan.x0, diagram.plan.x0)
-    traces, slopes = _loop(complex_diagram, settings, kept, x0)
+    traces, slopes = _loop(complex_diagram, settings, kept, x0, squeezed)
     result = Result(diagram, settings, traces, time.perf_counter() - started)
     result.sensitivities = {}
     for name in names:
@@ -145,8 +146,8 @@ class _Tangent:
     """Turns an array that carries the variants (1 + 4 m, ...) into the complex array
     (m, ...) of the directions: its value plus i h times its derivative along each."""
 
-    def __init__(self, count: int, deltas: list[float]):
-        self.count, self.deltas = count, np.array(deltas)
+    def __init__(self, count: int, deltas: list[float], squeezed: bool = False):
+        self.count, self.deltas, self.squeezed = count, np.array(deltas), squeezed
         self.approximate: set[str] = set()
 
     def carries(self, array, base) -> bool:
@@ -168,6 +169,8 @@ class _Tangent:
         else:
             slope = (4 * near - far) / 3
             self.approximate.add(where)
+        if self.squeezed:
+            return array[0] + 1j * H * slope[0]
         return array[0][None] + 1j * H * slope
 
 
@@ -217,9 +220,10 @@ def _converted(obj, base, tangent: _Tangent, memo: dict, where: str = ""):
     return new
 
 
-def _loop(diagram, settings, kept, x0):
+def _loop(diagram, settings, kept, x0, squeezed: bool):
     """The numpy engine's loop on the complex diagram: the traces (real parts, one
-    direction's) and the slopes (imaginary parts / h, every direction's) of `kept`."""
+    direction's) and the slopes (imaginary parts / h, every direction's) of `kept`; a
+    `squeezed` run has one direction and no batch axis."""
     plan = diagram.plan
     if plan.hits.sampled:
         step = plan.hits.sampled[0]
@@ -260,6 +264,8 @@ def _loop(diagram, settings, kept, x0):
                                     "analytic on complex arrays (no casts to float, no "
                                     "float buffers)") from None
     columns = [np.concatenate([p[i] for p in parts]) for i in range(len(kept))]
+    if squeezed:
+        columns = [c[:, None] for c in columns]
     traces.extend([c[:, 0].real.copy() for c in columns])
     slopes = {s.name: c.imag / H for s, c in zip(kept, columns)}
     return traces, slopes
