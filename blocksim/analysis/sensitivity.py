@@ -231,6 +231,15 @@ def _loop(diagram, settings, kept, x0, squeezed: bool):
                            "computed for continuous diagrams only", file=diagram.file,
                            block=step.name)
     grid = settings.grid()
+    # Hybrid time (SPEC 7) as it lands: a run with events or breakpoints is refused, not
+    # stepped as if it had none.
+    events = [s.name for s in getattr(plan, "event_steps", ())]
+    breaks = plan.breakpoints(grid) if hasattr(plan, "breakpoints") else ()
+    if events or len(breaks):
+        where = (f"block '{events[0]}' has events" if events else
+                 f"the run has breakpoints (t = {float(breaks[0]):g} s)")
+        raise DiagramError(f"sensitivities: {where}; the derivatives are not carried across "
+                           "them yet", file=diagram.file, block=events[0] if events else None)
     traces = Traces(kept, grid, settings.log_every)
     times = traces.times
     states = np.empty((len(times),) + x0.shape, dtype=complex)

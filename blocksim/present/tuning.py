@@ -29,7 +29,8 @@ def convergence(tuned: dict, path) -> None:
     for axes in (points, gap):
         axes.set_xlabel("run (a generation is one batched run)"
                         if tuned["method"] == "population" else "run")
-    figure.suptitle(f"{tuned['method']}: {tuned['minimize']}", fontsize=9)
+    constrained = "".join(f", {c}" for c in tuned.get("subject_to", ()))
+    figure.suptitle(f"{tuned['method']}: {tuned['minimize']}{constrained}", fontsize=9)
     figure.tight_layout()
     with atomic_path(path) as written:
         figure.savefig(written, dpi=100, format="png")

@@ -12,7 +12,7 @@ import copy
 
 import numpy as np
 
-from .dynamics import Inertials, batched_inertials
+from .dynamics import Inertials, batched_inertials, numeric
 from .robots import Robot, alike
 from .rotations import cross, fused_rotation_vector, rotation_matrix, rotation_vector
 from .scalars import Scalars, constant
@@ -39,7 +39,7 @@ class Serial(Robot):
     def frames(self, q) -> np.ndarray:
         """T_0 = base, T_i = T_{i-1} A_i: shape (..., n + 1, 4, 4) (without the tool)."""
         A = self.link_transforms(q)
-        T = np.empty(A.shape[:-3] + (self.n + 1, 4, 4))
+        T = np.empty(A.shape[:-3] + (self.n + 1, 4, 4), np.result_type(A, self.base))
         T[..., 0, :, :] = self.base
         for i in range(self.n):
             np.matmul(T[..., i, :, :], A[..., i, :, :], out=T[..., i + 1, :, :])
@@ -186,7 +186,7 @@ class DH(Serial):
 
     def link_transforms(self, q) -> np.ndarray:
         """A_i(q_i) for every joint, shape (..., n, 4, 4); affine in cos theta, sin theta and d."""
-        move = np.asarray(q, dtype=float) + self.offsets
+        move = numeric(q) + self.offsets
         theta = self.theta + np.where(self.prismatic, 0.0, move)
         d = self.d + np.where(self.prismatic, move, 0.0)
         C = self._C
