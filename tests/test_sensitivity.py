@@ -1,6 +1,8 @@
 """Sensitivities: the derivatives of traces with respect to parameters, against the lecture's
 closed forms and against central differences of two runs (SPEC 9)."""
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -132,3 +134,71 @@ def test_asking_for_a_sensitivity_not_computed_names_the_ones_that_are():
         result.sensitivity("error.out", "robot.q0")
     with pytest.raises(KeyError, match="no signal 'eror.out'"):
         result.sensitivity("eror.out", "lambda")
+
+
+def test_a_dh_chain_in_a_position_task_against_central_differences():
+    diagram = blocksim.load(ROOT / "diagrams" / "toolbox" / "ur5_position_control.yaml")
+    gamma = diagram.parameters["Gamma"]
+    result = diagram.run(sensitivities=["Gamma"], t_final=0.3)
+    expected = central(diagram, "Gamma", gamma, 1e-6, "error.out", t_final=0.3)
+    np.testing.assert_allclose(result.sensitivity("error.out", "Gamma"), expected, rtol=0,
+                               atol=1e-6)
+
+
+class Decay(blocksim.Block):
+    """out = -rate * in, a block of one's own; batched over its rate or not."""
+
+    params = (blocksim.Param("rate", "the decay rate"),)
+
+    def __init__(self, rate):
+        self.rate = np.asarray(rate, dtype=float)
+        self.inputs, self.outputs = (blocksim.Port("in"),), (blocksim.Port("out"),)
+
+    def shapes(self, inputs):
+        return {"out": inputs["in"]}
+
+    def output(self, t, x, u):
+        return {"out": -self.rate[..., None] * u["in"]}
+
+
+class BatchedDecay(Decay):
+    def batched(self, variants, batch):
+        block = copy.copy(self)
+        block.rate = np.stack([v.rate for v in variants]).reshape(batch)
+        return block
+
+
+DECAY = """
+parameters: {a: 3.0}
+simulation: {t_final: 1.0, dt: 0.001, solver: rk4}
+blocks:
+  x:     {type: Integrator, x0: [1.0, 2.0]}
+  decay: {type: TYPE, rate: a}
+wires: [x -> decay, decay -> x]
+"""
+
+
+@pytest.fixture
+def registry(monkeypatch):
+    from blocksim.library import CATALOGUE
+    monkeypatch.setattr(CATALOGUE, "_types", dict(CATALOGUE._types))
+    return CATALOGUE
+
+
+def test_a_block_of_ones_own_carries_them_through_its_numpy_math(registry, write_diagram):
+    """x' = -a x: dx/da = -t x(0) e^(-a t)."""
+    blocksim.register(BatchedDecay)
+    result = blocksim.load(write_diagram(DECAY.replace("TYPE", "BatchedDecay"))).run(
+        sensitivities=["a"])
+    t = result.t[:, None]
+    np.testing.assert_allclose(result.sensitivity("x.out", "a"),
+                               -t * np.array([1.0, 2.0]) * np.exp(-3.0 * t), rtol=0, atol=1e-10)
+
+
+def test_a_block_of_ones_own_without_batched_says_it_cannot(registry, write_diagram):
+    blocksim.register(Decay)
+    with pytest.raises(DiagramError) as error:
+        blocksim.load(write_diagram(DECAY.replace("TYPE", "Decay"))).run(sensitivities=["a"])
+    assert error.value.message == ("sensitivities: block 'decay' (Decay) cannot batch its "
+                                   "parameters (no `batched`, block rule 11), so it cannot "
+                                   "carry them")
