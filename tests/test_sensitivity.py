@@ -64,7 +64,7 @@ def test_kd_of_the_computed_torque_diagram_against_central_differences():
     expected = central(diagram, "Kd", 10.0, 1e-5, "robot.q", t_final=1.0)
     np.testing.assert_allclose(slope, expected, rtol=0, atol=1e-6)
     assert np.abs(slope).max() > 1e-3
-    assert result.approximate == []  # Kd enters the gain kd as it is: exact
+    assert result.approximate == ()  # Kd enters the gain kd as it is: exact
 
 
 def test_a_parameter_through_an_expression_follows_it():
@@ -73,7 +73,7 @@ def test_a_parameter_through_an_expression_follows_it():
     result = diagram.run(sensitivities=["Kp"], t_final=0.5)
     expected = central(diagram, "Kp", 25.0, 1e-5, "robot.q", t_final=0.5)
     np.testing.assert_allclose(result.sensitivity("robot.q", "Kp"), expected, rtol=0, atol=1e-6)
-    assert result.approximate == ["kd.gain"]
+    assert result.approximate == ("kd.gain",)
 
 
 def test_every_variant_of_a_sweep_gets_its_own_sensitivity():

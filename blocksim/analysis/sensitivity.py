@@ -62,10 +62,7 @@ def run(diagram, names, settings, kept, engine: str = "auto") -> Result:
               for n, i in directions]
     rows = {name: _rows(value, shape, batch, directions, deltas, name)
             for name, (value, shape) in base.items()}
-    variants = diagram.remade(rows)
-    if variants.batch != (1 + 4 * m,) + batch:
-        raise DiagramError(f"sensitivities: no block depends on {', '.join(names)}",
-                           file=diagram.file)
+    variants = diagram.remade(rows)  # DiagramError when no block depends on them
     squeezed = m == 1 and not batch  # one direction of one run: no batch axis at all, so
     tangent = _Tangent(1 + 4 * m, deltas, squeezed)  # the blocks take their single-run paths
     memo: dict = {}
@@ -88,7 +85,7 @@ def run(diagram, names, settings, kept, engine: str = "auto") -> Result:
         shape = base[name][1]
         result.sensitivities[name] = {
             s.name: _per_parameter(slopes[s.name], picked, shape) for s in kept}
-    result.approximate = sorted(tangent.approximate)
+    result.approximate = tuple(sorted(tangent.approximate))
     return result
 
 

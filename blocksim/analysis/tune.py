@@ -28,7 +28,7 @@ METHODS = ("auto", "gradient", "population")
 GENERATIONS = 20       # the population method's default number of generations (batched runs)
 GRADIENT_RUNS = 30     # the gradient method's default number of runs
 POPULATION = 20        # members of a generation per varied parameter
-INFEASIBLE = 1e100     # an infeasible point's objective: BIG * (1 + its violation), so that
+INFEASIBLE = 1e100     # an infeasible point's objective is this times (1 + its violation): so
                        # any feasible point beats it, and a smaller violation a larger one
 SMOOTH = ("ise", "iae", "itae", "max_abs", "final_abs", "overshoot")  # have a derivative
 SMOOTHEST = ("ise", "iae", "itae", "final_abs")  # have no kinks where a maximum moves
@@ -59,9 +59,6 @@ def varied(diagram, items) -> list[Vary]:
                                                                               "lambda=0.5:20")
         if any(v.name == name for v in found):
             raise DiagramError(f"--vary {name}: given twice", hint="give each parameter once")
-        if diagram.remade({name: np.zeros(2)}).batch != (2,):  # names it when unknown
-            raise DiagramError(f"--vary {name}: '{name}' is not a number; only a number can "
-                               "be tuned", hint="tune a scalar parameter that it is made of")
         try:
             low, high = (float(expr.evaluate_value(p.strip(), diagram.parameters))
                          for p in parts)
@@ -70,6 +67,10 @@ def varied(diagram, items) -> list[Vary]:
                                hint="LO and HI are numbers, e.g. --vary lambda=0.5:20") from None
         if not low < high:
             raise DiagramError(f"--vary {item}: LO must be less than HI ({low:g} >= {high:g})")
+        # both bounds made as a sweep: an unknown name, or a value a block refuses, is named
+        if diagram.remade({name: np.array([low, high])}).batch != (2,):
+            raise DiagramError(f"--vary {name}: '{name}' is not a number; only a number can "
+                               "be tuned", hint="tune a scalar parameter that it is made of")
         found.append(Vary(name, low, high))
     if not found:
         raise DiagramError("nothing to tune", hint="give one --vary NAME=LO:HI or more")
@@ -109,6 +110,8 @@ class Problem:
             traces, t = self._traces(points)
         except SimulationError:
             if len(points) == 1:
+                self.history.append({"run": self.runs, **self.values(points[0]),
+                                     "objective": np.inf, "violation": np.inf})
                 return np.array([np.inf]), np.array([np.inf])
             half = len(points) // 2
             parts = [self.evaluate(points[:half]), self.evaluate(points[half:])]

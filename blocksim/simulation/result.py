@@ -8,6 +8,8 @@ import json
 import os
 import platform
 from pathlib import Path
+from types import MappingProxyType
+from typing import Mapping
 
 import numpy as np
 
@@ -44,6 +46,11 @@ class Result:
     """The traces of one run: `t`, `result["block.port"]` of shape (samples, *signal shape);
     of a batched run (a sweep, `batch` the shape of its variants), (samples, *batch, *shape)."""
 
+    # A run with sensitivities (blocksim.analysis.sensitivity) sets these: parameter ->
+    # signal -> derivative, and the arrays whose tangents were extrapolated (not exact).
+    sensitivities: Mapping = MappingProxyType({})
+    approximate: tuple = ()
+
     def __init__(self, diagram, settings, traces, wall_time: float, error=None,
                  engine: str = "numpy"):
         self.diagram = diagram
@@ -68,7 +75,7 @@ class Result:
     def sensitivity(self, signal: str, parameter: str) -> np.ndarray:
         """d signal / d parameter at the samples, the trace's shape and one more axis for a
         vector parameter, of a run with `sensitivities=[parameter, ...]`."""
-        computed = getattr(self, "sensitivities", {})
+        computed = self.sensitivities
         if parameter not in computed:
             shown = ", ".join(computed) or "none"
             raise KeyError(f"no sensitivity to '{parameter}' (computed: {shown}); run with "
