@@ -202,3 +202,16 @@ def test_a_block_of_ones_own_without_batched_says_it_cannot(registry, write_diag
     assert error.value.message == ("sensitivities: block 'decay' (Decay) cannot batch its "
                                    "parameters (no `batched`, block rule 11), so it cannot "
                                    "carry them")
+
+
+def test_a_planners_radius_and_a_period_through_omega_against_central_differences():
+    """radius enters the planner as it is (exact); period through omega = 2 pi / period
+    (Richardson, listed in result.approximate)."""
+    diagram = blocksim.load(TASK)
+    result = diagram.run(sensitivities=["planner.radius", "period"], t_final=1.0)
+    for name, value, step in (("planner.radius", 0.3, 1e-6), ("period", 5.0, 1e-5)):
+        expected = central(diagram, name, value, step, "robot.q", t_final=1.0)
+        np.testing.assert_allclose(result.sensitivity("robot.q", name), expected, rtol=0,
+                                   atol=1e-6)
+    assert all(where.startswith("planner.") for where in result.approximate)
+    assert result.approximate
