@@ -346,7 +346,7 @@ def sweep(diagram, grids, out, sets, t_final, dt, solver, metric_signal, keep_tr
 @main.command()
 @click.argument("diagram")
 @click.option("--vary", "varies", multiple=True, required=True, metavar="NAME=LO:HI",
-              help="a parameter to tune (lambda, gain.gain, arm.m1) and its bounds")
+              help="a parameter to tune (lambda, gain.gain, planner.radius) and its bounds")
 @click.option("--minimize", required=True, metavar="OBJECTIVE", help="an expression over "
               "metrics of signals: ise, iae, itae, max_abs, final_abs, overshoot(S, target), "
               "settling_time(S, tol), e.g. 'ise(error.out) + 0.0625 * ise(gain.out)'")
