@@ -8,6 +8,8 @@ import json
 import os
 import platform
 from pathlib import Path
+from types import MappingProxyType
+from typing import Mapping
 
 import numpy as np
 
@@ -47,6 +49,11 @@ class Result:
     """The traces of one run: `t`, `result["block.port"]` of shape (samples, *signal shape);
     of a batched run (a sweep, `batch` the shape of its variants), (samples, *batch, *shape)."""
 
+    # A run with sensitivities (blocksim.analysis.sensitivity) sets these: parameter ->
+    # signal -> derivative, and the arrays whose tangents were extrapolated (not exact).
+    sensitivities: Mapping = MappingProxyType({})
+    approximate: tuple = ()
+
     def __init__(self, diagram, settings, traces, wall_time: float, error=None,
                  engine: str = "numpy", events=(), stopped: float | None = None):
         self.diagram = diagram
@@ -70,6 +77,19 @@ class Result:
             hint = suggest(name, self.traces)
             raise KeyError(f"no signal '{name}'" + (f"; {hint}" if hint else ""))
         return self.traces[name]
+
+    def sensitivity(self, signal: str, parameter: str) -> np.ndarray:
+        """d signal / d parameter at the samples, the trace's shape and one more axis for a
+        vector parameter, of a run with `sensitivities=[parameter, ...]`."""
+        computed = self.sensitivities
+        if parameter not in computed:
+            shown = ", ".join(computed) or "none"
+            raise KeyError(f"no sensitivity to '{parameter}' (computed: {shown}); run with "
+                           f"sensitivities=[{parameter!r}]")
+        if signal not in computed[parameter]:
+            hint = suggest(signal, computed[parameter])
+            raise KeyError(f"no signal '{signal}'" + (f"; {hint}" if hint else ""))
+        return computed[parameter][signal]
 
     def __contains__(self, name) -> bool:
         return name in self.traces
