@@ -271,3 +271,29 @@ def test_a_stop_whose_input_is_not_wired_is_exit_2(tmp_path):
     result = CliRunner().invoke(main, ["validate", str(path)])
     assert result.exit_code == 2
     assert "stop.in" in result.stderr
+
+
+def test_a_link_driven_into_its_stop_bounces_geometrically_then_rests_then_leaves():
+    # q'' = tau / I = 1 (a rod of 1 kg and 1 m about its joint: I = 1/3, tau = 1/3), from
+    # q = 0 to the stop at 0.5: impacts at t_1 = 1 (speed 1), then t_(k+1) = t_k + 2 e^k
+    # (e = 0.5), at rest on the stop after their sum, 3 s; the torque reversed at t = 4
+    # pulls it away: q = 0.5 - (t - 4)^2 / 2 until it reaches the lower stop at 4 + sqrt(3)
+    diagram = blocksim.load({
+        "robots": {"link": {"model": "planar", "links": [1.0], "masses": [1.0],
+                            "gravity": [0.0, 0.0], "qlim": [[-1.0, 0.5]]}},
+        "blocks": {"tau": {"type": "Step", "time": 4.0, "before": [1 / 3], "after": [-1 / 3]},
+                   "arm": {"type": "RobotDynamics", "robot": "link", "limits": True,
+                           "restitution": 0.5}},
+        "wires": ["tau -> arm"], "simulation": {"t_final": 5.5, "dt": 0.002}})
+    result = diagram.run(engine="numpy")
+    impacts = [e["t"] for e in result.events if e["kind"] == "upper"]
+    series = 1 + np.concatenate([[0.0], np.cumsum(2 * 0.5 ** np.arange(1, 30))])
+    np.testing.assert_allclose(impacts[:12], series[:12], rtol=0, atol=1e-9)
+    assert 3 - 1e-5 < impacts[-1] < 3  # the rebound below rest_speed (1e-6): at rest
+    t, q, qdot = result.t, result["arm.q"][:, 0], result["arm.qdot"][:, 0]
+    resting = (t >= 3) & (t < 4)
+    assert np.all(q[resting] == 0.5) and np.all(qdot[resting] == 0.0)
+    leaving = [e for e in result.events if e["kind"] == "leaves upper"]
+    assert [e["t"] for e in leaving] == pytest.approx([4.0], abs=1e-9)
+    after = t >= 4
+    np.testing.assert_allclose(q[after], 0.5 - (t[after] - 4) ** 2 / 2, rtol=0, atol=1e-9)

@@ -228,15 +228,16 @@ def _loop(diagram, settings, kept, x0, squeezed: bool):
                            "computed for continuous diagrams only", file=diagram.file,
                            block=step.name)
     grid = settings.grid()
-    # Hybrid time (SPEC 7) as it lands: a run with events or breakpoints is refused, not
-    # stepped as if it had none.
-    events = [s.name for s in getattr(plan, "event_steps", ())]
-    breaks = plan.breakpoints(grid) if hasattr(plan, "breakpoints") else ()
-    if events or len(breaks):
-        where = (f"block '{events[0]}' has events" if events else
-                 f"the run has breakpoints (t = {float(breaks[0]):g} s)")
-        raise DiagramError(f"sensitivities: {where}; the derivatives are not carried across "
-                           "them yet", file=diagram.file, block=events[0] if events else None)
+    # Hybrid time (SPEC 7): the steps cut at breakpoints are the discrete map's own, but an
+    # event's jump terms are not carried: a run whose fixed-step solver locates events is
+    # refused, not stepped as if it had none.
+    events = [s.name for s in plan.event_steps
+              if any(e.fixed_step for e in plan.events_of[s.name])]
+    breaks = plan.breakpoints(grid)
+    if events:
+        raise DiagramError(f"sensitivities: block '{events[0]}' has events; the derivatives "
+                           "are not carried across them yet", file=diagram.file,
+                           block=events[0])
     traces = Traces(kept, grid, settings.log_every)
     times = traces.times
     states = np.empty((len(times),) + x0.shape, dtype=complex)
@@ -252,8 +253,8 @@ def _loop(diagram, settings, kept, x0, squeezed: bool):
         try:
             if x0.shape[-1]:
                 f = loop_function(plan, settings.solver, grid, values, (),
-                                  plan.hits.start().values)
-                solvers.fixed_step(settings.solver, f, x0, grid, observe)
+                                  plan.hits.start().values, breaks)
+                solvers.fixed_step(settings.solver, f, x0, grid, observe, breaks=breaks)
             else:
                 states[:] = x0
             widest = max((math.prod(s.shape) for s in kept), default=1)

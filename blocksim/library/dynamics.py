@@ -4,11 +4,13 @@ the J' qdot of task-space acceleration laws."""
 
 from __future__ import annotations
 
+import copy
+
 
 import numpy as np
 
 from ..errors import ParameterError, SimulationError
-from ..framework.block import Block, Param, Port
+from ..framework.block import Block, Event, Param, Port
 from .robot import ROBOT, TASK, check_q, check_task, on_batched_robot
 
 
@@ -33,13 +35,22 @@ class RobotDynamics(Block):
 
     params = (Param("robot", "name of a model in robots: with dynamic parameters", kind="robot"),
               Param("q0", "initial joint positions (default zeros)", None),
-              Param("qdot0", "initial joint velocities (default zeros)", None))
+              Param("qdot0", "initial joint velocities (default zeros)", None),
+              Param("limits", "keep each joint within the robot's qlim: it bounces off a "
+                              "limit, and rests on it once its rebound is slower than "
+                              "rest_speed", False, kind="flag"),
+              Param("restitution", "with limits: the share of its speed a joint keeps in a "
+                                   "bounce, 0 to 1", 0.0),
+              Param("rest_speed", "with limits: a rebound slower than this (rad/s or m/s) "
+                                  "leaves the joint at rest on its limit", 1e-6))
     equation = "M(q) q'' + C(q, q') q' + g(q) + friction(q') = tau"
 
-    def __init__(self, robot, q0=None, qdot0=None):
+    def __init__(self, robot, q0=None, qdot0=None, limits=False, restitution=0.0,
+                 rest_speed=1e-6):
         robot.require_dynamics()
         self.robot = robot
         self.q0, self.qdot0 = _vector(robot, "q0", q0), _vector(robot, "qdot0", qdot0)
+        self.stops = Stops(robot, self.q0, restitution, rest_speed) if limits else None
         M = robot.inertia(self.q0)
         if np.linalg.eigvalsh(M)[0] <= 1e-12 * np.abs(M).max():
             raise ParameterError("robot", f"robot '{robot.name}' has a singular inertia M(q) at q0: "
@@ -49,7 +60,8 @@ class RobotDynamics(Block):
         self.outputs = (Port("q", feedthrough=False), Port("qdot", feedthrough=False))
 
     def initial_state(self):
-        return np.concatenate((self.q0, self.qdot0), axis=-1)
+        state = np.concatenate((self.q0, self.qdot0), axis=-1)
+        return np.concatenate((state, 0.0 * self.q0), axis=-1) if self.stops else state
 
     def shapes(self, inputs):
         if "tau" in inputs:
@@ -58,23 +70,40 @@ class RobotDynamics(Block):
 
     def output(self, t, x, u):
         n = self.robot.n
-        return {"q": x[..., :n], "qdot": x[..., n:]}
+        return {"q": x[..., :n], "qdot": x[..., n:2 * n]}
 
     def derivative(self, t, x, u):
         n = self.robot.n
-        q, qdot = x[..., :n], x[..., n:]
+        q, qdot = x[..., :n], x[..., n:2 * n]
         try:
+            if self.stops:
+                qddot = self.stops.accelerations(q, qdot, x[..., 2 * n:], u["tau"])[0]
+                return np.concatenate(np.broadcast_arrays(qdot, qddot, 0.0 * qdot), axis=-1)
             qddot = self.robot.forward_dynamics(q, qdot, u["tau"])
         except np.linalg.LinAlgError:
             raise SimulationError("M(q) is singular", port="qdot",
                                   hint="give every link an inertia I (or its motor an inertia Jm)") from None
         return np.concatenate(np.broadcast_arrays(qdot, qddot), axis=-1)
 
+    def events(self):
+        return self.stops.events() if self.stops else ()
+
+    def guards(self, t, x, u):
+        return self.stops.guards(x, u["tau"])
+
+    def on_event(self, t, x, u, fired):
+        return self.stops.on_event(x, u["tau"], fired)
+
+    def start(self, t, x, u):
+        return self.stops.start(x, u["tau"])
+
     def fused(self, e, x, u):
         n = self.robot.n
         return {"q": x[:n], "qdot": x[n:]}
 
     def fused_derivative(self, e, x, u):
+        if self.stops:
+            return None
         n = self.robot.n
         qddot = self.robot.fused_forward_dynamics(e, x[:n], x[n:], u["tau"])
         return None if qddot is None else x[n:] + qddot
@@ -87,10 +116,94 @@ class RobotDynamics(Block):
             return None
         block.q0 = np.stack([v.q0 for v in variants]).reshape(batch + self.q0.shape)
         block.qdot0 = np.stack([v.qdot0 for v in variants]).reshape(batch + self.qdot0.shape)
+        if self.stops:
+            block.stops = self.stops.batched([v.stops for v in variants], batch)
         return block
 
     def label(self):
         return "Robot\ndynamics"
+
+
+class Stops:
+    """A robot's joints within their limits at dynamic level (SPEC 7.3): a joint that
+    reaches a limit bounces (q' := -e q'), or rests on it once the rebound is slower than
+    `rest_speed`, locked while the stop holds it: the other joints move under the locked
+    arm's dynamics, and it leaves when the torque the stop supplies turns to pull it away.
+    Where each joint rests, -1 (lower), 0 or 1 (upper), is the block's mode: n more state
+    components after [q, qdot], changed only by its events (block rule 15)."""
+
+    def __init__(self, robot, q0, restitution, rest_speed):
+        if robot.qlim is None:
+            raise ParameterError("limits", f"robot '{robot.name}' has no joint limits",
+                                 hint="give qlim: [[lower, upper], ...] in its robots: entry")
+        self.lower, self.upper = np.asarray(robot.qlim, dtype=float).T
+        if np.any(q0 < self.lower) or np.any(q0 > self.upper):
+            raise ParameterError("q0", f"q0 = {np.asarray(q0).tolist()} is outside the robot's "
+                                       f"qlim")
+        self.restitution = np.asarray(restitution, dtype=float)
+        if self.restitution.ndim or not 0 <= float(self.restitution) <= 1:
+            raise ParameterError("restitution", f"restitution must be a number from 0 to 1, "
+                                                f"not {np.asarray(restitution).tolist()}")
+        self.rest_speed = float(rest_speed)
+        if not self.rest_speed > 0:
+            raise ParameterError("rest_speed", f"rest_speed must be > 0, not {rest_speed}")
+        self.robot, self.n = robot, robot.n
+
+    def accelerations(self, q, qdot, mode, tau):
+        """q'' with the resting joints' held at 0, and the torque each stop supplies."""
+        robot, locked = self.robot, mode != 0
+        if not locked.any():  # every joint free: the plain forward dynamics, one pass
+            return robot.forward_dynamics(q, qdot, tau), 0.0 * q
+        M = robot.inertia(q)
+        rhs = tau - robot.inverse_dynamics(q, qdot, 0.0 * q)
+        eye = np.eye(self.n)
+        keep = ~locked[..., :, None] & ~locked[..., None, :]
+        held = np.where(keep, M, np.where(locked[..., :, None] & locked[..., None, :], eye, 0.0))
+        qddot = np.linalg.solve(held, np.where(locked, 0.0, rhs)[..., None])[..., 0]
+        pressing = rhs - np.einsum("...ij,...j->...i", M, qddot)  # outward: + at upper
+        return qddot, pressing
+
+    def events(self):
+        return tuple(Event(kind, direction) for kind, direction in (
+            ("upper", "rising"), ("lower", "falling"), ("leaves upper", "falling"),
+            ("leaves lower", "falling")) for _ in range(self.n))
+
+    def guards(self, x, tau):
+        n = self.n
+        q, qdot, mode = x[..., :n], x[..., n:2 * n], x[..., 2 * n:]
+        pressing = self.accelerations(q, qdot, mode, tau)[1]
+        return np.concatenate(np.broadcast_arrays(
+            np.where(mode == 0, q - self.upper, -1.0), np.where(mode == 0, q - self.lower, 1.0),
+            np.where(mode > 0, pressing, 1.0), np.where(mode < 0, -pressing, 1.0)), axis=-1)
+
+    def on_event(self, x, tau, fired):
+        n = self.n
+        q, qdot, mode = x[..., :n], x[..., n:2 * n], x[..., 2 * n:]
+        upper, lower = fired[..., :n] != 0, fired[..., n:2 * n] != 0
+        leaves = (fired[..., 2 * n:3 * n] != 0) | (fired[..., 3 * n:] != 0)
+        hit = upper | lower
+        rebound = -self.restitution[..., None] * qdot if np.ndim(self.restitution) else (
+            -self.restitution * qdot)
+        rests = hit & (np.abs(rebound) < self.rest_speed)
+        q = np.where(upper, self.upper, np.where(lower, self.lower, q))
+        qdot = np.where(rests, 0.0, np.where(hit, rebound, qdot))
+        mode = np.where(rests, np.where(upper, 1.0, -1.0), np.where(leaves, 0.0, mode))
+        return np.concatenate(np.broadcast_arrays(q, qdot, mode), axis=-1)
+
+    def start(self, x, tau):
+        """At rest on a limit at t = 0 and pressed into it: resting there."""
+        n = self.n
+        q, qdot = x[..., :n], x[..., n:2 * n]
+        free = self.accelerations(q, qdot, 0.0 * q, tau)[0]
+        still = qdot == 0
+        mode = np.where(still & (q >= self.upper) & (free > 0), 1.0,
+                        np.where(still & (q <= self.lower) & (free < 0), -1.0, 0.0))
+        return np.concatenate(np.broadcast_arrays(q, qdot, mode), axis=-1)
+
+    def batched(self, variants: list["Stops"], batch) -> "Stops":
+        combined = copy.copy(self)
+        combined.restitution = np.array([v.restitution for v in variants]).reshape(batch)
+        return combined
 
 
 class _Memoryless(Block):
