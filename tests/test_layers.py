@@ -1,7 +1,7 @@
 """The package's layers: imports point one way only, and no module imports itself back.
 
 Every import of a blocksim module is read from the source (function-level ones included)
-and checked against the layer order the README's layout gives, lowest first.
+and checked against the layer order the layout in docs/internals.md gives, lowest first.
 """
 
 import ast
@@ -12,7 +12,7 @@ import networkx as nx
 import pytest
 
 PACKAGE = Path(__file__).resolve().parent.parent / "blocksim"
-README = PACKAGE.parent / "README.md"
+LAYOUT = PACKAGE.parent / "docs" / "internals.md"
 LAYERS = [("errors", "atomic", "version"), ("solvers",), ("simulation",), ("framework",),
           ("backends",), ("robotics",), ("library",), ("files",), ("analysis",), ("present",),
           ("serve",), ("cli",), ("__init__",)]
@@ -91,8 +91,8 @@ def test_the_framework_knows_no_robot_file_format_backend_or_plotting(name):
     assert found == []
 
 
-def test_the_readme_layout_lists_every_module():
-    text = README.read_text()
+def test_the_documented_layout_lists_every_module():
+    text = LAYOUT.read_text()
     layout = text[text.index("## Layout of the code"):]
     layout = layout[:layout.index("```", layout.index("```text") + 7)]
     listed, folder = set(), ""
