@@ -119,7 +119,15 @@ class Param:
 
 
 class Block:
-    """Base of every block; subclasses set `params` and build their ports in `__init__`."""
+    """Base of every block; subclasses set `params` and build their ports in `__init__`.
+
+    A subclass follows the numbered rules of this module's docstring: `params` (Param), ports
+    made in `__init__` (`inputs`, `outputs`: Port), `shapes(inputs)`, `output(t, x, u)`; with
+    continuous state `initial_state()` and `derivative(t, x, u)`, with discrete state
+    `initial_discrete()` and `update(t, x, u)`; optionally `batched`, the `fused` forms,
+    `roles`, `symbols` and `label`. Its docstring's first line and `Ports: inputs -> outputs`
+    line, its `equation` and its params' docs are what `blocksim blocks` prints.
+    """
 
     type_name: ClassVar[str] = ""
     params: ClassVar[tuple[Param, ...]] = ()

@@ -23,7 +23,14 @@ from .plan import Plan, Signal
 
 
 class Diagram:
-    """A built diagram. Immutable: `run` never changes it, so one Diagram serves many runs."""
+    """A built diagram. Immutable: `run` never changes it, so one Diagram serves many runs.
+
+    Made by blocksim.load, already checked: its blocks, wires, parameters and robots as the
+    file gives them (`blocks`, `wires`, `parameters`, `robots`, `settings` from
+    `simulation:`), every signal with its shape (`signals`), the evaluation order, and the plan
+    every engine reads. `run` simulates it, `linearize` linearises it about its trajectory; in
+    Jupyter it shows its drawing. `batch` is the shape of a sweep's variants, () for one run.
+    """
 
     batch: tuple[int, ...] = ()
 

@@ -41,7 +41,13 @@ class Registry(Mapping):
 
     def register(self, cls):
         """Make the Block subclass `cls` a type diagram files may name, by its class name;
-        returns it (a decorator too)."""
+        returns it (a decorator too).
+
+        The type is in `blocksim blocks` with origin "register", in this process only (an
+        installed package makes its types known everywhere by an entry point in the group
+        `blocksim.blocks`). TypeError for anything but a Block subclass; ValueError when the
+        name is taken by another type.
+        """
         if not (isinstance(cls, type) and issubclass(cls, Block)) or cls is Block:
             raise TypeError(f"blocksim.register takes a subclass of blocksim.Block, not {cls!r}")
         name = cls.type_name

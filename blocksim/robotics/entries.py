@@ -297,7 +297,14 @@ def make_robot(spec: dict, evaluate, folder=None) -> Robot:
 def robot(model, folder=None) -> Robot:
     """The model for Python code: a preset's name, or a `robots:` entry as a dict of numbers,
     e.g. robot({"model": "planar", "links": [1.0, 0.8], "masses": [1.0, 0.8]}). A urdf file is
-    read from `folder` (default: the file's own; Python code may name any file)."""
+    read from `folder` (default: the file's own; Python code may name any file).
+
+    The model computes, on arrays with batch axes first: `fkine(q)` (the end effector's
+    4 x 4 pose), `jacobian(q)` and `task_value(q)` for its task; with dynamic parameters,
+    `inertia(q)`, `coriolis(q, qd)` (C(q, qd) qd), `gravity(q)`, `friction(qd)`,
+    `inverse_dynamics(q, qd, qdd)`, `forward_dynamics(q, qd, tau)` and `jacobian_dot(q, qd)`
+    (J'(q, qd) qd). A wrong entry raises DiagramError naming the key.
+    """
     spec = {"model": model} if isinstance(model, str) else dict(model)
     if folder is None and spec.get("model") == "urdf" and isinstance(spec.get("file"), (str, Path)):
         path = Path(spec["file"]).resolve()

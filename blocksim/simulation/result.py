@@ -42,7 +42,14 @@ def _includes(spec, folder: Path | None = None) -> dict[str, str]:
 
 class Result:
     """The traces of one run: `t`, `result["block.port"]` of shape (samples, *signal shape);
-    of a batched run (a sweep, `batch` the shape of its variants), (samples, *batch, *shape)."""
+    of a batched run (a sweep, `batch` the shape of its variants), (samples, *batch, *shape).
+
+    Also: `names` (every traced signal), `shapes` (each signal's shape), `status` ("done",
+    "failed" or "interrupted") and `error`, `engine` ("numpy" or "fused"), `wall_time` (s),
+    `settings` and `diagram`. `save` writes the trace files, `plot` draws them, `to_pandas`
+    gives a DataFrame; in Jupyter it shows a summary. A failed run's Result is
+    SimulationError's `partial`: its traces up to the failure.
+    """
 
     def __init__(self, diagram, settings, traces, wall_time: float, error=None,
                  engine: str = "numpy"):
@@ -60,6 +67,7 @@ class Result:
                        "interrupted" if isinstance(error, Interrupted) else "failed")
 
     def __getitem__(self, name: str) -> np.ndarray:
+        """The trace of the signal `name`, "block.port"; KeyError with a did-you-mean."""
         if name not in self.traces:
             hint = suggest(name, self.traces)
             raise KeyError(f"no signal '{name}'" + (f"; {hint}" if hint else ""))
@@ -78,6 +86,7 @@ class Result:
 
     @property
     def names(self) -> list[str]:
+        """Every traced signal, "block.port", in the order of the diagram's evaluation."""
         return list(self.traces)
 
     def info(self) -> dict:
