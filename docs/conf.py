@@ -15,6 +15,7 @@ from blocksim import __version__  # noqa: E402
 
 project = "blocksim"
 author = "the blocksim authors"
+copyright = "the blocksim authors, MIT license"
 release = version = __version__
 
 extensions = [
