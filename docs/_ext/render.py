@@ -4,6 +4,7 @@ report's own: each error's norm against its law, each Scope) drawn into one PNG.
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -80,8 +81,9 @@ def _job(args) -> tuple[str, str]:
 
 
 def render_all(files: list[Path], out: Path) -> dict[Path, str]:
-    """Every file rendered, two at a time; each page's text by file."""
+    """Every file rendered, two at a time in fresh processes (Sphinx's may hold threads, which
+    a fork would copy mid-step); each page's text by file."""
     jobs = [(path, out / path.parent.name) for path in files]
     workers = max(1, min(2, os.cpu_count() or 1))
-    with ProcessPoolExecutor(workers) as pool:
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         return {Path(path): text for path, text in pool.map(_job, jobs)}
