@@ -95,7 +95,8 @@ blocksim serve {relative}
 
 
 def index(files: list[Path]) -> str:
-    """The gallery's front page: each folder's diagrams, a thumbnail and a title each."""
+    """The gallery's front page: each folder's diagrams, each a thumbnail of its drawing, its
+    title and its description."""
     parts = ["# Gallery", "",
              "Every diagram shipped in `diagrams/`, one page each, made when the site is built "
              "from the file itself: its drawing, the law in its header comment, its key plots "
@@ -103,9 +104,15 @@ def index(files: list[Path]) -> str:
     for folder in dict.fromkeys(f.parent.name for f in files):
         members = [f for f in files if f.parent.name == folder]
         parts += [f"## {FOLDERS.get(folder, folder.replace('_', ' ').capitalize())}", "",
-                  "```{toctree}", ":maxdepth: 1", ""]
+                  "```{toctree}", ":hidden:", ""]
         parts += [f"/{page_name(f)}" for f in members]
-        parts += ["```", ""]
+        parts += ["```", "", ":::{container} gallery-index", "| | |", "|---|---|"]
+        for f in members:
+            meta, link = info(f), f"/{page_name(f)}.md"
+            description = meta["description"].replace("|", "\\|")
+            parts.append(f"| [![{f.name}](/_generated/{folder}/{f.stem}.svg)]({link}) | "
+                         f"[{meta['title']}]({link})<br>`{description}` |")
+        parts += [":::", ""]
     return "\n".join(parts)
 
 
