@@ -20,6 +20,7 @@ FOLDERS = {  # the order and titles of the folders known today; others follow by
     "control": "Digital controllers",
     "subsystems": "Subsystems",
     "dynamics": "Robot dynamics",
+    "hybrid": "Hybrid time: breakpoints and events",
 }
 
 
