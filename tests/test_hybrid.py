@@ -297,3 +297,18 @@ def test_a_link_driven_into_its_stop_bounces_geometrically_then_rests_then_leave
     assert [e["t"] for e in leaving] == pytest.approx([4.0], abs=1e-9)
     after = t >= 4
     np.testing.assert_allclose(q[after], 0.5 - (t[after] - 4) ** 2 / 2, rtol=0, atol=1e-9)
+
+
+def test_a_sweep_with_a_stop_ends_each_variant_at_its_own_crossing():
+    diagram = blocksim.load(HYBRID / "task_space_stop.yaml")
+    gammas = np.array([4.0, 5.0, 8.0])
+    swept = diagram.run(set={"Gamma": gammas})
+    stops = [e for e in swept.events if e["kind"] == "stop"]
+    assert [e["variant"] for e in stops] == [0, 1, 2]
+    for j, gamma in enumerate(gammas):
+        one = diagram.run(set={"Gamma": gamma})
+        assert stops[j]["t"] == one.stopped
+        kept = len(one.t) - 1  # its last sample, at the crossing, is off the grid
+        np.testing.assert_array_equal(swept["error.out"][:kept, j], one["error.out"][:kept])
+        assert np.isnan(swept["error.out"][kept:, j]).all()
+    assert swept.status == "stopped" and swept.stopped == max(e["t"] for e in stops)

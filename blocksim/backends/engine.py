@@ -229,7 +229,7 @@ def _by_rates(diagram, settings, kept, engine, progress) -> Result:
     grid = settings.grid()
     stacked = {s.name: np.empty((len(Traces(kept, grid, settings.log_every).times),
                                  math.prod(diagram.batch)) + s.shape) for s in kept}
-    engines, done = set(), 0
+    engines, done, events = set(), 0, []
     for members in groups.values():
         variants = [diagram._variants[j] for j in members]
         blocks = {name: bound(variants[0][name].batched, diagram.signatures[name])(
@@ -248,6 +248,7 @@ def _by_rates(diagram, settings, kept, engine, progress) -> Result:
                 raise
             for name in names:
                 stacked[name][:, indices] = ran[name].reshape(stacked[name][:, indices].shape)
+            events += [{**e, "variant": indices[e.get("variant", 0)]} for e in ran.events]
             engines.add(ran.engine)
         done += len(members)
         if progress is not None:
@@ -256,7 +257,8 @@ def _by_rates(diagram, settings, kept, engine, progress) -> Result:
     traces.extend([stacked[s.name].reshape((len(traces.times),) + diagram.batch + s.shape)
                    for s in kept], check=False)
     return Result(diagram, settings, traces, time.perf_counter() - started,
-                  engine=engines.pop() if len(engines) == 1 else "numpy")
+                  engine=engines.pop() if len(engines) == 1 else "numpy",
+                  events=sorted(events, key=lambda e: e["t"]))
 
 
 def _one_by_one(diagram, settings, kept, engine, progress) -> Result:
@@ -277,11 +279,31 @@ def _one_by_one(diagram, settings, kept, engine, progress) -> Result:
         if progress is not None:
             progress(j + 1, len(diagram._variants))
     traces = Traces(kept, settings.grid(), settings.log_every)
-    traces.extend([np.stack([r[s.name] for r in runs], axis=1).reshape(
-        (len(traces.times),) + diagram.batch + s.shape) for s in kept], check=False)
+    counts = [_on_grid(r, traces.times) for r in runs]  # a Stop ends each at its own time
+    samples = max(counts)
+    traces.times = traces.times[:samples]
+    traces.extend([np.stack([_held(r[s.name], n, samples) for r, n in zip(runs, counts)],
+                            axis=1).reshape((samples,) + diagram.batch + s.shape)
+                   for s in kept], check=False)
     engines = {r.engine for r in runs}
+    events = [{**e, "variant": j} for j, r in enumerate(runs) for e in r.events]
+    stops = [r.stopped for r in runs if r.stopped is not None]
     return Result(diagram, settings, traces, time.perf_counter() - started,
-                  engine=engines.pop() if len(engines) == 1 else "numpy")
+                  engine=engines.pop() if len(engines) == 1 else "numpy", events=events,
+                  stopped=max(stops) if len(stops) == len(runs) else None)
+
+
+def _on_grid(result, times) -> int:
+    """How many of a run's samples are the grid's: all, but for a Stop's last off it."""
+    n = len(result.t)
+    return n - 1 if n and result.stopped is not None and result.t[-1] != times[n - 1] else n
+
+
+def _held(trace, count: int, samples: int) -> np.ndarray:
+    """A variant's first `count` samples, NaN after them up to `samples` (it had stopped)."""
+    out = np.full((samples,) + trace.shape[1:], np.nan)
+    out[:count] = trace[:count]
+    return out
 
 
 def _variants(plan) -> int:
