@@ -312,3 +312,21 @@ def test_a_sweep_with_a_stop_ends_each_variant_at_its_own_crossing():
         np.testing.assert_array_equal(swept["error.out"][:kept, j], one["error.out"][:kept])
         assert np.isnan(swept["error.out"][kept:, j]).all()
     assert swept.status == "stopped" and swept.stopped == max(e["t"] for e in stops)
+
+
+def test_the_report_lists_the_events_and_the_plots_mark_them():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from blocksim.present import plotting
+    from blocksim.present.report import render
+    result = blocksim.load(HYBRID / "relay_oscillator.yaml").run()
+    page = render(result)
+    assert "<h2>Events (5)</h2>" in page
+    assert '<td class="num">1.5</td><td class="">relay</td><td class="">off</td>' in page
+    fig, ax = plt.subplots()
+    plotting._draw(ax, result, "x.out")
+    marks = [line for line in ax.get_lines() if line.get_label() == "events (5)"]
+    assert len(marks) == 1 and list(marks[0].get_xdata()) == [0.5, 1.5, 2.5, 3.5, 4.5]
+    plt.close(fig)

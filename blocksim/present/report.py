@@ -135,6 +135,19 @@ def _errors(result) -> str:
     return _table(rows, ["error", "at t = 0", "final", "largest", "largest difference from its law"])
 
 
+def _events(result, shown: int = 200) -> str:
+    """The run's events (SPEC 7.2), the first `shown` of them, as a table."""
+    if not result.events:
+        return ""
+    rows = [[(f"{e['t']:.10g}", "num"), (e["block"], ""), (e["kind"], ""),
+             *([(str(e["variant"]), "num")] if "variant" in e else [])]
+            for e in result.events[:shown]]
+    head = ["t [s]", "block", "kind", *(["variant"] if "variant" in result.events[0] else [])]
+    more = (f'<p class="muted">the first {shown} of {len(result.events)} events</p>'
+            if len(result.events) > shown else "")
+    return f"<h2>Events ({len(result.events)})</h2>\n{_table(rows, head)}{more}"
+
+
 def _arm_cards(result) -> list[str]:
     """Each arm moving along its path (planar, or in 3D), as an embedded GIF."""
     from .animate import FPS, arms, frames
@@ -194,6 +207,7 @@ def render(result) -> str:
 <h2>Parameters and solver</h2>
 <div class="plots"><div>{_table(parameters, ["parameter", "value"]) if parameters else '<p class="muted">No parameters.</p>'}</div>
 <div>{_table([[(k, ""), (str(v), "num")] for k, v in settings], ["setting", "value"])}</div></div>
+{_events(result)}
 <h2>Final values and errors</h2>
 {_errors(result)}
 <div class="plots">{''.join(_error_cards(result, step))}</div>
