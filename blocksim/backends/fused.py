@@ -41,6 +41,7 @@ import numpy as np
 
 from ..errors import DiagramError, Interrupted, SimulationError
 from ..framework.block import bound
+from ..simulation.divergence import SignalWatch
 from ..solvers import TABLEAUX
 from . import lanes
 from .emit import Emitter
@@ -297,7 +298,7 @@ class Program:
         log = _mapped((samples, self.variants, self.log_width))  # the traces keep views of it
         chunk = max(1, WORK // self.variants)
         buffer = _mapped((self.variants, min(chunk, last) // every + 2, self.log_width))
-        count, parts = 0, self._parts()
+        count, parts, watch = 0, self._parts(), SignalWatch(every)
         try:
             with ThreadPoolExecutor(len(parts)) if len(parts) > 1 else nullcontext() as pool:
                 for k0 in range(0, last, chunk):
@@ -309,6 +310,8 @@ class Program:
                     if (failed >= 0).any():
                         raise SimulationError("a fused step failed",
                                               time=float(grid[failed.max()]))
+                    if watch.check(log[count:count + rows], count) is not None:
+                        raise SimulationError("a fused run diverged")  # numpy names it
                     count += rows
                     if progress is not None:
                         progress(k1, last)

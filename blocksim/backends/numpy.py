@@ -18,6 +18,7 @@ import numpy as np
 from .. import solvers
 from ..errors import Interrupted, SimulationError
 from ..framework.plan import joined
+from ..simulation.divergence import Watch
 from ..simulation.result import Result
 from ..simulation.traces import Traces
 
@@ -43,6 +44,7 @@ def run(diagram, settings, traces: Traces, progress=None) -> Result:
     taken = ({s.slot: [] for s in traces.signals if s.slot in plan.path_slots}
              if plan.batch and fixed else {})
     holding = plan.hits.width > 0
+    watch = Watch(plan)
 
     def observe(k, t, x):
         if k % every == 0:
@@ -53,6 +55,7 @@ def run(diagram, settings, traces: Traces, progress=None) -> Result:
             if k < last:  # the last sample comes after the last evaluation
                 for slot, column in taken.items():
                     column.append(values[slot])
+            watch.check(k, t, x)
         if progress is not None:
             progress(k, last)
 
