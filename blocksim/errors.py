@@ -90,7 +90,14 @@ class ShapeError(DiagramError):
         super().__init__(message, port=port, hint=hint)
 
 
-def suggest(name: str, choices) -> str | None:
-    """`did you mean 'X'?` for the closest of `choices`, or None."""
-    close = difflib.get_close_matches(str(name), [str(c) for c in choices], n=1, cutoff=0.6)
+def suggest(name: str, choices, cutoff: float = 0.6) -> str | None:
+    """`did you mean 'X'?` for the closest of `choices`, or None; letters' case aside (`kd`
+    for `Kd`), then as written."""
+    choices = [str(c) for c in choices]
+    lower = {}
+    for choice in choices:
+        lower.setdefault(choice.lower(), choice)
+    close = ([lower[c] for c in difflib.get_close_matches(str(name).lower(), lower, n=1,
+                                                          cutoff=cutoff)]
+             or difflib.get_close_matches(str(name), choices, n=1, cutoff=cutoff))
     return f"did you mean '{close[0]}'?" if close else None

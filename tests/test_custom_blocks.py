@@ -223,6 +223,8 @@ def diagram(blocks, wires=FED):
             "simulation: {t_final: 0.1, dt: 0.01}\nblocks:\n" + SOURCE + blocks + "wires:\n" + wires)
 
 
+MISFIT = ("dx/dt must have one entry per component of x0, e.g. [x[1], -wn**2 * x[0]], or give "
+          "x0 the shape of dx/dt")
 ALLOWED = ("an expression may use numbers, earlier parameters, pi, e, + - * / // % ** @, lists "
            "[a, b], indices q0[1] and the functions in blocksim.files.expr.FUNCTIONS")
 
@@ -232,7 +234,7 @@ ALLOWED = ("an expression may use numbers, earlier parameters, pi, e, + - * / //
      "  - src -> f.qd_dot\n  - src -> f.e\n",
      ":5: block 'f' (Function): expr \"qd_dot + lam * err\": unknown name 'err'; did you mean 'e'?"),
     ('  f: {type: Function, inputs: [u], expr: "u +"}\n', FED,
-     ":5: block 'f' (Function): expr \"u +\": syntax error: invalid syntax"),
+     ":5: block 'f' (Function): expr \"u +\": syntax error at the end: invalid syntax"),
     ('  f: {type: Function, inputs: [u], expr: "open(u)"}\n', FED,
      ":5: block 'f' (Function): expr \"open(u)\": unknown function 'open'; the functions are sin, "
      "cos, tan, asin, acos, atan, sinh, cosh, tanh, exp, log, log10, log2, sqrt, abs, floor, ceil, "
@@ -260,15 +262,35 @@ ALLOWED = ("an expression may use numbers, earlier parameters, pi, e, + - * / //
      "the two; e.g. expr: \"qd_dot + lam * e\""),
     ('  f: {type: ODE, inputs: [u], x0: [0.0, 0.0], dxdt: "[x[0], x[1], 0]"}\n', FED,
      ":5: block 'f' (ODE): dxdt \"[x[0], x[1], 0]\" has shape (3,); the state (x0) has shape (2,); "
-     "give x0 the shape of dx/dt"),
+     f"{MISFIT}"),
     ('  f: {type: ODE, inputs: [u], x0: 0.0, dxdt: "u - x"}\n', FED,
      ":7: block 'f' (ODE), input 'u' (from src.out): dxdt \"u - x\" has shape (2,); the state (x0) "
-     "has shape (); give x0 the shape of dx/dt"),
+     f"has shape (); {MISFIT}"),
+    ('  f: {type: ODE, x0: [1.0, 0.0], dxdt: "x[0] * lam"}\n', "",
+     ":5: block 'f' (ODE): dxdt \"x[0] * lam\" has shape (); the state (x0) has shape (2,); "
+     f"{MISFIT}"),
+    ('  f: {type: ODE, inputs: [u], x0: [1.0, 0.0], dxdt: "x[0] * u[0]"}\n', FED,
+     ":7: block 'f' (ODE), input 'u' (from src.out): dxdt \"x[0] * u[0]\" has shape (); the state "
+     f"(x0) has shape (2,); {MISFIT}"),
+    ('  f: {type: Function, inputs: [u], expr: "u[0] * lam", shape: [2]}\n', FED,
+     ":7: block 'f' (Function), input 'u' (from src.out): expr \"u[0] * lam\" has shape (); shape "
+     "declares (2,); write the expression so that it has shape (2,), or declare shape: []"),
+    ('  f: {type: Function, expr: "[t, t, t]", shape: [2]}\n', "",
+     ":5: block 'f' (Function): expr \"[t, t, t]\" has shape (3,); shape declares (2,); write the "
+     "expression so that it has shape (2,), or declare shape: [3]"),
+    ('  f: {type: Function, inputs: [u], outputs: {a: "u", b: "u @ u"}, shape: {b: [2]}}\n', FED,
+     ":7: block 'f' (Function), input 'u' (from src.out): outputs.b \"u @ u\" has shape (); "
+     "shape.b declares (2,); write the expression so that it has shape (2,), or declare "
+     "shape: {b: []}"),
+    ('  f: {type: Function, inputs: [u], outputs: {a: "u"}, shape: {A: [2]}}\n', FED,
+     ":5: block 'f' (Function): shape: 'A' is not one of the outputs; did you mean 'a'?"),
     ('  f: {type: ODE, inputs: [x], x0: 0.0, dxdt: "-x"}\n', "  - src -> f.x\n",
      ":5: block 'f' (ODE): inputs: 'x' is taken: it names the state"),
 ], ids=["unknown name", "syntax", "unknown function", "attribute", "if-else", "sized by a signal",
         "shapes", "index", "division by zero", "input t", "expr and outputs", "ode shape",
-        "ode shape of an input", "input x"])
+        "ode shape of an input", "ode scalar rate", "ode scalar rate of an input",
+        "function shape", "function shape of a constant", "function named shape",
+        "function shape of no output", "input x"])
 def test_exact_errors(write_diagram, block, wires, message):
     path = write_diagram(diagram(block, wires))
     with pytest.raises(DiagramError) as caught:

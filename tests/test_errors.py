@@ -102,7 +102,8 @@ def test_algebraic_loop_is_spelled_port_by_port(write_diagram):
 def test_yaml_syntax_error_names_its_line(write_diagram):
     text = mutate("q0: [0.3, 1.2]}", "q0: [0.3, 1.2}")
     check(write_diagram, text, [
-        f"error: {{file}}:{line_of(text, 'q0: [0.3, 1.2}')}: YAML syntax error: expected ',' or "
+        f"error: {{file}}:{line_of(text, 'q0: [0.3, 1.2}')}: YAML syntax error at column "
+        f"{text.splitlines()[line_of(text, 'q0: [0.3, 1.2}') - 1].index('}') + 1}: expected ',' or "
         "']', but got '}'; while parsing a flow sequence"])
 
 

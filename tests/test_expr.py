@@ -219,13 +219,25 @@ def test_whitelists_are_read_only():
      "every row of a matrix needs the same length"),
     ("[M, M]", "'[M, M]' would have 3 dimensions; only scalars, vectors and matrices are allowed", None),
     ("", "empty", "write a number or an expression"),
-    ("2*", "syntax error: invalid syntax", None),
-    ("(1", "syntax error: '(' was never closed", None),
+    ("2*", "syntax error at the end: invalid syntax", None),
+    ("(1", "syntax error at character 1 ('('): '(' was never closed", None),
+
 ])
 def test_rejections_and_their_messages(text, message, hint):
     error = rejection(text)
     assert error.message == f"expression '{text}': {message}"
     assert error.hint == hint
+
+
+def test_a_syntax_error_gives_its_position_in_the_expression_as_quoted():
+    def message(text, names):
+        with pytest.raises(DiagramError) as caught:
+            evaluate(text, names)
+        return caught.value.message
+    assert message("2  *  Kd +* 1", {"Kd": 1.0}) == (
+        "expression '2 * Kd +* 1': syntax error at character 9 ('*'): invalid syntax")
+    assert message("lambda +* 2", {"lambda": 1.0}) == (  # respelled for the parser
+        "expression 'lambda +* 2': syntax error at character 9 ('*'): invalid syntax")
 
 
 def test_long_text_is_quoted_short_and_on_one_line():

@@ -63,13 +63,13 @@ CASES = [
      "block 'robot' (RobotKinematics): q0 has 2 values; the robot has 3 joints; give q0 as a list "
      "of 3 numbers"),
     ("a task the model cannot do", "    joints: RRR", "    joints: RRR\n    task: pose", "jinv:",
-     "block 'jinv' (JacobianInverse): robot 'dh' has 3 joints: it cannot do the 6-component task "
+     "block 'jinv' (JacobianInverse): robot 'arm' has 3 joints: it cannot do the 6-component task "
      "'pose' with method 'inverse': J is 6x3; use task: position (3 components)"),
     ("an unknown task", "    joints: RRR", "    joints: RRR\n    task: orientation", "task:",
      "robot 'arm': unknown task 'orientation'; use one of: position, pose"),
     ("a block task the model cannot do", "{type: JacobianInverse, robot: arm}",
      "{type: JacobianInverse, robot: arm, method: dls, nullspace: true}", "jinv:",
-     "block 'jinv' (JacobianInverse): nullspace needs a redundant robot: robot 'dh' has 3 joints "
+     "block 'jinv' (JacobianInverse): nullspace needs a redundant robot: robot 'arm' has 3 joints "
      "for the 3-component task 'position', so J has no null space; the null space is where joints "
      "move without moving mu: it needs more joints than task components"),
     ("a flag that is not true or false", "{type: JacobianInverse, robot: arm}",
@@ -100,7 +100,7 @@ wires:
     path, result = validate(write_diagram, text)
     assert result.exit_code == 2
     assert result.stderr.splitlines() == [
-        f"error: {path}:5: block 'ik' (InverseKinematics): robot 'planar' has 2 joints: it cannot do "
+        f"error: {path}:5: block 'ik' (InverseKinematics): robot 'arm' has 2 joints: it cannot do "
         f"the 3-component task 'pose' by inverse kinematics; use task: position (2 components)"]
 
 
@@ -126,3 +126,21 @@ wires:
         f"error: {path}:11: block 'error' (PoseError), input 'desired' (from target.out): a spatial "
         f"pose is [x, y, z, rx, ry, rz] (6,), got (3,); a planar pose [x, y, phi] is a plain vector: "
         f"use a Sum with signs \"+-\""]
+
+
+def test_a_robot_without_dynamics_is_named_as_the_file_names_it(write_diagram):
+    text = """\
+robots:
+  arm: {model: planar, links: [1.0, 0.8]}
+blocks:
+  tau:   {type: Constant, value: [0.0, 0.0]}
+  robot: {type: RobotDynamics, robot: arm, q0: [0.0, 0.0]}
+wires:
+  - tau -> robot
+"""
+    path, result = validate(write_diagram, text)
+    assert result.exit_code == 2
+    assert result.stderr.splitlines() == [
+        f"error: {path}:5: block 'robot' (RobotDynamics): robot 'arm' has no dynamic parameters; "
+        "give planar masses, dh dynamics (one entry per link), or a preset or URDF file that has "
+        "them"]

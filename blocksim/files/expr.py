@@ -28,7 +28,6 @@ Block expressions (blocksim.files.formula) are this language over signals too.
 from __future__ import annotations
 
 import ast
-import difflib
 import inspect
 import io
 import keyword
@@ -41,7 +40,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from ..errors import DiagramError
+from ..errors import DiagramError, suggest
 
 MAX_LENGTH = 10_000   # characters of one expression
 MAX_DEPTH = 100       # levels of its syntax tree
@@ -193,12 +192,6 @@ def _number(value) -> np.float64:
     return number
 
 
-def _suggest(name: str, candidates) -> str | None:
-    """A "did you mean" hint, or None."""
-    close = difflib.get_close_matches(name, list(candidates), n=1)
-    return f"did you mean '{close[0]}'?" if close else None
-
-
 def _dunder(name: str) -> None:
     """Reject a name starting with `__`, wherever it appears."""
     if name.startswith("__"):
@@ -265,7 +258,7 @@ class _Evaluator:
             raise _Reject(f"function '{name}' needs arguments, e.g. {name}(x)")
         hint = ("expressions are evaluated once, before the simulation; for values that change with time "
                 "use a block such as Clock or TrajectoryPlanner") if name == "t" else None
-        raise _Reject(f"unknown name '{name}'", hint or _suggest(name, [*self.names, *CONSTANTS, *FUNCTIONS])
+        raise _Reject(f"unknown name '{name}'", hint or suggest(name, [*self.names, *CONSTANTS, *FUNCTIONS])
                       or "a name must be a parameter defined earlier, pi or e")
 
     def call(self, node: ast.Call, depth: int):
@@ -323,7 +316,7 @@ def _callee(node: ast.Call, names: Mapping) -> str:
             raise _Reject(f"'{name}' is not a function")
         _dunder(name)
         raise _Reject(f"unknown function '{name}'",
-                      _suggest(name, FUNCTIONS) or f"the functions are {', '.join(FUNCTIONS)}")
+                      suggest(name, FUNCTIONS) or f"the functions are {', '.join(FUNCTIONS)}")
     if node.keywords:
         raise _Reject("keyword arguments are not allowed", "pass arguments by position, e.g. zeros(2, 3)")
     if any(isinstance(arg, ast.Starred) for arg in args):
@@ -392,9 +385,18 @@ def _parse(text: str, names: Mapping) -> ast.AST:
         message = getattr(error, "msg", str(error))
         if "integer string conversion" in message:
             raise _Reject(_TOO_LARGE) from None
-        raise _Reject(f"syntax error: {message}") from None
+        raise _Reject(f"syntax error {_position(text, source, error)}: {message}") from None
     except (RecursionError, MemoryError):
         raise _Reject(*_TOO_DEEP) from None
+
+
+def _position(text: str, source: str, error) -> str:
+    """Where the parser stopped, as the messages quote `text` (whitespace runs as one
+    space): `at character N ('c')`, or `at the end`; `source` is the text as parsed."""
+    shown = " ".join(text.split())
+    offset = getattr(error, "offset", None) or 0
+    at = offset - 1 - len(_KEYWORD) * source[:max(offset - 1, 0)].count(_KEYWORD)
+    return f"at character {at + 1} ('{shown[at]}')" if 0 <= at < len(shown) else "at the end"
 
 
 def _result(value) -> float | np.ndarray:

@@ -14,14 +14,13 @@ mode's scalar code.
 from __future__ import annotations
 
 import ast
-import difflib
 from collections.abc import Mapping
 from numbers import Real
 
 import numpy as np
 
 from ..backends.emit import dot, matmul, matvec, reshaped, transpose
-from ..errors import DiagramError
+from ..errors import DiagramError, suggest
 from .expr import (_BINARY, _KEYWORD, _TOO_DEEP, _UNARY, CONSTANTS, FUNCTIONS, MAX_DEPTH,
                    _callee, _dunder, _Evaluator, _forbid, _indices, _parse, _quote, _Reject)
 
@@ -121,9 +120,9 @@ def _check_names(tree: ast.AST, signals: tuple[str, ...], parameters: Mapping) -
         if name in FUNCTIONS:
             raise _Reject(f"function '{name}' needs arguments, e.g. {name}(x)")
         # names in expressions are short: 'err' is 0.5 from 'e', below difflib's usual 0.6
-        close = difflib.get_close_matches(name, [*signals, *parameters, *CONSTANTS], n=1, cutoff=0.5)
-        raise _Reject(f"unknown name '{name}'", f"did you mean '{close[0]}'?" if close else
-                      f"a name is one of {', '.join(signals)}, a parameter, pi or e")
+        raise _Reject(f"unknown name '{name}'",
+                      suggest(name, [*signals, *parameters, *CONSTANTS], cutoff=0.5)
+                      or f"a name is one of {', '.join(signals)}, a parameter, pi or e")
 
 
 class Formula:

@@ -83,6 +83,7 @@ def make_robots(spec: DiagramSpec, parameters, overrides, errors: Collector):
         entry = dict(body, **overrides.get(name, {}))
         try:
             robots[name] = make_robot(entry, lambda value: number(value, parameters), folder)
+            robots[name].name = name  # messages name the robot as the file does: 'arm'
         except ParameterError as exc:
             key_line = body.line_of(exc.param) if isinstance(body, Marked) else line
             errors.place(exc, f"robot '{name}': ", key_line)

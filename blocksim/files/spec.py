@@ -235,8 +235,9 @@ def parse_yaml(text: str, file: str) -> Any:
             tag = tag.replace("tag:yaml.org,2002:", "!!")
             raise DiagramError(f"unsafe YAML tag '{tag}'", file=file, line=line,
                                hint="diagram files hold plain values only: remove the tag")
-        raise DiagramError(f"YAML syntax error: {problem}", file=file, line=line,
-                           hint=exc.context if exc.context else None) from None
+        column = f" at column {mark.column + 1}" if mark else ""
+        raise DiagramError(f"YAML syntax error{column}: {problem}", file=file, line=line,
+                           hint=_colon_hint(text, exc) or exc.context or None) from None
     except DiagramError as exc:
         exc.file = exc.file or file
         raise
@@ -244,6 +245,19 @@ def parse_yaml(text: str, file: str) -> Any:
         raise DiagramError("the file is nested too deeply to read", file=file) from None
     finally:
         loader.dispose()
+
+
+def _colon_hint(text: str, exc) -> str | None:
+    """For `title: Control: the arm`, where the second ": " makes a mapping: quote the value."""
+    mark = exc.problem_mark
+    if exc.problem != "mapping values are not allowed here" or mark is None:
+        return None
+    written = text.splitlines()[mark.line] if mark.line < len(text.splitlines()) else ""
+    key, colon, value = written.partition(": ")
+    if not colon or value.lstrip()[:1] in ("'", '"', "{", "[") or "#" in value:
+        return None
+    quoted = value.strip().replace("\\", "\\\\").replace('"', '\\"')
+    return f'a ": " inside a value starts a mapping: quote the value, {key.strip()}: "{quoted}"'
 
 
 def _section(top: Marked, key: str, kind: type, errors: list, file: str):

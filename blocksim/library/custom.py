@@ -14,11 +14,14 @@ import re
 
 import numpy as np
 
-from ..errors import DiagramError, ParameterError, ShapeError
+from ..errors import DiagramError, ParameterError, ShapeError, suggest
 from ..framework.block import MAX_PORTS, Block, Param, Port
+from .linear import signal_shape
 
 NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 OWN = {"t": "the time", "x": "the state"}  # signals a block's expressions have of their own
+MISFIT = ("dx/dt must have one entry per component of x0, e.g. [x[1], -wn**2 * x[0]], or "
+          "give x0 the shape of dx/dt")
 
 
 def _names(param: str, names, taken: tuple[str, ...]) -> tuple[str, ...]:
@@ -75,10 +78,12 @@ class Function(Block):
               Param("expr", "the output 'out' as an expression of the inputs, t and the "
                             "parameters, e.g. \"qd_dot + lam * e\"", None, kind="expression"),
               Param("outputs", "named outputs instead of expr: {name: expression, ...}", None,
-                    kind="expression"))
+                    kind="expression"),
+              Param("shape", "the shape out must have, e.g. [2], checked when the diagram is "
+                             "built; with outputs, {name: shape, ...}", None, kind="any"))
     equation = "out = expr(inputs, t), or out_k = outputs[k](inputs, t)"
 
-    def __init__(self, inputs=(), expr=None, outputs=None):
+    def __init__(self, inputs=(), expr=None, outputs=None, shape=None):
         names = _names("inputs", inputs, ("t",))
         if (expr is None) == (outputs is None):
             raise ParameterError("expr", "give expr (one output 'out') or outputs (named "
@@ -93,15 +98,32 @@ class Function(Block):
         signals = (*names, "t")
         self.expressions = {name: _compiled(param, label, f, signals)
                             for name, (param, label, f) in given.items()}
+        self.declared = _declared(shape, list(given), outputs is None)
         for name, (param, _, _) in given.items():
             if not self.expressions[name].reads & set(names):
-                _shape(self.expressions[name], {"t": ()}, (), param)
+                self._check(name, _shape(self.expressions[name], {"t": ()}, (), param))
         self.inputs = tuple(Port(name) for name in names)
         self.outputs = tuple(Port(name) for name in given)
 
+    def _check(self, name: str, shape: tuple, ports=()) -> tuple:
+        """`shape`, the one output `name` has, when it is the one declared; else a ShapeError
+        on the first of `ports` the expression reads, or reading none, a ParameterError."""
+        declared, expression = self.declared.get(name), self.expressions[name]
+        if declared is None or tuple(shape) == declared:
+            return shape
+        key, fix = (("shape", f"shape: {list(shape)}") if name == "out" else
+                    (f"shape.{name}", f"shape: {{{name}: {list(shape)}}}"))
+        message = f"{expression.head} has shape {tuple(shape)}; {key} declares {declared}"
+        hint = f"write the expression so that it has shape {declared}, or declare {fix}"
+        port = next((p.name for p in ports if p.name in expression.reads), None)
+        if port is None:
+            raise ParameterError("shape", message, hint=hint)
+        raise ShapeError(port, message, hint=hint)
+
     def shapes(self, inputs):
         shapes = {**inputs, "t": ()}
-        return {name: _shape(expression, shapes, self.inputs, "outputs")
+        return {name: self._check(name, _shape(expression, shapes, self.inputs, "outputs"),
+                                  self.inputs)
                 for name, expression in self.expressions.items()}
 
     def output(self, t, x, u, sig):
@@ -125,6 +147,23 @@ class Function(Block):
 
     def label(self):
         return "$f(u)$"
+
+
+def _declared(shape, names: list[str], single: bool) -> dict[str, tuple]:
+    """A Function's `shape` parameter as {output: shape}: one shape for `out`, or a mapping
+    for named outputs."""
+    if shape is None:
+        return {}
+    if single:
+        return {"out": signal_shape(shape)}
+    if not isinstance(shape, dict):
+        raise ParameterError("shape", "with outputs, shape must be a mapping of output names to "
+                                      "shapes", hint="e.g. shape: {u: [2]}")
+    unknown = next((name for name in shape if name not in names), None)
+    if unknown is not None:
+        raise ParameterError("shape", f"shape: '{unknown}' is not one of the outputs",
+                             hint=suggest(unknown, names) or f"outputs: {', '.join(names)}")
+    return {name: signal_shape(value, f"shape.{name}") for name, value in shape.items()}
 
 
 class ODE(Block):
@@ -156,19 +195,17 @@ class ODE(Block):
         if not self.dxdt.reads & set(names):
             misfit = self._misfit(_shape(self.dxdt, own, (), "dxdt"))
             if misfit:
-                raise ParameterError("dxdt", misfit, hint="give x0 the shape of dx/dt")
+                raise ParameterError("dxdt", misfit, hint=MISFIT)
         if self.out is not None and not feedthrough:
             _shape(self.out, own, (), "output")
         self.inputs = tuple(Port(name) for name in names)
         self.outputs = (Port("out", feedthrough=feedthrough),)
 
     def _misfit(self, shape) -> str | None:
-        """Why dx/dt of `shape` does not fit the state (it must broadcast to x0's shape), or None."""
-        try:
-            if np.broadcast_shapes(shape, self.shape) == self.shape:
-                return None
-        except ValueError:
-            pass
+        """Why dx/dt of `shape` does not fit the state (it must have x0's shape), or None: a
+        scalar rate for a vector state would silently drive every component alike."""
+        if tuple(shape) == self.shape:
+            return None
         return f"{self.dxdt.head} has shape {shape}; the state (x0) has shape {self.shape}"
 
     def initial_state(self):
@@ -184,7 +221,7 @@ class ODE(Block):
             misfit = self._misfit(_shape(self.dxdt, shapes, self.inputs, "dxdt"))
             if misfit:
                 port = next(p.name for p in self.inputs if p.name in self.dxdt.reads)
-                raise ShapeError(port, misfit, hint="give x0 the shape of dx/dt")
+                raise ShapeError(port, misfit, hint=MISFIT)
         if self.out is None:
             return {"out": self.shape}
         return {"out": _shape(self.out, shapes, self.inputs, "output")}

@@ -12,6 +12,7 @@ from .adaptive import ADAPTIVE
 from .fixed import FIXED_STEP
 
 SOLVERS = FIXED_STEP + tuple(ADAPTIVE)
+MATLAB = {"ode45": "rk45", "ode23": "rk23", "ode15s": "bdf"}  # MATLAB's names for them
 
 
 @dataclass(frozen=True)
@@ -62,8 +63,11 @@ def steps_in(duration: float, dt: float) -> int | None:
 def _setting(key, value, file, line):
     if key == "solver":
         if value not in SOLVERS:
+            ours = MATLAB.get(str(value).lower())
+            hint = (f"did you mean '{ours}'? ({value} is MATLAB's name for it)" if ours else
+                    suggest(value, SOLVERS) or f"solvers: {', '.join(SOLVERS)}")
             raise DiagramError(f"simulation: unknown solver {value!r}", file=file, line=line,
-                               hint=suggest(value, SOLVERS) or f"solvers: {', '.join(SOLVERS)}")
+                               hint=hint)
         return value
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise DiagramError(f"simulation: {key} must be a number, not {value!r}", file=file, line=line)
