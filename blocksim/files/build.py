@@ -13,13 +13,14 @@ its block's line.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
 
 from ..errors import AlgebraicLoopError, DiagramError, DiagramErrors, suggest
-from ..framework.block import Port
+from ..framework.block import MAX_PORTS, Port
 from ..library.subsystem import Inport, Outport
 from .parts import (
     RATE_KEYS,
@@ -137,9 +138,38 @@ def _port(errors, wire, block_name, port, blocks, side):
         hint = (f"'{port}' is an {'input' if side == 'output' else 'output'} of '{block_name}'; "
                 "a wire goes from an output to an input")
     else:
-        hint = suggest(port, names) or f"its {side}s: {', '.join(names) or '(none)'}"
+        hint = (side == "input" and _more_inputs(blocks[block_name], port, names)
+                or suggest(port, names) or f"its {side}s: {', '.join(names) or '(none)'}")
     errors.add(f"wire '{wire.text}': block '{block_name}' has no {side} '{port}'",
                line=wire.line, block=block_name, port=port, hint=hint)
+    return None
+
+
+def _more_inputs(block, port: str, names: list[str]) -> str | None:
+    """For a wire to `in3` of a block with in1 and in2: the parameter value that gives it
+    that many inputs (`signs: "+++"`, `n: 3`), found by making the block with it; or None."""
+    match = re.fullmatch(r"in(\d+)", port)
+    count = len(names)
+    if not match or names != [f"in{i}" for i in range(1, count + 1)] or count == 0:
+        return None
+    wanted = int(match.group(1))
+    if not count < wanted <= MAX_PORTS:
+        return None
+    for param in type(block).params:
+        value = getattr(block, param.name, param.default)
+        if isinstance(value, str) and len(value) == count:
+            candidate = value + value[0] * (wanted - count)
+            shown = f'{param.name}: "{candidate}"'
+        elif isinstance(param.default, int) and not isinstance(param.default, bool):
+            candidate, shown = wanted, f"{param.name}: {wanted}"
+        else:
+            continue
+        try:
+            made = type(block)(**{param.name: candidate})
+        except Exception:  # not the parameter that counts the inputs
+            continue
+        if port in {p.name for p in made.inputs}:
+            return f"it has {count} inputs; give it {wanted} with {shown}"
     return None
 
 
