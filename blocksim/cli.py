@@ -208,6 +208,7 @@ def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, rep
 def validate(diagram, sets):
     """Check DIAGRAM (file, parameters, blocks, wires, shapes, loops) without simulating it."""
     model = _load(diagram, _overrides(sets))
+    model.check()  # what run checks before its first step: sample times against dt, memory
     click.echo(f"{diagram}: ok: {len(model.blocks)} blocks, {len(model.wires)} wires, "
                f"{len(model.signals)} signals, {model.x0.size} states")
 

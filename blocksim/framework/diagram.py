@@ -122,6 +122,14 @@ class Diagram:
             return self._remake({**self.overrides, **set}).run(
                 t_final, dt, solver, None, rtol, atol, log_every, progress, signals, force,
                 engine=engine)
+        settings, kept = self.check(t_final, dt, solver, rtol, atol, log_every, signals, force)
+        from ..backends.engine import run
+        return run(self, settings, kept, engine, progress)
+
+    def check(self, t_final=None, dt=None, solver=None, rtol=None, atol=None, log_every=None,
+              signals=None, force=False):
+        """The settings of a run and the signals it keeps, after every check a run makes
+        before its first step (`blocksim validate` makes them too); DiagramError if one fails."""
         given = {"t_final": t_final, "dt": dt, "solver": solver, "rtol": rtol, "atol": atol,
                  "log_every": log_every}
         settings = Settings.from_mapping(
@@ -131,8 +139,7 @@ class Diagram:
         check_memory(settings, kept, self.x0, self.batch, force, self.file)
         if settings.solver in FIXED_STEP and not self._rates_differ:  # else each variant checks
             self.plan.hits.check_steps(settings.dt)
-        from ..backends.engine import run
-        return run(self, settings, kept, engine, progress)
+        return settings, kept
 
     def linearize(self, t, inputs=(), outputs=()):
         """A, B, C, D and the eigenvalues of A about the trajectory at time t, the signals
