@@ -4,7 +4,9 @@
 from __future__ import annotations
 
 import inspect
+import itertools
 import re
+import textwrap
 
 from ..errors import DiagramError, suggest
 from ..files.spec import SUBSYSTEM
@@ -12,13 +14,46 @@ from ..framework.block import REQUIRED
 from ..library import CATALOGUE
 
 
+WIDTH = 100  # columns of `blocksim blocks TYPE`; longer entries wrap between words
+
+
 def _ports(cls) -> tuple[str, str]:
-    """Inputs and outputs of a type as its docstring's `Ports: inputs -> outputs` line says."""
-    for line in (inspect.getdoc(cls) or "").splitlines():
+    """Inputs and outputs of a type as its docstring's `Ports: inputs -> outputs` paragraph
+    says (it may run over several lines)."""
+    lines = (inspect.getdoc(cls) or "").splitlines()
+    for n, line in enumerate(lines):
         if line.strip().startswith("Ports:"):
-            inputs, _, outputs = line.split(":", 1)[1].partition("->")
+            paragraph = list(itertools.takewhile(str.strip, lines[n:]))
+            text = " ".join(part.strip() for part in paragraph)
+            inputs, _, outputs = text.split(":", 1)[1].partition("->")
             return inputs.strip(), outputs.strip().rstrip(".")
     return "", ""
+
+
+def _default(param) -> str:
+    """The parameter's default as the file would write it, or what leaving it out means."""
+    value = param.default
+    if value is REQUIRED:
+        return " (required)"
+    if "default" in param.doc or "if not given" in param.doc:
+        return ""  # the text says it
+    if value is None:
+        return " (optional)"
+    if isinstance(value, bool):
+        return f" (default {str(value).lower()})"
+    if isinstance(value, str):
+        return f' (default "{value}")'
+    if isinstance(value, float):
+        return f" (default {value:g})"
+    if isinstance(value, tuple):
+        return f" (default {list(value)})"
+    return f" (default {value!r})"
+
+
+def _wrapped(head: str, text: str, indent: int) -> list[str]:
+    """`head` then `text`, wrapped between words within WIDTH columns."""
+    return textwrap.wrap(text, WIDTH, initial_indent=head, subsequent_indent=" " * indent,
+                         break_long_words=False, break_on_hyphens=False) or [head.rstrip()]
 
 
 PORT = re.compile(r"\(none\)|[A-Za-z_]\w*( \.\.\. [A-Za-z_]\w*)?")
@@ -69,14 +104,15 @@ def describe(name: str) -> str:
         raise DiagramError(f"unknown block type '{name}'", hint=suggest(name, [*CATALOGUE, SUBSYSTEM])
                            or "run `blocksim blocks` for the list")
     inputs, outputs = _ports(cls)
-    doc = (inspect.getdoc(cls) or "").splitlines() or [""]
-    lines = [f"{name}: {doc[0]}", "", f"  inputs:   {inputs or '(none)'}",
-             f"  outputs:  {outputs or '(none)'}", f"  equation: {cls.equation}",
+    doc = (inspect.getdoc(cls) or "").split("\n\n")[0]
+    lines = [*_wrapped(f"{name}: ", " ".join(doc.split()), 2), "",
+             *_wrapped("  inputs:   ", inputs or "(none)", 12),
+             *_wrapped("  outputs:  ", outputs or "(none)", 12),
+             *_wrapped("  equation: ", cls.equation, 12),
              f"  origin:   {cls.origin}", "", "  parameters:"]
     for param in cls.params:
-        default = "required" if param.default is REQUIRED else f"default {param.default!r}"
         choices = f" [{', '.join(param.choices)}]" if param.choices else ""
-        lines.append(f"    {param.name:<10} {param.doc}{choices} ({default})")
+        lines += _wrapped(f"    {param.name:<10} ", f"{param.doc}{choices}{_default(param)}", 15)
     if not cls.params:
         lines.append("    (none)")
     return "\n".join(lines)
