@@ -7,6 +7,7 @@ from __future__ import annotations
 import signal
 import sys
 import threading
+import time
 import warnings
 from contextlib import contextmanager
 from pathlib import Path
@@ -162,6 +163,7 @@ def main():
 def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, report, animate,
         engine, fused):
     """Simulate DIAGRAM and write traces.csv, traces.npz, run.json and plots/ into OUT."""
+    started = time.perf_counter()
     engine = _engine(engine, fused)
     model = _load(diagram, _overrides(sets))
     if animate:
@@ -198,8 +200,9 @@ def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, rep
         click.echo(f"the traces {kept} are in {out}/", err=True)
         sys.exit(130 if isinstance(failure, Interrupted) else 1)
     click.echo(f"{Path(diagram).name}: {len(result.t)} samples of {len(result.names)} signals "
-               f"({result.settings.solver}, dt = {result.settings.dt:g} s) in "
-               f"{result.wall_time:.3f} s -> {out}/")
+               f"({result.settings.solver}, dt = {result.settings.dt:g} s): run in "
+               f"{result.wall_time:.3f} s, {time.perf_counter() - started:.3f} s in all with "
+               f"its files -> {out}/")
 
 
 @main.command()

@@ -71,3 +71,22 @@ def test_an_expression_syntax_error_gives_its_character(write_diagram):
     assert errors(write_diagram, text) == [
         f"error: FILE:{line_of(text, '(Kp + 1')}: block 'kp': gain: expression '2 * (Kp + 1': "
         "syntax error at character 5 ('('): '(' was never closed"]
+
+
+def test_the_summary_line_gives_the_run_time_and_the_total_wall_time(tmp_path):
+    import json
+    import re
+    import time
+    started = time.perf_counter()
+    result = CliRunner().invoke(main, ["run", str(LECTURE / "joint_space_p.yaml"), "-o",
+                                       str(tmp_path), "--report"])
+    total = time.perf_counter() - started
+    assert result.exit_code == 0, result.output
+    found = re.fullmatch(r"joint_space_p\.yaml: 5001 samples of 6 signals \(rk4, dt = 0\.001 s\): "
+                         r"run in (\d+\.\d{3}) s, (\d+\.\d{3}) s in all with its files -> "
+                         + re.escape(f"{tmp_path}/") + "\n", result.output)
+    assert found, result.output
+    run, whole = map(float, found.groups())
+    wall = json.loads((tmp_path / "run.json").read_text())["wall_time"]
+    assert run == pytest.approx(wall, abs=6e-4)
+    assert run <= whole <= total  # the plots and the report are in the total, not the run
