@@ -78,7 +78,7 @@ def test_a_state_space_blocks_own_matrices_come_back():
     result = linearize(diagram, 0.7, inputs=["u.out"], outputs=["g.out"])
     for got, want in ((result.A, A), (result.B, B), (result.C, C), (result.D, D)):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-10)
-    assert result.states == ["g[0]", "g[1]", "g[2]"]
+    assert result.states == ["g.x[0]", "g.x[1]", "g.x[2]"]  # y = C x + D u shows none of them
     assert result.inputs == ["u.out[0]", "u.out[1]"] and result.outputs == ["g.out[0]", "g.out[1]"]
 
 
@@ -100,10 +100,10 @@ def test_the_table_and_the_json(tmp_path):
     result = linearize(diagram, 1.0, inputs=["error.out"], outputs=["robot.q"])
     text = result.table()
     assert text.splitlines()[0].startswith("linearised about t = 1 s, x = [")
-    assert "A:\n          robot[0]  robot[1]\nrobot[0]        -4         0" in text
+    assert "A:\n            robot.q[0]  robot.q[1]\nrobot.q[0]          -4           0" in text
     assert text.endswith("eigenvalues of A: -4, -4")
     saved = json.loads(write(result, tmp_path / "out" / "linearize.json").read_text())
-    assert saved["states"] == ["robot[0]", "robot[1]"] and saved["inputs"] == [
+    assert saved["states"] == ["robot.q[0]", "robot.q[1]"] and saved["inputs"] == [
         "error.out[0]", "error.out[1]"]
     np.testing.assert_allclose(saved["A"], result.A)
     assert saved["eigenvalues"] == {"real": result.eigenvalues.real.tolist(), "imag": [0.0, 0.0]}
@@ -129,16 +129,50 @@ def test_errors(kwargs, message):
     assert info.value.message == message
 
 
-def test_a_diagram_with_a_sample_time_is_refused():
-    diagram = blocksim.load({"blocks": {"u": {"type": "Constant", "value": 1.0},
-                                        "h": {"type": "ZeroOrderHold", "sample_time": 0.1},
-                                        "i": {"type": "Integrator"}},
-                             "wires": ["u -> h", "h -> i"]})
-    with pytest.raises(DiagramError, match="linearize takes continuous diagrams: block 'h' "
-                                           r"\(ZeroOrderHold\) has a sample time"):
-        linearize(diagram, 1.0)
+def test_states_are_named_by_the_signals_that_show_them():
+    diagram = blocksim.load(LECTURE.parent / "dynamics" / "computed_torque.yaml")
+    assert linearize(diagram, 1.0).states == ["robot.q[0]", "robot.q[1]", "robot.qdot[0]",
+                                               "robot.qdot[1]"]
+    lone = blocksim.load({"blocks": {"u": {"type": "Constant", "value": 1.0},
+                                     "i": {"type": "Integrator"}}, "wires": ["u -> i"]})
+    assert linearize(lone, 0.5).states == ["i.out"]
 
 
+ZOH = LECTURE.parent / "discrete" / "joint_space_zoh.yaml"
+
+
+@pytest.mark.parametrize("lam, T", [(4.0, 0.1), (15.0, 0.1), (4.0, 0.02)])
+def test_the_zoh_scheme_linearises_to_1_minus_lambda_T_per_joint(lam, T):
+    """e_(k+1) = (1 - lambda T) e_k (the diagram's comment): A_d = (1 - lambda T) I."""
+    diagram = blocksim.load(ZOH, {"lambda": lam, "T": T})
+    result = linearize(diagram, 1.0, inputs=["error.out"], outputs=["hold.out"])
+    assert result.period == pytest.approx(T, rel=1e-15)
+    np.testing.assert_allclose(result.A, (1 - lam * T) * np.eye(2), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(result.eigenvalues.real, [1 - lam * T] * 2, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(result.B, lam * T * np.eye(2), rtol=0, atol=1e-9)  # held e
+    np.testing.assert_allclose(result.C, -lam * np.eye(2), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(result.D, lam * np.eye(2), rtol=0, atol=1e-9)
+    assert result.states == ["robot.q[0]", "robot.q[1]"]
+    text = result.table()
+    assert text.startswith("discrete-time, linearised about the hit at t = 1 s, one step T = ")
+    assert text.endswith(f"largest |z| = {abs(1 - lam * T):.6g}")
+
+
+def test_the_digital_pi_has_the_eigenvalues_of_its_recurrence():
+    """[[1 - Kp T, -Ki T], [T, 1]] per joint: 0.95 and 0.85 (the diagram's comment)."""
+    diagram = blocksim.load(LECTURE.parent / "control" / "joint_space_pi_digital.yaml")
+    result = linearize(diagram, 1.0)
+    np.testing.assert_allclose(np.sort(result.eigenvalues.real), [0.85, 0.85, 0.95, 0.95],
+                               rtol=0, atol=1e-9)
+    assert result.states == ["robot.q[0]", "robot.q[1]", "integral.out[0]", "integral.out[1]"]
+
+
+def test_a_sampled_diagram_is_linearised_at_a_hit_of_every_rate():
+    diagram = blocksim.load(ZOH)
+    with pytest.raises(DiagramError) as caught:
+        linearize(diagram, 1.05)
+    assert str(caught.value) == (f"{ZOH}: linearize a sampled diagram at a hit of every rate: "
+                                 "t = 1.05 s is no hit of sample time 0.1 (offset 0); e.g. --at 1")
 
 
 def test_the_method_and_the_command(tmp_path):

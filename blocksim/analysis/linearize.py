@@ -19,7 +19,9 @@ import numpy as np
 
 from ..atomic import atomic_path
 from ..errors import DiagramError, SimulationError, suggest
+from ..simulation.states import discrete_names, state_names
 from ..simulation.traces import column_names
+from . import sampled
 
 STEP = np.finfo(float).eps ** 0.2  # the step of a 4th-order difference, relative to the value
 TOLERANCE = 1e-12                  # rtol and atol of the simulation to T
@@ -27,7 +29,8 @@ TOLERANCE = 1e-12                  # rtol and atol of the simulation to T
 
 @dataclass(frozen=True)
 class Linearization:
-    """A, B, C, D about the state `x` at time `t`, with the names of their rows and columns."""
+    """A, B, C, D about the state `x` at time `t`, with the names of their rows and columns;
+    with a `period`, the discrete-time one about the hit at t (blocksim.analysis.sampled)."""
 
     t: float
     x: np.ndarray
@@ -38,6 +41,7 @@ class Linearization:
     states: list[str]
     inputs: list[str]
     outputs: list[str]
+    period: float | None = None
 
     @property
     def eigenvalues(self) -> np.ndarray:
@@ -47,7 +51,9 @@ class Linearization:
     def table(self) -> str:
         """The matrices and eigenvalues as text tables, rows and columns named."""
         state = ", ".join(f"{v:.6g}" for v in self.x)
-        parts = [f"linearised about t = {self.t:g} s, x = [{state}]"]
+        parts = [f"linearised about t = {self.t:g} s, x = [{state}]" if self.period is None
+                 else f"discrete-time, linearised about the hit at t = {self.t:g} s, one step "
+                      f"T = {self.period:g} s, z = [{state}]"]
         for name, M, rows, columns in (("A", self.A, self.states, self.states),
                                        ("B", self.B, self.states, self.inputs),
                                        ("C", self.C, self.outputs, self.states),
@@ -55,13 +61,16 @@ class Linearization:
             if M.size:
                 parts.append(f"{name}:\n{_grid(M, rows, columns)}")
         shown = ", ".join(_complex(v) for v in self.eigenvalues) or "(no states)"
-        parts.append(f"eigenvalues of A: {shown}")
+        parts.append(f"eigenvalues of A: {shown}" if self.period is None else
+                     f"eigenvalues of A (in z: stable inside the unit circle): {shown}; largest "
+                     f"|z| = {max(abs(self.eigenvalues), default=0):.6g}")
         return "\n\n".join(parts)
 
     def as_dict(self) -> dict:
         """What linearize.json holds."""
         values = self.eigenvalues
-        return {"t": self.t, "x": self.x.tolist(), "states": self.states, "inputs": self.inputs,
+        return {"t": self.t, **({} if self.period is None else {"period": self.period}),
+                "x": self.x.tolist(), "states": self.states, "inputs": self.inputs,
                 "outputs": self.outputs, "A": self.A.tolist(), "B": self.B.tolist(),
                 "C": self.C.tolist(), "D": self.D.tolist(),
                 "eigenvalues": {"real": values.real.tolist(), "imag": values.imag.tolist()}}
@@ -72,32 +81,81 @@ def linearize(diagram, t: float, inputs=(), outputs=()) -> Linearization:
     name signals `block.port`. DiagramError for a diagram it cannot take or an unknown signal,
     SimulationError when the run to `t` fails."""
     t = _time(t, diagram.file)
-    _check_continuous(diagram)
+    _check_single(diagram)
     given = [_signal(diagram, name) for name in inputs]
     read = [_signal(diagram, name) for name in outputs]
+    if diagram.plan.hits.sampled:
+        return _sampled(diagram, t, given, read)
     x = _state_at(diagram, t)
     n = x.size
     _, nominal = _evaluate(diagram, np.array([t]), x[None], {})
     scale = np.concatenate([np.abs(x), *(np.abs(np.broadcast_to(nominal[s.slot], (1,) + s.shape))
                                          .ravel() for s in given)])
     steps = STEP * np.maximum(1.0, scale)
+    offsets, perturb = _offsets(steps, n, given)
+    rates, values = _evaluate(diagram, np.full(len(offsets), t), x + offsets[:, :n], perturb)
+    J = _jacobian(rates, [values[s.slot] for s in read], read, steps)
+    return Linearization(t, x, J[:n, :n], J[:n, n:], J[n:, :n], J[n:, n:],
+                         state_names(diagram.plan), _columns(given), _columns(read))
+
+
+def _sampled(diagram, t: float, given, read) -> Linearization:
+    """The discrete-time linearisation about the hit at t (blocksim.analysis.sampled)."""
+    sampled.check_hit(diagram, t)
+    hits = diagram.plan.hits
+    x, states = sampled.state_at(diagram, t)
+    n, parts = x.shape[-1], [(s.name, hits.sizes[s.name]) for s in hits.discrete]
+    z = np.concatenate([x, *(np.reshape(states[name], (-1,)) for name, _ in parts)])
+    values = list(hits.start().values)
+    nominal = sampled._continuous(diagram, t, x[None],
+                                  sampled._hit(diagram, sampled._all_rates(diagram), t, x[None],
+                                               states, values, {})[1], {})
+    scale = np.concatenate([np.abs(z), *(np.abs(np.broadcast_to(nominal[s.slot], (1,) + s.shape))
+                                         .ravel() for s in given)])
+    steps = STEP * np.maximum(1.0, scale)
+    offsets, perturb = _offsets(steps, z.size, given)
+    points = z + offsets[:, :z.size]
+    split = np.cumsum([n, *(size for _, size in parts)])
+    pieces = np.split(points, split, axis=-1)
+    x_next, states_next, outputs = sampled.map_and_read(
+        diagram, t, pieces[0], {name: piece for (name, _), piece in zip(parts, pieces[1:])},
+        perturb, read)
+    following = np.concatenate([np.broadcast_to(x_next, (len(points), n)),
+                                *(np.broadcast_to(states_next[name], (len(points), size))
+                                  for name, size in parts)], axis=-1)
+    J = _jacobian(following, outputs, read, steps)
+    m = z.size
+    return Linearization(t, z, J[:m, :m], J[:m, m:], J[m:, :m], J[m:, m:],
+                         state_names(diagram.plan) + discrete_names(hits), _columns(given),
+                         _columns(read), period=sampled.period(diagram))
+
+
+def _offsets(steps, n: int, given):
+    """+h, -h, +h/2, -h/2 along each coordinate (states, then inputs), and the inputs'
+    perturbations {slot: (points, *shape)}."""
     offsets = np.concatenate([np.diag(steps), -np.diag(steps), np.diag(steps / 2),
-                              -np.diag(steps / 2)])  # +h, -h, +h/2, -h/2 along each coordinate
+                              -np.diag(steps / 2)])
     points, start, perturb = len(offsets), n, {}
     for s in given:
         size = max(1, int(np.prod(s.shape)))
         perturb[s.slot] = offsets[:, start:start + size].reshape((points,) + s.shape)
         start += size
-    rates, values = _evaluate(diagram, np.full(points, t), x + offsets[:, :n], perturb)
-    F = np.concatenate([rates, *(np.broadcast_to(values[s.slot], (points,) + s.shape)
-                                 .reshape(points, -1) for s in read)], axis=-1)
+    return offsets, perturb
+
+
+def _jacobian(rates, outputs, read, steps) -> np.ndarray:
+    """(rates + outputs, states + inputs) from their values at the offsets' points, O(h^4)."""
+    points = len(rates)
+    F = np.concatenate([rates, *(np.broadcast_to(value, (points,) + s.shape).reshape(points, -1)
+                                 for value, s in zip(outputs, read))], axis=-1)
     plus, minus, half_plus, half_minus = np.split(F, 4)
     wide = (plus - minus) / (2 * steps[:, None])
     narrow = (half_plus - half_minus) / steps[:, None]
-    J = ((4 * narrow - wide) / 3).T  # (rates + outputs, states + inputs)
-    return Linearization(t, x, J[:n, :n], J[:n, n:], J[n:, :n], J[n:, n:], _state_names(diagram),
-                         [c for s in given for c in column_names(s.name, s.shape)],
-                         [c for s in read for c in column_names(s.name, s.shape)])
+    return ((4 * narrow - wide) / 3).T
+
+
+def _columns(signals) -> list[str]:
+    return [c for s in signals for c in column_names(s.name, s.shape)]
 
 
 def write(linearization: Linearization, path) -> Path:
@@ -120,15 +178,10 @@ def _time(t, file) -> float:
     return value
 
 
-def _check_continuous(diagram) -> None:
+def _check_single(diagram) -> None:
     if diagram.batch:
         raise DiagramError("linearize takes a single diagram, not a sweep", file=diagram.file,
                            hint="linearize each variant with its --set values")
-    for name, block in diagram.blocks.items():
-        if block.sample_time is not None:
-            raise DiagramError(f"linearize takes continuous diagrams: block '{name}' "
-                               f"({block.type_name}) has a sample time", file=diagram.file,
-                               block=name, hint="linearize the diagram without sample_time")
 
 
 def _signal(diagram, name):
@@ -140,20 +193,12 @@ def _signal(diagram, name):
                        hint=suggest(name, known) or f"signals: {', '.join(known)}")
 
 
-def _state_names(diagram) -> list[str]:
-    names = []
-    for step in diagram.plan.stateful:
-        size = step.state.stop - step.state.start
-        names += [step.name] if size == 1 else [f"{step.name}[{i}]" for i in range(size)]
-    return names
-
-
 def _evaluate(diagram, t, x, perturb):
     """dx/dt (P, n) and every signal's value at times t (P,) and states x (P, n), each signal
     in `perturb` (slot -> (P, *shape)) perturbed where its block makes it."""
     values: list = [None] * len(diagram.signals)
     with np.errstate(all="ignore"):
-        for step in diagram.plan.steps:
+        for step in diagram.plan.steps:  # no block has a sample time here
             diagram.plan.evaluate(t, x, values, steps=(step,))
             for _, k in step.outputs:
                 if k in perturb:

@@ -19,13 +19,13 @@ def state_names(plan) -> list[str]:
     names: list[str] = []
     for step in plan.stateful:
         size = step.state.stop - step.state.start
-        shown = _shown(step, size, plan.signals)
+        shown = _shown(step, size)
         own = [f"{step.name}.x"] if size == 1 else [f"{step.name}.x[{i}]" for i in range(size)]
         names += [shown.get(i, own[i]) for i in range(size)]
     return names
 
 
-def _shown(step, size: int, signals) -> dict[int, str]:
+def _shown(step, size: int) -> dict[int, str]:
     """{state component: the output component equal to it at both probes}."""
     if step.block.feedthrough:
         return {}
@@ -34,11 +34,11 @@ def _shown(step, size: int, signals) -> dict[int, str]:
         with np.errstate(all="ignore"):
             outs = [step.output(0.0, probe, {}) for probe in probes]
         columns = []
-        for port, k in step.outputs:
-            shape = signals[k].shape
+        for port, _ in step.outputs:
+            shape = step.sig.outputs[port]
             values = [np.reshape(np.asarray(out[port], dtype=float), (-1, *shape))[0].ravel()
                       for out in outs]  # the first variant of a batch
-            columns += list(zip(column_names(signals[k].name, shape), *values))
+            columns += list(zip(column_names(f"{step.name}.{port}", shape), *values))
     except Exception:  # a block whose output cannot be probed keeps its own names
         return {}
     shown = {}
@@ -47,3 +47,15 @@ def _shown(step, size: int, signals) -> dict[int, str]:
         if equal:
             shown[i] = equal[0]
     return shown
+
+
+def discrete_names(hits) -> list[str]:
+    """One name per component of the discrete states of the blocks that have them, in the
+    order of `hits.discrete` (blocksim.simulation.hits.Hits): `delay.out`, or `block.z[i]`."""
+    names: list[str] = []
+    for step in hits.discrete:
+        size = hits.sizes[step.name]
+        shown = _shown(step, size)
+        own = [f"{step.name}.z"] if size == 1 else [f"{step.name}.z[{i}]" for i in range(size)]
+        names += [shown.get(i, own[i]) for i in range(size)]
+    return names
