@@ -47,8 +47,8 @@ def _components(result, name, step, dash=False) -> list[Trace]:
             for k, column in enumerate(column_names(name, result.shapes[name]))]
 
 
-def _gain(law) -> str:
-    gain = np.asarray(law.gain, dtype=float)
+def _gain(law, value=None) -> str:
+    gain = np.asarray(law.gain if value is None else value, dtype=float)
     if gain.ndim == 0:
         return f"{float(gain):.4g}"
     return np.array2string(gain, precision=4, separator=", ")
@@ -67,11 +67,17 @@ def error_plots(result, step: int) -> list[Plot]:
         traces = [Trace(f"|{desired} - {actual}|", np.linalg.norm(e, axis=1)[::step])]
         law = laws.get(f"{block}.out")
         title = f"{block}: |{desired} - {actual}|"
-        if law is not None and len(result.t):
-            expected = law.expected(result.t[::step], e[0])
+        expected = law.predicted(result, result.t[::step]) if law and len(result.t) else None
+        if expected is not None and law.order == 1:
             traces.append(Trace("law |expm(-K t) e(0)|", np.linalg.norm(
                 expected.reshape(len(expected), -1), axis=1), 1, True))
             title += f", law e(t) = expm(-K t) e(0), K = {_gain(law)}"
+        elif law is not None and len(result.t):
+            if expected is not None:
+                traces.append(Trace(f"law |e|, {law.formula}", np.linalg.norm(
+                    expected.reshape(len(expected), -1), axis=1), 1, True))
+            title += (f", law {law.formula}, Kp = {_gain(law)}, "
+                      f"Kd = {_gain(law, law.damping)}")
         plots.append(Plot(f"error-{block}", "error", title, traces, log=True))
     return plots
 

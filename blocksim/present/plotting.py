@@ -230,7 +230,9 @@ def _norm(plt, result, notation, error, law, path):
     floor = np.finfo(float).tiny
     ax.semilogy(*_thinned(result.t, np.maximum(norm, floor)), label=f"$\\|{symbol}\\|$ simulated ({error})",
                 **ACTUAL)
-    if law is not None and norm[0] > 0:
+    if law is not None and law.order != 1 and norm[0] > 0:
+        _second_order(ax, result, law, norm, floor)
+    elif law is not None and norm[0] > 0:
         expected = np.linalg.norm(law.expected(result.t, result[error][0]).reshape(len(result.t), -1),
                                   axis=1)
         gain = notation.box(law.gain_block).strip("$") if law.gain_block else "0"
@@ -249,6 +251,25 @@ def _norm(plt, result, notation, error, law, path):
     ax.legend(loc="best")
     _fit(fig)
     _save(plt, fig, path)
+
+
+def _second_order(ax, result, law, norm, floor) -> None:
+    """The law of a scheme on the robot's dynamics beside |e|: its closed form, or e -> 0."""
+    predicted = law.predicted(result)
+    gains = f"Kp = {_value(law.gain)}, Kd = {_value(law.damping)}"
+    if predicted is None:
+        ax.set_title(f"error norm |{law.error}|, law {law.formula}: final {norm[-1]:.2e}")
+        return
+    expected = np.linalg.norm(predicted.reshape(len(result.t), -1), axis=1)
+    ax.semilogy(*_thinned(result.t, np.maximum(expected, floor)),
+                label=f"expected: {law.formula}, {gains}", **DESIRED)
+    ax.set_title(f"error norm |{law.error}| against its law: largest difference "
+                 f"{np.max(np.abs(norm - expected)):.2e}")
+
+
+def _value(gain) -> str:
+    return (f"{float(gain):g}" if np.ndim(gain) == 0 else
+            np.array2string(np.asarray(gain), precision=4, separator=", "))
 
 
 def _overview(plt, result, notation, names, path):

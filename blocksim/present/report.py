@@ -115,24 +115,33 @@ def _table(rows, head) -> str:
 
 
 def _errors(result) -> str:
-    pairs = {f"{block}.out": (desired, actual) for block, desired, actual in comparisons(result.diagram)}
-    laws = {pairs[law.error]: law for law in recognise(result.diagram)}
+    """A row per error Sum (a Scope's pair is drawn, not an error): |e| and its law's."""
+    laws = {law.error: law for law in recognise(result.diagram)}
     rows = []
     for block, desired, actual in comparisons(result.diagram):
-        if result.shapes[desired] != result.shapes[actual]:
+        if ("scope" in result.diagram.blocks[block].roles
+                or result.shapes[desired] != result.shapes[actual]):
             continue
         e = result[desired] - result[actual]
         norm = np.linalg.norm(e.reshape(len(result.t), -1), axis=1)
-        law = laws.get((desired, actual))
-        deviation = "no known law"
-        if law is not None:
-            expected = np.linalg.norm(law.expected(result.t, e[0]).reshape(len(result.t), -1), axis=1)
-            deviation = f"{np.max(np.abs(norm - expected)):.3e} (e(t) = expm(-K t) e(0), K = {_number(law.gain)})"
+        law = laws.get(f"{block}.out")
+        deviation = "no known law" if law is None else _deviation(result, law, norm)
         rows.append([(f"|{desired} - {actual}| ({block})", ""), (f"{norm[0]:.6g}", "num"),
                      (f"{norm[-1]:.6g}", "num"), (f"{norm.max():.6g}", "num"), (deviation, "")])
     if not rows:
         return '<p class="muted">The diagram compares no desired signal with an actual one.</p>'
     return _table(rows, ["error", "at t = 0", "final", "largest", "largest difference from its law"])
+
+
+def _deviation(result, law, norm) -> str:
+    """How far |e| is from its law: the largest difference, or for e -> 0 the final |e|."""
+    gains = (f"K = {_number(law.gain)}" if law.order == 1 else
+             f"Kp = {_number(law.gain)}, Kd = {_number(law.damping)}")
+    predicted = law.predicted(result)
+    if predicted is None:
+        return f"final |e| = {norm[-1]:.3e} ({law.formula}, {gains})"
+    expected = np.linalg.norm(predicted.reshape(len(result.t), -1), axis=1)
+    return f"{np.max(np.abs(norm - expected)):.3e} ({law.formula}, {gains})"
 
 
 def _arm_cards(result) -> list[str]:
