@@ -352,11 +352,13 @@ def test_draw_expand_draws_the_inside_with_prefixed_names_in_frames(write_diagra
     boxes = {g.get("data-block"): _bbox(g) for g in found if g.get("class") == "block"}
     assert set(boxes) == {"planner", "error", "gamma", "command", "jinv", "plant.robot",
                           "plant.fk", "scope"}
-    frames = [g for g in found if g.get("class") == "subsystem"]
-    assert {g.get("data-subsystem") for g in frames} == {"plant"}
-    for frame in frames:   # robot and FK lie apart: a frame round each
-        assert frame.get("data-grouped") == "False"
-        assert sum(_inside(box, _bbox(frame)) for box in boxes.values()) == 1
+    frame, = [g for g in found if g.get("class") == "subsystem"]  # one, round robot and FK
+    assert frame.get("data-subsystem") == "plant" and frame.get("data-grouped") == "True"
+    assert {name for name, box in boxes.items() if _overlap(box, _bbox(frame))} == {
+        "plant.robot", "plant.fk"}
+    assert all(_inside(boxes[name], _bbox(frame)) for name in ("plant.robot", "plant.fk"))
+    caption, = [g for g in found if g.get("class") == "subsystem-name"]
+    assert caption.get("data-text") == "plant"
     write_diagram("""parameters: {lam: 4.0}
 blocks:
   ref:   {type: Inport, shape: [2]}
@@ -403,6 +405,34 @@ wires:
         assert result.exit_code == 0, result.output
         classes = {g.get("class") for g in _groups(out.read_text())}
         assert ("subsystem" in classes) == bool(flag) and ("port" in classes) != bool(flag)
+
+
+def test_draw_expand_nests_the_frames_of_nested_subsystems(write_diagram):
+    write_diagram("blocks:\n  qdot: {type: Inport, shape: [2]}\n"
+                  "  robot: {type: RobotKinematics, robot: arm, q0: [0.3, 1.2]}\n"
+                  "  q: {type: Outport}\nrobots: {arm: {model: planar, links: [1.0, 0.8]}}\n"
+                  "wires:\n  - qdot -> robot\n  - robot -> q\n", "arm.yaml")
+    write_diagram("blocks:\n  qdot: {type: Inport, shape: [2]}\n"
+                  "  joints: {type: Subsystem, file: arm.yaml}\n"
+                  "  fk: {type: ForwardKinematics, robot: arm}\n"
+                  "  mu: {type: Outport}\n  q: {type: Outport}\n"
+                  "robots: {arm: {model: planar, links: [1.0, 0.8]}}\n"
+                  "wires:\n  - qdot -> joints.qdot\n  - joints.q -> fk\n  - fk -> mu\n"
+                  "  - joints.q -> q\n", "plant.yaml")
+    path = write_diagram(SUB.read_text().replace("file: arm_with_fk.yaml", "file: plant.yaml"))
+    found = _groups(svg(blocksim.load(path), expand=True))
+    boxes = {g.get("data-block"): _bbox(g) for g in found if g.get("class") == "block"}
+    frames = {g.get("data-subsystem"): g for g in found if g.get("class") == "subsystem"}
+    assert set(frames) == {"plant", "plant.joints"}
+    assert all(g.get("data-grouped") == "True" for g in frames.values())
+    outer, inner = _bbox(frames["plant"]), _bbox(frames["plant.joints"])
+    assert _inside(inner, outer) and inner != outer
+    assert {n for n, box in boxes.items() if _overlap(box, outer)} == {"plant.joints.robot",
+                                                                      "plant.fk"}
+    assert {n for n, box in boxes.items() if _overlap(box, inner)} == {"plant.joints.robot"}
+    captions = {g.get("data-text"): _bbox(g) for g in found if g.get("class") == "subsystem-name"}
+    assert set(captions) == {"plant", "plant.joints"}
+    assert _overlap(captions["plant.joints"], outer) and not _overlap(captions["plant"], inner)
 
 
 def test_every_block_takes_sample_time_and_offset(write_diagram):

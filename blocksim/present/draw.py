@@ -6,7 +6,8 @@ it), wires are arrows labelled with their signal in the lecture's notation (see
 A block's YAML `layout: {column: C, row: R}` puts it in a given cell of the grid instead.
 A subsystem is one box, its name inside and its ports named at its edges, wired as the file
 wires it; `expand` draws the flattened diagram instead, each subsystem's blocks in a dashed
-frame named after it.
+frame captioned with its name, nested as the subsystems are (its blocks drawn upright, on
+the path, where flipping one under it would put other blocks inside its frame).
 
 The SVG is meant to be read by programs too: every block, wire, label and sign is a `<g>`
 with an id, a class (`block`, `block-text`, `name`, `port`, `wire`, `label`, `sign`,
@@ -194,9 +195,17 @@ class Picture:
             w, h = measure(label, SIZES["label"])
             links.append(Link(i, wire.source, wire.source_port, wire.target, wire.target_port,
                               w + 0.06, h + 0.04))
+        hinted = {name: (node.column, node.row) for name, node in nodes.items()}
         self.layout = Layout(nodes, links)
-        signs = self._signs(measure)
         groups = self._groups()
+        apart = {block for name, rect in groups.items() if rect is None
+                 for block in nodes if block.startswith(f"{name}.")}
+        if apart:  # a subsystem's blocks with others among them: none of its blocks flipped
+            for name, node in nodes.items():  # the layout solved them in place
+                node.column, node.row = hinted[name]
+            self.layout = Layout(nodes, links, apart)
+            groups = self._groups()
+        signs = self._signs(measure)
         extra = []
         for name, node in nodes.items():
             w, h = measure(name, SIZES["name"])

@@ -100,13 +100,15 @@ class _Blocked(Exception):
 class Layout:
     """Solve once: `nodes` get x, y and ports; `links` get points; `labels` their centres."""
 
-    def __init__(self, nodes: dict[str, Node], links: list[Link]):
+    def __init__(self, nodes: dict[str, Node], links: list[Link], upright=()):
+        """`upright`: blocks never drawn flipped under the path (a subsystem's, kept with
+        the rest of it in one frame)."""
         self.nodes, self.links = nodes, links
         self.out = {name: [l for l in links if l.source == name] for name in nodes}
         self.into = {name: [l for l in links if l.target == name] for name in nodes}
         self.back = self._back_edges()
         given = {name: (n.column, n.row, n.w, n.h) for name, n in nodes.items()}
-        self.upright: set[str] = set()     # blocks not drawn flipped, though they could be
+        self.upright: set[str] = set(upright)  # blocks not drawn flipped, though they could be
         while True:
             for name, node in nodes.items():
                 node.column, node.row, node.w, node.h = given[name]
