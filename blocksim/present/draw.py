@@ -81,6 +81,7 @@ class _View:
     blocks: dict
     wires: list
     frames: dict        # name ("plant", "plant.inner") -> its build.Subsystem
+    space: Any = None   # each planner's space in the flattened diagram (blocksim.notation)
 
 
 class _Box(Block):
@@ -129,7 +130,8 @@ def _view(diagram, expand: bool) -> _View:
     blocks = {name: _Box(name, subsystems[name], diagram, notation) if name in subsystems
               else diagram.blocks[name] for name in diagram.spec.blocks
               if name in subsystems or name in diagram.blocks}
-    return _View(diagram.spec, diagram.file, diagram.title, blocks, list(diagram.outline), {})
+    return _View(diagram.spec, diagram.file, diagram.title, blocks, list(diagram.outline), {},
+                 notation.space)
 
 
 def _hints(diagram) -> dict[str, dict]:
@@ -173,7 +175,7 @@ class Picture:
     def __init__(self, diagram, expand: bool = False):
         measure = _Measure()
         diagram = self.diagram = _view(diagram, expand)
-        self.notation = Notation(diagram)
+        self.notation = Notation(diagram, diagram.space)
         hints = _hints(diagram)
         self.texts, nodes = {}, {}
         for name, block in diagram.blocks.items():

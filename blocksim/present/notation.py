@@ -2,7 +2,8 @@
 
 Symbols are matplotlib mathtext (the part between `$...$`). A wire is named after the signal
 its source computes, derived from the block types the way the lecture writes them: the
-planner gives mu_d, mu_d_dot (task space) or q_d, q_d_dot (joint space), FK gives mu, the
+planner gives mu_d, mu_d_dot (task space: its signals reach J^-1, or meet FK's mu, through
+Sums, Gains and Functions) or q_d, q_d_dot (joint space), FK gives mu, the
 robot q, J^-1(q) gives qdot; a Sum of "+-" of x_d and x gives x_tilde, a Gain K of x gives
 K x, an Integrator of x gives the integral of x. A block's YAML `label:` names its output:
 a text for a block with one output, or a mapping of output port to text; `box:` in that
@@ -43,12 +44,15 @@ def _plain_length(math: str) -> int:
 class Notation:
     """Box texts and signal symbols of one built diagram."""
 
-    def __init__(self, diagram):
+    def __init__(self, diagram, space=None):
+        """`space`: each planner's space as the flattened diagram's Notation found it, for a
+        picture that shows its subsystems as boxes (the drawing and the plots then agree)."""
         self.diagram = diagram
         self.feeds = {(w.target, w.target_port): w for w in diagram.wires}
         self.hints = {name: self._hint(name) for name in diagram.blocks}
-        self.space = {name: self._space(name) for name, block in diagram.blocks.items()
-                      if "planner" in block.roles}
+        self.space = space if space is not None else {
+            name: self._space(name) for name, block in diagram.blocks.items()
+            if "planner" in block.roles}
         self._cache: dict[tuple[str, str], str] = {}
 
     def _hint(self, name: str) -> dict:
@@ -74,7 +78,8 @@ class Notation:
         return {str(key): str(value) for key, value in raw.items()}
 
     def _space(self, planner: str) -> str:
-        """'task' when the planner's signals reach J^-1, IK or a Sum with an FK input."""
+        """'task' when the planner's signals reach J^-1, IK, or a Sum or a block of one's own
+        (a Function) with an FK input, through blocks that keep the space and Functions."""
         blocks, seen = self.diagram.blocks, set()
         todo = [planner]
         while todo:
@@ -85,8 +90,9 @@ class Notation:
                 target = blocks[wire.target]
                 if target.roles & TASK:
                     return "task"
-                if "keeps_space" in target.roles:
-                    if "sum" in target.roles and any(
+                own = not target.roles and not target.state_size and target.feedthrough
+                if "keeps_space" in target.roles or own:
+                    if ("sum" in target.roles or own) and any(
                             "forward_kinematics" in blocks[w.source].roles
                             for w in self.diagram.wires if w.target == wire.target):
                         return "task"
