@@ -185,3 +185,21 @@ def test_the_method_and_the_command(tmp_path):
     assert run.exit_code == 0, run.output
     assert "eigenvalues of A: -4, -4" in run.output
     assert json.loads(out.read_text())["outputs"] == ["robot.q[0]", "robot.q[1]"]
+
+
+def test_the_task_space_scheme_on_its_moving_path_is_a_frozen_time_linearisation():
+    """qdot = J^-1(q) (mu_d_dot + Gamma (mu_d - k(q))): d/dq gives
+    A = -Gamma I - J^-1 [dJ/dq_1 qdot, dJ/dq_2 qdot], -Gamma only where the arm is at rest."""
+    diagram = blocksim.load(LECTURE / "task_space_control.yaml")
+    result = linearize(diagram, 2.0)
+    arm, q = diagram.robots["arm"], result.x
+    qdot = _qdot_at(diagram, 2.0)
+    h = 1e-6
+    dJ = [(arm.jacobian(q + h * e) - arm.jacobian(q - h * e)) / (2 * h) for e in np.eye(2)]
+    A = -5.0 * np.eye(2) - np.linalg.solve(arm.jacobian(q), np.column_stack([d @ qdot for d in dJ]))
+    np.testing.assert_allclose(result.A, A, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(result.eigenvalues.real, [-5.1691979, -4.62261245], atol=1e-6)
+
+
+def _qdot_at(diagram, t):
+    return diagram.run(t_final=t, solver="dop853", rtol=1e-12, atol=1e-12)["jinv.qdot"][-1]
