@@ -106,10 +106,7 @@ def _sampled(diagram, t: float, given, read) -> Linearization:
     x, states = sampled.state_at(diagram, t)
     n, parts = x.shape[-1], [(s.name, hits.sizes[s.name]) for s in hits.discrete]
     z = np.concatenate([x, *(np.reshape(states[name], (-1,)) for name, _ in parts)])
-    values = list(hits.start().values)
-    nominal = sampled._continuous(diagram, t, x[None],
-                                  sampled._hit(diagram, sampled._all_rates(diagram), t, x[None],
-                                               states, values, {})[1], {})
+    nominal = sampled.after_hit(diagram, t, x[None], states, {})
     scale = np.concatenate([np.abs(z), *(np.abs(np.broadcast_to(nominal[s.slot], (1,) + s.shape))
                                          .ravel() for s in given)])
     steps = STEP * np.maximum(1.0, scale)

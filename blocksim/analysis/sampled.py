@@ -55,20 +55,22 @@ def state_at(diagram, t: float):
     return _flow(diagram, 0.0, t, x, dict(memory.states), list(memory.values), {})[:2]
 
 
+def after_hit(diagram, t: float, x, states, perturb) -> list:
+    """Every signal at the hit of every rate at t, after it, from x and the discrete states
+    just before it; `perturb` {slot: (P, *shape)} added where each signal is made."""
+    values = list(diagram.plan.hits.start().values)
+    every = tuple(range(len(diagram.plan.hits.rates)))
+    _, held = _hit(diagram, every, t, x, dict(states), values, perturb)
+    return _continuous(diagram, t, x, held, perturb)
+
+
 def map_and_read(diagram, t: float, x, states, perturb, read):
     """For points (P, ...): z just before the next hit at t + H, and the signals `read` at t,
     after its hit; `perturb` {slot: (P, *shape)} added where each signal is made."""
-    values = list(diagram.plan.hits.start().values)
-    after, held = _hit(diagram, _all_rates(diagram), t, x, dict(states), values, perturb)
-    scratch = _continuous(diagram, t, x, held, perturb)
-    outputs = [scratch[s.slot] for s in read]
-    H = period(diagram)
-    x_next, states_next, _ = _flow(diagram, t, t + H, x, dict(states), values, perturb)
-    return x_next, states_next, outputs
-
-
-def _all_rates(diagram) -> tuple[int, ...]:
-    return tuple(range(len(diagram.plan.hits.rates)))
+    values = after_hit(diagram, t, x, states, perturb)
+    x_next, states_next, _ = _flow(diagram, t, t + period(diagram), x, dict(states),
+                                   list(diagram.plan.hits.start().values), perturb)
+    return x_next, states_next, [values[s.slot] for s in read]
 
 
 def _hits_between(diagram, t0: float, t1: float):
@@ -148,4 +150,4 @@ def _move(diagram, t0: float, t1: float, x, held: list, perturb):
     return end.reshape(shape)
 
 
-__all__ = ["check_hit", "map_and_read", "period", "state_at"]
+__all__ = ["after_hit", "check_hit", "map_and_read", "period", "state_at"]
