@@ -133,18 +133,21 @@ def test_a_state_that_overflows_stops_the_run_naming_block_and_time(write_diagra
                                        "--no-plots"])
     assert result.exit_code == 1
     message = result.stderr.splitlines()[0]
-    prefix = "error: block 'x' (Integrator): its state became non-finite at t = "
-    assert message.startswith(prefix)
-    t_fail = float(message[len(prefix):].split(" ")[0])
-    # RK4 on x' = 1000 x with h = 1 ms multiplies x by R = 1 + 1 + 1/2 + 1/6 + 1/24 each step;
-    # R^k passes the largest float at k = 712, and the stage sums a few steps before that
+    # RK4 on x' = 1000 x with h = 1 ms multiplies x by R = 1 + 1 + 1/2 + 1/6 + 1/24 each step:
+    # the run stops as the state passes 1e6 times its scale, R^14 (blocksim.simulation.divergence),
+    # long before R^k passes the largest float (k = 712)
     growth = 1 + 1 + 1 / 2 + 1 / 6 + 1 / 24
-    assert 0.700 < t_fail <= np.ceil(np.log(np.finfo(float).max) / np.log(growth)) * 1e-3
+    k = int(np.ceil(6 * np.log(10) / np.log(growth)))
+    assert message == (f"error: block 'x' (Integrator): its state x.out diverges (|x.out| = "
+                       f"{growth ** k:.3g}, over 1e6 times its scale 1, at least doubling at each "
+                       f"of the last 3 steps) at t = {k * 1e-3:g} s; the solver's step is too long "
+                       "for this loop: give a smaller dt (--dt), or a stiff solver (solver: bdf or "
+                       "radau)")
     data = np.load(out / "traces.npz")
-    assert data["t"][-1] == pytest.approx(t_fail - 1e-3)
+    assert data["t"][-1] == pytest.approx(k * 1e-3)
     np.testing.assert_allclose(data["x.out"], growth ** np.arange(len(data["t"])), rtol=1e-12)
     info = json.loads((out / "run.json").read_text())
-    assert info["status"] == "failed" and "non-finite" in info["error"]
+    assert info["status"] == "failed" and "diverges" in info["error"]
 
 
 def test_a_block_that_makes_a_non_finite_signal_is_named(write_diagram, tmp_path):

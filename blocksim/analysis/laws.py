@@ -30,6 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+INVERSE_DYNAMICS = {"inertia", "bias", "gravity", "friction"}  # the terms of the whole model
+
 
 @dataclass(frozen=True)
 class Law:
@@ -169,7 +171,7 @@ def _dynamic(blocks, feeds, consumers, name, desired, actual) -> list[Law]:
                            and "gain" in blocks[source].roles
                            and _source(feeds, source, "in") == (robot, "qdot")), None)
             gravity = next((source for (source, port), sign in inputs.items() if sign == "+"
-                            and "gravity" in blocks[source].roles
+                            and _terms(blocks[source]) == {"gravity"}
                             and _source(feeds, source, "q") == (robot, "q")
                             and _same_arm(blocks[source].robot, arm)), None)
             if (damper and gravity and len(inputs) == 3 and inputs.get((kp, "out")) == "+"
@@ -178,6 +180,12 @@ def _dynamic(blocks, feeds, consumers, name, desired, actual) -> list[Law]:
                 laws.append(Law(f"{name}.out", gain.gain, kp, "joint", 0, blocks[damper].gain,
                                 damper))
     return laws
+
+
+def _terms(block) -> set:
+    """The terms of tau = M(q) qddot + C(q, qdot) qdot + g(q) + friction a block computes
+    (its `parts`: InverseDynamics all, Gravity g alone; blocksim.library.dynamics)."""
+    return set(getattr(block, "parts", ()))
 
 
 def _rate(blocks, feeds, consumers, planner, robot, inputs):
@@ -199,7 +207,7 @@ def _inverts(blocks, feeds, consumers, command, robot, arm, drives) -> bool:
     whose tau drives the robot."""
     for wire in consumers(command):
         model = blocks[wire.target]
-        if ("inverse_dynamics" in model.roles and wire.target_port == "qddot"
+        if (_terms(model) == INVERSE_DYNAMICS and wire.target_port == "qddot"
                 and wire.target in drives and _same_arm(model.robot, arm)
                 and _source(feeds, wire.target, "q") == (robot, "q")
                 and _source(feeds, wire.target, "qdot") == (robot, "qdot")):

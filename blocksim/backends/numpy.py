@@ -55,7 +55,8 @@ def run(diagram, settings, traces: Traces, progress=None) -> Result:
             if k < last:  # the last sample comes after the last evaluation
                 for slot, column in taken.items():
                     column.append(values[slot])
-            watch.check(k, t, x)
+            if fixed:  # an adaptive solver's growth is the solution's: it says so itself
+                watch.check(k, t, x)
         if progress is not None:
             progress(k, last)
 

@@ -128,7 +128,6 @@ class InverseDynamics(_Memoryless):
     It includes the model's friction, so that it inverts RobotDynamics exactly.
     """
 
-    roles = frozenset({"inverse_dynamics"})  # computed torque's law (blocksim.analysis.laws)
     symbols = {"tau": "\\tau"}
     input_names = ("q", "qdot", "qddot")
     parts = ("inertia", "bias", "gravity", "friction")
@@ -147,7 +146,6 @@ class Gravity(_Memoryless):
     Ports: q -> tau.
     """
 
-    roles = frozenset({"gravity"})  # PD + gravity's law (blocksim.analysis.laws)
     symbols = {"tau": "g"}
     input_names = ("q",)
     parts = ("gravity",)

@@ -12,9 +12,11 @@ to each block's state's own scale, never an absolute number:
 
 Both must hold, so a state that is large by its nature (an integrator of a ramp over a long
 run) or that grows as physics says it does (an unstable plant at an accurate dt, growing
-e^(lambda dt) < 2 per step) never trips it. Each engine checks the samples it keeps: the
-numpy engine its states (`Watch`), the fused one its logged signals (`SignalWatch`); a trip
-there hands the run to the numpy engine, which names the state.
+e^(lambda dt) < 2 per step) never trips it. Fixed-step solvers only: an adaptive one
+controls its error, so a state growing there is the solution's, and the solver says so when
+it overflows. Each engine checks the samples it keeps: the numpy engine its states (`Watch`),
+the fused one its logged signals (`SignalWatch`); a trip there hands the run to the numpy
+engine, which names the state.
 """
 
 from __future__ import annotations
