@@ -19,6 +19,7 @@ from .. import solvers
 from ..errors import Interrupted, SimulationError
 from ..framework.events import Crossings
 from ..framework.plan import joined
+from ..simulation.divergence import Watch
 from ..simulation.result import Result
 from ..simulation.traces import Traces
 
@@ -44,6 +45,7 @@ def run(diagram, settings, traces: Traces, progress=None) -> Result:
     taken = ({s.slot: [] for s in traces.signals if s.slot in plan.path_slots}
              if plan.batch and fixed else {})
     holding = plan.hits.width > 0
+    watch = Watch(plan)
 
     def observe(k, t, x):
         if k % every == 0:
@@ -54,6 +56,8 @@ def run(diagram, settings, traces: Traces, progress=None) -> Result:
             if k < last:  # the last sample comes after the last evaluation
                 for slot, column in taken.items():
                     column.append(values[slot])
+            if fixed:  # an adaptive solver's growth is the solution's: it says so itself
+                watch.check(k, t, x)
         if progress is not None:
             progress(k, last)
 
