@@ -43,6 +43,8 @@ class Crossings:
         self.directions = np.array([DIRECTION[e.direction] for _, e in events], dtype=np.int8)
         self.terminal = np.array([e.terminal for _, e in events], dtype=bool)
         self.names = [(s.name, e.kind) for s, e in events]
+        self.every = [len(chosen) == count for chosen, count in self.chosen]  # none left out
+        self.shape = plan.batch + (len(events),)
         self.records: list[dict] = []
         self.count = 0
         self.last = np.full(plan.batch + (len(events),), -np.inf)  # each one's last firing
@@ -67,10 +69,12 @@ class Crossings:
     def g(self, t, x) -> np.ndarray:
         """The event functions at (t, x), (*batch, m)."""
         values = self._values(t, x)
-        parts = [np.asarray(self._call(guard, step, t, x, values), dtype=float)[..., chosen]
-                 for guard, step, (chosen, _) in zip(self.guards, self.steps, self.chosen)]
+        parts = [self._call(guard, step, t, x, values) for guard, step in zip(self.guards,
+                                                                          self.steps)]
+        parts = [part if every else part[..., chosen]
+                 for part, (chosen, count), every in zip(parts, self.chosen, self.every)]
         g = parts[0] if len(parts) == 1 else joined(parts)
-        return np.broadcast_to(g, self.plan.batch + (len(self.directions),))
+        return g if np.shape(g) == self.shape else np.broadcast_to(g, self.shape)
 
     def start(self, t: float, x):
         """The state at the start (rule 15's `start`) and the side of each event function."""
@@ -80,12 +84,12 @@ class Crossings:
             if step.state is not None:
                 x[..., step.state] = self._call(begin, step, t, x, values)
         g = self.g(t, x)
-        return x, np.where(g > 0, 1, -1).astype(np.int8)
+        return x, np.where(g > 0, 1.0, -1.0)
 
     def fire(self, t, x, fired, side):
         """The state after the events `fired` (*batch, m) at t (a float, or one per variant),
         their functions now on `side`; Stopped when a terminal one fired."""
-        crossing = np.where(fired, side, 0).astype(np.int8)
+        crossing = np.where(fired, side, 0).astype(np.int8)  # +1 rising, -1 falling, 0
         close = fired & (np.asarray(t)[..., None] - self.last <= self.tol)
         if close.any():  # it fires again before the solver can tell the two apart
             raise zeno(f"its events come closer than event_tol = {self.tol:g} s",

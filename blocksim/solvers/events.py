@@ -7,10 +7,12 @@ functions now on `sides` (which may raise Stopped); `tol`, the time to which a c
 against `ref`, the side each function was last seen on (a zero keeps the side it had), so an
 event function that rests on zero, as a clamped state does, fires once.
 
-`locate` brackets the first crossing of a step by bisection of the step's fraction theta,
-asking `state_at(theta)` for the state there (a fixed-step solver re-integrates from the
-step's start, an adaptive one reads its dense output), then takes the root of the first
-crossing function's line through the bracket's ends. Every variant of a batch has its own
+`locate` brackets the first crossing of a step in the step's fraction theta, asking
+`state_at(theta)` for the state there (a fixed-step solver re-integrates from the step's
+start, an adaptive one reads its dense output): the Illinois method on the first crossing
+function (a secant whose stalled end is halved, so the bracket closes in on both sides, and
+a bisection where it still stalls), to within tol; then the root of that function's line
+through the bracket's ends. Every variant of a batch has its own
 theta: arrays of the batch's shape. There a function that fired is on its new side by
 definition, whatever the sign of its value (a rounding away from zero): the sides it gives
 are the bracket's crossed end's.
@@ -26,6 +28,7 @@ from ..errors import SimulationError
 
 RISING, FALLING, EITHER = 1, -1, 0
 MAX_PER_STEP = 1000  # events at one instant (or in one step) past which a run is Zeno
+MAX_ITERATIONS = 200  # of the search for one crossing (bisection alone needs 60 for 1e-18)
 
 
 class Stopped(Exception):
@@ -38,13 +41,16 @@ class Stopped(Exception):
 
 def sides(g, ref):
     """The side (+1, -1) of each event function; a zero keeps the side `ref` it had."""
-    return np.where(g > 0, 1, np.where(g < 0, -1, ref)).astype(np.int8)
+    side = np.sign(g)
+    return side if side.all() else np.where(side == 0, ref, side)
 
 
 def crossed(ref, g, directions):
     """(fired, sides): where g has crossed from `ref` in its function's direction."""
     side = sides(g, ref)
     turned = side != ref
+    if not turned.any():  # most steps: nothing crossed
+        return turned, side
     return turned & ((directions == EITHER) | ((side > ref) == (directions > 0))), side
 
 
@@ -55,16 +61,29 @@ def locate(state_at, g_at, times, h, x_end, g_end, g_start, ref, directions, tol
     hit = crossed(ref, g_end, directions)[0].any(axis=-1)
     lo, hi = np.zeros(np.shape(hit)), np.ones(np.shape(hit))
     g_lo, g_hi = g_start, g_end
-    span = np.abs(np.broadcast_to(h, np.shape(hit)))
-    steps = max(0, math.ceil(math.log2(max(float(np.max(np.where(hit, span, 0.0))), tol) / tol)))
-    for _ in range(steps):
-        mid = np.where(hit, (lo + hi) / 2, 1.0)
+    width = tol / np.maximum(np.abs(np.broadcast_to(h, np.shape(hit))), tol)  # tol as a share
+    stale = np.zeros((2,) + np.shape(hit), dtype=int)  # steps each end has stood still
+    for _ in range(MAX_ITERATIONS):
+        active = hit & (hi - lo > width)
+        if not active.any():
+            break
+        # Illinois: the secant of the first crossing function, its value at an end that
+        # stood still twice halved, so both ends close in; a bisection where it stalls
+        first = np.argmax(crossed(ref, g_hi, directions)[0], axis=-1)[..., None]
+        low, high = (np.take_along_axis(v, first, axis=-1)[..., 0] for v in (g_lo, g_hi))
+        low, high = low / 2.0 ** (stale[0] > 1), high / 2.0 ** (stale[1] > 1)
+        with np.errstate(all="ignore"):
+            secant = lo + (hi - lo) * low / (low - high)
+        inner = (secant > lo + width / 2) & (secant < hi - width / 2) & (np.maximum(*stale) < 4)
+        mid = np.where(active, np.where(inner, secant, (lo + hi) / 2), 1.0)
         g_mid = g_at(times(mid), state_at(mid))
-        inside = crossed(ref, g_mid, directions)[0].any(axis=-1) & hit
-        outside = hit & ~inside
+        inside = crossed(ref, g_mid, directions)[0].any(axis=-1) & active
+        outside = active & ~inside
         hi, lo = np.where(inside, mid, hi), np.where(outside, mid, lo)
         g_hi = np.where(inside[..., None], g_mid, g_hi)
         g_lo = np.where(outside[..., None], g_mid, g_lo)
+        stale = np.stack([np.where(inside, stale[0] + 1, np.where(outside, 0, stale[0])),
+                          np.where(outside, stale[1] + 1, np.where(inside, 0, stale[1]))])
     fired, side = crossed(ref, g_hi, directions)
     first = np.argmax(fired, axis=-1)[..., None]
     low, high = (np.take_along_axis(v, first, axis=-1)[..., 0] for v in (g_lo, g_hi))
