@@ -264,7 +264,11 @@ def blocks(type_name):
 
 
 @main.command()
-@click.argument("diagram")
+@click.argument("diagram", required=False)
+@click.option("--new", "new", metavar="FILE.yaml", help="start a new diagram file: empty, or "
+              "the lecture's scheme --template NAME")
+@click.option("--template", metavar="NAME", help="with --new: the lecture's scheme to start "
+              "from (task_space_control, joint_space_control, ...)")
 @click.option("--port", type=click.IntRange(0, 65535), default=8765, show_default=True,
               help="the port to listen on (0: a free one)")
 @click.option("--host", default="127.0.0.1", show_default=True,
@@ -272,11 +276,20 @@ def blocks(type_name):
 @click.option("--no-browser", is_flag=True, help="print the URL, do not open a browser")
 @click.option("--max-seconds", type=click.FloatRange(min=0, min_open=True), default=30.0,
               show_default=True, help="wall time after which a run is stopped")
-def serve(diagram, port, host, no_browser, max_seconds):
-    """Open DIAGRAM in the browser: its drawing, a slider on each parameter, the report's
-    plots redrawn after every change, and the YAML in an editor checked as you type. Needs
-    blocksim[serve]; the URL carries a token, and only DIAGRAM's folder is read or written."""
+def serve(diagram, new, template, port, host, no_browser, max_seconds):
+    """Open DIAGRAM in the browser, an editor: draw blocks and wires on its drawing, a slider
+    on each parameter, the report's plots redrawn after every change, and the YAML in an
+    editor checked as you type. Needs blocksim[serve]; the URL carries a token, and only
+    DIAGRAM's folder is read or written."""
+    from .serve import new_diagram
     from .serve import serve as start
+    if (diagram is None) == (new is None):
+        raise DiagramError("give a DIAGRAM to open, or --new FILE.yaml to start one",
+                           hint="e.g. blocksim serve --new arm.yaml --template task_space_control")
+    if template is not None and new is None:
+        raise DiagramError("--template goes with --new FILE.yaml")
+    if new is not None:
+        diagram = str(new_diagram(new, template))
 
     def echo(url):
         click.echo(f"blocksim serve: {Path(diagram).name} at {url}  (Ctrl-C stops)")

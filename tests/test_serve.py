@@ -309,7 +309,7 @@ def test_a_bug_of_blocksims_is_one_message_as_the_cli_gives_it(tmp_path, monkeyp
 
     def broken(text, file):
         raise RuntimeError("boom")
-    monkeypatch.setattr(sessions, "check", broken)
+    monkeypatch.setattr(sessions, "examine", broken)
     path, sent = served_copy(tmp_path, TASK), []
     worker = sessions.Worker()
     try:

@@ -122,8 +122,8 @@ class Notation:
         return f"${self.signal(wire.source, wire.source_port)}$"
 
     def _input(self, block: str, port: str) -> str:
-        wire = self.feeds[(block, port)]
-        return self.signal(wire.source, wire.source_port)
+        wire = self.feeds.get((block, port))  # None in a diagram still being drawn
+        return "?" if wire is None else self.signal(wire.source, wire.source_port)
 
     def _derive(self, name: str, port: str) -> str:
         if port in self.hints[name]:

@@ -11,9 +11,47 @@ import threading
 import webbrowser
 from pathlib import Path
 
-from ..errors import DiagramError
+from ..atomic import write_text
+from ..errors import DiagramError, suggest
 
 MAX_SECONDS = 30.0  # of one run; the page says so when a run is stopped there
+TEMPLATES = Path(__file__).resolve().parents[2] / "diagrams" / "lecture38"  # --template NAME
+EMPTY = """title: {title}
+
+parameters:
+
+simulation: {{t_final: 10.0, dt: 0.001, solver: rk4}}
+
+blocks:
+
+wires:
+"""
+
+
+def templates() -> list[str]:
+    """The names --template takes: the lecture's schemes shipped with blocksim."""
+    return sorted(path.stem for path in TEMPLATES.glob("*.yaml"))
+
+
+def new_diagram(path, template: str | None = None) -> Path:
+    """Write a new diagram file at `path`: empty, or the lecture's scheme `template`."""
+    path = Path(path)
+    if path.exists():
+        raise DiagramError("the file exists already", file=str(path),
+                           hint=f"open it with blocksim serve {path.name}, or give --new another name")
+    if path.suffix not in (".yaml", ".yml"):
+        raise DiagramError("a diagram file ends in .yaml", file=str(path))
+    if template is None:
+        text = EMPTY.format(title=path.stem.replace("_", " "))
+    elif template in templates():
+        text = (TEMPLATES / f"{template}.yaml").read_text(encoding="utf-8")
+    else:
+        raise DiagramError(f"no template '{template}'", hint=suggest(template, templates())
+                           or f"templates: {', '.join(templates()) or '(none installed)'}")
+    if not path.parent.is_dir():
+        raise DiagramError("no such folder", file=str(path.parent))
+    write_text(path, text)
+    return path
 
 
 def serve(path, host: str = "127.0.0.1", port: int = 8765, open_browser: bool = True,
@@ -57,4 +95,4 @@ def serve(path, host: str = "127.0.0.1", port: int = 8765, open_browser: bool = 
         explorer.worker.stop()
 
 
-__all__ = ["serve"]
+__all__ = ["new_diagram", "serve", "templates"]

@@ -20,10 +20,12 @@ from starlette.responses import JSONResponse, PlainTextResponse, Response
 from starlette.routing import Route, WebSocketRoute
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
+from .edits import GESTURES
 from .folder import Folder, OutsideFolder
 from .session import SETTINGS, Session, Worker
 
 STATIC = {"explorer.js": "text/javascript", "explorer.css": "text/css",
+          "editor.js": "text/javascript", "editor.css": "text/css",
           "plotly.min.js": "text/javascript"}
 LOOPBACK = ("127.0.0.1", "localhost", "[::1]")
 POLICY = ("default-src 'none'; script-src 'self'; style-src 'self' 'unsafe-inline'; "
@@ -77,11 +79,13 @@ class Explorer:
         self.sessions: dict[str, Session] = {}
         self.port = None
         self._plotly = None
+        self._palette = None
 
     def app(self, host: str) -> Guard:
         routes = [Route("/", self.page), Route("/static/{name}", self.static),
                   Route("/export", self.export), Route("/file", self.file),
-                  Route("/status", self.status), WebSocketRoute("/ws", self.socket)]
+                  Route("/status", self.status), Route("/palette", self.palette),
+                  WebSocketRoute("/ws", self.socket)]
         loopback = host in LOOPBACK or host == "::1"
         hosts = (lambda: {f"{name}:{self.port}" for name in LOOPBACK}) if loopback else None
         return Guard(Starlette(routes=routes), self.token, hosts)
@@ -108,6 +112,13 @@ class Explorer:
             body = (files(__package__) / "static" / name).read_text(encoding="utf-8")
         return Response(body, media_type=STATIC[name], headers={
             "Cache-Control": "private, max-age=3600", "X-Content-Type-Options": "nosniff"})
+
+    async def palette(self, request):
+        """Every block type for the editor's palette (drawn on the worker, once)."""
+        if self._palette is None:
+            from .palette import entries
+            self._palette = await asyncio.wrap_future(self.worker.call(entries))
+        return JSONResponse(self._palette, headers={"Cache-Control": "private, max-age=3600"})
 
     async def status(self, request):
         return JSONResponse({**self.worker.status(), "sessions": len(self.sessions)})
@@ -191,6 +202,15 @@ def _fields(message: dict):
         return {"seq": seq, "text": message["text"]}
     if kind == "save":
         return {"seq": seq, "save": seq}
+    if kind == "gesture":
+        op, args = message.get("op"), message.get("args", {})
+        if op not in GESTURES or not isinstance(args, dict) or len(args) > 10 or any(
+                not isinstance(k, str) or len(k) > 100 or len(str(v)) > MAX_VALUE
+                or not isinstance(v, (str, int, float, list, type(None))) for k, v in args.items()):
+            return f"a gesture is one of {', '.join(GESTURES)} with its arguments"
+        if isinstance(args.get("cell"), list):
+            args = {**args, "cell": tuple(args["cell"])}
+        return {"seq": seq, "gesture": (op, args)}
     if kind == "set":
         values, settings = message.get("values", {}), message.get("settings", {})
         if not (isinstance(values, dict) and isinstance(settings, dict)):
@@ -204,4 +224,4 @@ def _fields(message: dict):
             return f"settings are {', '.join(SETTINGS)}"
         return {"seq": seq, "values": {k: str(v) for k, v in values.items()},
                 "settings": {k: str(v) for k, v in settings.items()}}
-    return f"unknown message type {kind!r}: set, edit or save"
+    return f"unknown message type {kind!r}: set, edit, gesture or save"

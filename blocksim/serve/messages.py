@@ -17,6 +17,7 @@ import numpy as np
 from ..errors import DiagramError, DiagramErrors
 from ..present.figures import plots, stride
 from ..solvers import SOLVERS
+from .edits import param_texts
 
 MAX_POINTS = 1000  # samples per trace on the page (about its width in pixels); export gives all
 DIGITS = 6
@@ -47,7 +48,7 @@ def parameters(spec, diagram) -> list[dict]:
     an expression is shown with its value."""
     rows = []
     for name, raw in spec.parameters.items():
-        value = diagram.parameters.get(name)
+        value = diagram.parameters.get(name) if diagram is not None else None
         shown = np.asarray(value).tolist() if value is not None else None
         row = {"name": name, "value": shown, "text": str(raw), "line": spec.parameters.line_of(name)}
         if isinstance(raw, (int, float)) and not isinstance(raw, bool) and math.isfinite(raw):
@@ -61,24 +62,40 @@ def parameters(spec, diagram) -> list[dict]:
 
 
 def blocks(spec, diagram) -> dict:
-    """Each block as the page shows it when clicked: type, equation, line, parameters."""
-    shown = {}
+    """Each block as the page shows it when clicked: type, equation, line, parameters (the
+    text of each, as the file writes it)."""
+    shown, written = {}, param_texts(spec.text or "")
     for name, block in spec.blocks.items():
-        built = diagram.blocks.get(name)
+        built = diagram.blocks.get(name) if diagram is not None else None
+        texts = written.get(name, {})
         shown[name] = {"type": block.type, "line": block.line,
                        "equation": getattr(built, "equation", "") or "",
-                       "params": {key: str(value) for key, value in block.params.items()}}
+                       "params": {key: texts.get(key, str(value))
+                                  for key, value in block.params.items()}}
     return shown
 
 
-def diagram_message(spec, diagram, svg: str, text: str, client: str, seq: int) -> dict:
+def diagram_message(spec, diagram, svg: str, geometry: dict, text: str, client: str,
+                    seq: int) -> dict:
     settings = diagram.settings
     return {"type": "diagram", "seq": seq, "client": client, "file": Path(spec.file).name,
             "title": diagram.title or Path(spec.file).stem, "description": diagram.description,
-            "text": text, "svg": svg, "parameters": parameters(spec, diagram),
-            "blocks": blocks(spec, diagram),
+            "text": text, "svg": svg, "geometry": geometry, "draft": False, "unwired": [],
+            "parameters": parameters(spec, diagram), "blocks": blocks(spec, diagram),
             "settings": {"t_final": settings.t_final, "dt": settings.dt,
                          "solver": settings.solver}, "solvers": list(SOLVERS)}
+
+
+def draft_message(examined, svg: str, geometry: dict, client: str, seq: int) -> dict:
+    """A diagram still being drawn: drawn, with the inputs it has still to wire (not run)."""
+    spec = examined.spec
+    return {"type": "diagram", "seq": seq, "client": client, "file": Path(spec.file).name,
+            "title": spec.title or Path(spec.file).stem, "description": spec.description,
+            "text": examined.text, "svg": svg, "geometry": geometry, "draft": True,
+            "unwired": [{"line": e.line, "message": str(e), "block": e.block}
+                        for e in examined.unwired],
+            "parameters": parameters(spec, None), "blocks": blocks(spec, None),
+            "settings": {}, "solvers": list(SOLVERS)}
 
 
 def errors_message(error: DiagramError, seq: int) -> dict:

@@ -21,13 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DiagramError, SimulationError
-from ..files import spec as spec_module
+from ..errors import DiagramError, DiagramErrors, SimulationError
 from ..files.batch import single_run
 from ..files.parts import number
-from ..present.draw import svg
 from ..present.report import write_report
-from .messages import diagram_message, errors_message, result_message
+from .draft import drawing, examine
+from .edits import GESTURES, Refused, arguments, free_name
+from .messages import diagram_message, draft_message, errors_message, result_message
 
 MAX_STEPS = 2_000_000  # of one run in the explorer; longer ones belong to `blocksim run`
 SETTINGS = ("t_final", "dt", "solver")
@@ -85,16 +85,6 @@ class Worker:
             task()
 
 
-def check(text: str, file: str):
-    """The spec and diagram of a diagram file's text, as `blocksim validate` checks it."""
-    if len(text.encode("utf-8")) > spec_module.MAX_BYTES:
-        raise DiagramError(f"the file is larger than {spec_module.MAX_BYTES} bytes", file=file,
-                           hint="a diagram holds parameters, blocks and wires, not data sets")
-    spec = spec_module.from_data(spec_module.parse_yaml(text, file), file, text,
-                                 chain=(Path(file).resolve(),))
-    return spec, single_run(spec, {})
-
-
 def _settings(given: dict, file: str) -> dict:
     """t_final, dt and solver as typed on the page ("" for the file's own)."""
     settings = {}
@@ -137,6 +127,10 @@ class Session:
         self._wanted = {"seq": 0, "text": folder.diagram.read_text(encoding="utf-8"),
                         "values": {}, "settings": {}}
         self._save_asked = self._save_done = -1  # the seqs of save requests: the loop's, ours
+        self._gestures = deque()  # (seq, op, args) of the page's gestures not yet made
+        self._lock = threading.Lock()  # _wanted is replaced by the loop and by gestures
+        self._examined = None  # the Examined of the last text checked
+        self._drawn = None     # (text, svg, geometry) of the last text drawn
         self._checked = None   # the last text checked
         self._good = None      # (text, spec, diagram) of the last valid text
         self._ran = None       # the request of the last run
@@ -149,7 +143,10 @@ class Session:
         """A request from the page: text, values or settings, a save (its seq); `seq`."""
         if "save" in request:
             self._save_asked = request.pop("save")
-        self._wanted = {**self._wanted, **request}
+        if "gesture" in request:
+            self._gestures.append((request["seq"], *request.pop("gesture")))
+        with self._lock:
+            self._wanted = {**self._wanted, **request}
         self.worker.schedule(self.refresh)
 
     def close(self) -> None:
@@ -169,19 +166,28 @@ class Session:
     def _catch_up(self) -> None:
         if self._closed:
             return
+        while self._gestures:
+            self._gesture(*self._gestures.popleft())
         wanted, save = self._wanted, self._save_asked
         seq = wanted["seq"]
         if wanted["text"] != self._checked:
             self._checked = wanted["text"]
+            examined = self._examine(wanted["text"])
+            spec, diagram = examined.spec, examined.diagram
             try:
-                spec, diagram = check(wanted["text"], self.file)
-            except DiagramError as error:
+                drawn = self._draw(examined) if diagram is not None or examined.draft else None
+            except DiagramError as error:  # a layout: hint that cannot be drawn
+                examined, diagram, drawn = examined, None, None
                 self.send(errors_message(error, seq))
-            else:
+            if drawn is None:
+                if not examined.draft and examined.errors:
+                    self.send(errors_message(DiagramErrors(examined.errors), seq))
+            elif diagram is not None:
                 self._good = (wanted["text"], spec, diagram)
                 self._named |= set(spec.parameters)
-                self.send(diagram_message(spec, diagram, svg(diagram), wanted["text"],
-                                          self.client, seq))
+                self.send(diagram_message(spec, diagram, *drawn, wanted["text"], self.client, seq))
+            else:
+                self.send(draft_message(examined, *drawn, self.client, seq))
         if save > self._save_done:
             self._save_done = save
             self._save(wanted["text"], save)
@@ -195,6 +201,51 @@ class Session:
               and wanted["text"] == self._good[0]):  # nothing new: the same result again
             self._shown = {**self._shown, "seq": seq}
             self.send(self._shown)
+
+    def _examine(self, text: str):
+        if self._examined is None or self._examined.text != text:
+            self._examined = examine(text, self.file)
+        return self._examined
+
+    def _draw(self, examined) -> tuple[str, dict]:
+        """The drawing of a complete or draft text and its geometry, drawn once a text."""
+        if self._drawn is None or self._drawn[0] != examined.text:
+            self._drawn = (examined.text, *drawing(examined))
+        return self._drawn[1:]
+
+    def _gesture(self, seq: int, op: str, args: dict) -> None:
+        """Make the gesture `op` on the newest text, or refuse it: when it cannot be made, or
+        brings an error (other than an input to wire) the text did not have."""
+        text = self._wanted["text"]
+        if op == "add_block" and not args.get("name"):
+            args = {**args, "name": free_name(text, str(args.get("type_name", "")))}
+        try:
+            new = GESTURES[op](text, **args)
+        except Refused as why:
+            self.send({"type": "refused", "seq": seq, "op": op,
+                       "errors": [{"line": None, "message": str(why), "block": None}]})
+            return
+        except TypeError:
+            self.send({"type": "refused", "seq": seq, "op": op, "errors": [{
+                "line": None, "message": f"{op} takes {arguments(op)}",
+                "block": None}]})
+            return
+        before, after = self._examine(text), examine(new, self.file)
+        brought = after.brings(before)
+        if not brought and (after.diagram is not None or after.draft):
+            try:
+                self._examined = after
+                self._draw(after)
+            except DiagramError as error:  # a layout: hint the drawing cannot take
+                brought = [error]
+        if brought:
+            self.send({**errors_message(DiagramErrors(brought), seq), "type": "refused", "op": op})
+            return
+        self._examined = after
+        with self._lock:
+            self._wanted = {**self._wanted, "text": new, "seq": max(seq, self._wanted["seq"])}
+        self.send({"type": "edited", "seq": seq, "op": op, "text": new,
+                   "name": args.get("name") or args.get("new")})
 
     def _values(self, values: dict) -> dict:
         """The page's values without those of parameters an edit has taken out of the text."""

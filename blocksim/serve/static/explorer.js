@@ -1,7 +1,8 @@
 // blocksim serve: the live explorer page. Plain ES2020, no framework, no build step, no network
 // beyond this page's own server (relative URLs only). The protocol is fixed by the serve plan:
-// the page sends "set", "edit" and "save"; the server answers "diagram", "errors", "running",
-// "result" and "saved". Server text goes into the page as textContent only; the diagram's SVG
+// the page sends "set", "edit", "gesture" and "save"; the server answers "diagram", "errors",
+// "running", "result", "saved", and "edited" or "refused" to a gesture. The canvas's editing
+// (palette, gestures, undo) is editor.js's, through `hooks`. Server text goes into the page as textContent only; the diagram's SVG
 // (the server drew it) is parsed as XML and imported, never run.
 "use strict";
 
@@ -50,9 +51,10 @@
   };
 
   // ---------------------------------------------------------------- state
+  const hooks = window.blocksimEditor || {};
   const bs = window.blocksim = {
     socket: null, sent: {}, latencies: [], lastDrawn: -1, client: null, diagram: null,
-    ready: false, lastResult: null, setParam: null,
+    ready: false, lastResult: null, setParam: null, send: null, replaceText: null,
   };
   let seq = 0;                 // the client's counter over all messages
   let runSeq = -1;             // the newest set/edit sent: "running…" until it is answered
@@ -196,6 +198,8 @@
       case "running": onRunning(message); break;
       case "result": onResult(message, received); break;
       case "saved": onSaved(message); break;
+      case "edited": onEdited(message); break;
+      case "refused": if (hooks.refused) hooks.refused(message); break;
       default: break;
     }
   }
@@ -300,6 +304,7 @@
     ui.description.hidden = !message.description;
 
     drawDiagram(message.svg || "");
+    if (hooks.drawn) hooks.drawn(ui.diagram.querySelector("svg"), message);
     const dropped = buildParams(Array.isArray(message.parameters) ? message.parameters : []);
     lastDiagramSeq = message.seq;
     showSettings(message.settings || {}, message.solvers);
@@ -318,6 +323,7 @@
     if (selected && !ui.blockInfo.hidden) showBlock(selected, false);
 
     if (dropped && !connectMessage) sendSet();  // the server still has the values of the old text
+    if (message.draft) showDraft(message);
     if (connectMessage) {
       // the server runs the file on connect; after a reconnect, the page tells the new
       // session what it has (its text, its values)
@@ -328,6 +334,35 @@
       if (hasOverrides()) sendSet();
     }
   }
+
+  // a diagram still being drawn: drawn, not run; the inputs it has still to wire listed
+  function showDraft(message) {
+    const unwired = Array.isArray(message.unwired) ? message.unwired : [];
+    setStatus("draft", `draft: ${plural(unwired.length, "input")} to wire`,
+              unwired.map((e) => e.message).join("\n"));
+    ui.errors.replaceChildren(...unwired.map((e) => el("li", {class: "info", text: e.message})));
+  }
+
+  // a gesture made by the server: its text is the editor's, as if typed (not sent back)
+  function onEdited(message) {
+    if (typeof message.text !== "string") return;
+    const before = ui.editor.value;
+    ui.editor.value = message.text;
+    lastEdit = message.text;
+    editorTouched = true;
+    updateGutter();
+    updateModified();
+    if (hooks.edited) hooks.edited(message, before);
+  }
+
+  bs.send = (message) => send(message);
+  bs.replaceText = (text) => {
+    ui.editor.value = text;
+    editorTouched = true;
+    updateGutter();
+    updateModified();
+    sendEdit();
+  };
 
   function updateExport() {
     const ok = bs.client !== null;
@@ -345,7 +380,8 @@
     const root = parsed.documentElement;
     if (!text || !root || root.namespaceURI !== SVG_NS || root.localName !== "svg" ||
         parsed.getElementsByTagName("parsererror").length) {
-      ui.diagram.replaceChildren(el("p", {class: "muted", text: "(no drawing of this diagram)"}));
+      ui.diagram.replaceChildren(hooks.empty ? hooks.empty() :
+        el("p", {class: "muted", text: "(no drawing of this diagram)"}));
       return;
     }
     for (const node of Array.from(root.querySelectorAll("script, foreignObject"))) node.remove();
@@ -404,6 +440,7 @@
   function showBlock(name, toggle) {
     const blocks = (bs.diagram && bs.diagram.blocks) || {};
     const block = Object.prototype.hasOwnProperty.call(blocks, name) ? blocks[name] : null;
+    if (hooks.select) hooks.select(block ? name : null);
     if (toggle && !ui.blockInfo.hidden && ui.blockInfo.dataset.block === name) {
       hideBlock();
       return;
@@ -421,7 +458,9 @@
       parts.push(el("p", {class: "muted"}, "defined on ", jump, " of the file"));
     }
     const entries = Object.entries(info.params || {});
-    if (entries.length) {
+    if (hooks.fields && block) {
+      parts.push(hooks.fields(name, info));
+    } else if (entries.length) {
       const rows = entries.map(([key, value]) => el("tr", null, el("td", {text: key}),
         el("td", {text: typeof value === "string" ? value : JSON.stringify(value)})));
       parts.push(el("table", null, el("tbody", null, ...rows)));
@@ -442,6 +481,7 @@
   }
 
   function hideBlock() {
+    if (hooks.select) hooks.select(null);
     ui.blockInfo.hidden = true;
     ui.blockInfo.replaceChildren();
     delete ui.blockInfo.dataset.block;
