@@ -172,18 +172,22 @@ def test_a_gesture_that_would_make_the_diagram_invalid_is_refused_with_validates
     assert session._wanted["text"] == text  # nothing changed
 
 
-def test_a_draft_with_inputs_still_to_wire_is_accepted_and_drawn(tmp_path):
+def test_a_draft_with_inputs_to_wire_and_parameters_to_set_is_accepted_and_drawn(tmp_path):
     path, sent, worker, session = session_of(tmp_path)
     try:
-        gestures(session, ("add_block", {"name": "g2", "type_name": "Gain", "params": {"gain": "2"},
-                                         "cell": (5, 2)}))
+        gestures(session, ("add_block", {"name": "g2", "type_name": "Gain", "cell": (5, 2)}),
+                 ("add_block", {"name": "p2", "type_name": "TrajectoryPlanner"}))
         session.refresh()
     finally:
         worker.stop()
-    assert sent[0]["type"] == "edited"
+    assert [m["type"] for m in sent[:2]] == ["edited", "edited"]
     drawn = next(m for m in sent if m["type"] == "diagram")
     assert drawn["draft"] is True
-    assert [e["message"] for e in drawn["unwired"]] == [validate_message(tmp_path, path.name, sent[0]["text"])]
+    cli = validate_message(tmp_path, path.name, sent[1]["text"]).splitlines()
+    assert [e["message"] for e in drawn["to_do"]] == [line.removeprefix("error: ") for line in cli]
+    assert len(cli) == 2  # gain and profile to set (g2.in is reported once g2 is made)
     g2 = drawn["geometry"]["blocks"]["g2"]
     assert (g2["column"], g2["row"]) == (5, 2) and [p["port"] for p in g2["ports"]] == ["in", "out"]
+    ports = [p["port"] for p in drawn["geometry"]["blocks"]["p2"]["ports"]]
+    assert sorted(ports) == ["acc", "pos", "vel"]
     assert "g2" in drawn["svg"]

@@ -1,11 +1,12 @@
 """A diagram's text as the editor sees it: complete, a draft, or wrong; and its drawing with
 the geometry the canvas needs to drag blocks and draw wires.
 
-A diagram being drawn has inputs not wired yet: `blocksim validate` says so ("input 'b.in2' is
-not connected"), and nothing else is wrong with it. Such a draft is drawn (the blocks it has,
-the wires it has) but not run or saved. A gesture is refused when it brings an error the
-text did not have, other than an input still to be wired: a second wire into one input, an
-algebraic loop, a shape mismatch, each with validate's message.
+A diagram being drawn has inputs not wired yet and blocks whose parameters are still to set:
+`blocksim validate` says so ("input 'b.in2' is not connected", "block 'fk' (ForwardKinematics)
+needs parameter 'robot'"), and nothing else is wrong with it. Such a draft is drawn (a block
+still to set as a box with the ports its type lists) but not run or saved. A gesture is
+refused when it brings an error the text did not have, other than these two: a second wire
+into one input, an algebraic loop, a shape mismatch, each with validate's message.
 """
 
 from __future__ import annotations
@@ -21,9 +22,12 @@ from ..files.batch import single_run
 from ..files.build import resolve_wires
 from ..files.parts import Collector, evaluate_parameters, make_block, make_robots
 from ..files.spec import SUBSYSTEM
+from ..framework.block import Block, Port
+from ..library import CATALOGUE
+from ..present.catalogue import _names, _ports
 from ..present.draw import Picture, _annotate, _style
 
-UNWIRED = re.compile(r"input '[\w.]+' is not connected")
+TO_DO = re.compile(r"input '[\w.]+' is not connected|block '\w+' \(\w+\) needs parameter '\w+'")
 
 
 def each(error: DiagramError) -> list[DiagramError]:
@@ -33,7 +37,8 @@ def each(error: DiagramError) -> list[DiagramError]:
 @dataclass
 class Examined:
     """What a text is: its spec (None when it is not a diagram file), its diagram when it is
-    complete and valid, validate's errors, and those of them that are inputs still to wire."""
+    complete and valid, validate's errors, and `to_do`: those of them that are inputs still to
+    wire and parameters still to set."""
 
     text: str
     spec: object = None
@@ -41,18 +46,18 @@ class Examined:
     errors: list = field(default_factory=list)
 
     @property
-    def unwired(self) -> list:
-        return [e for e in self.errors if UNWIRED.fullmatch(e.message)]
+    def to_do(self) -> list:
+        return [e for e in self.errors if TO_DO.fullmatch(e.message)]
 
     @property
     def draft(self) -> bool:
-        """Valid but for inputs still to wire."""
-        return self.spec is not None and bool(self.errors) and len(self.unwired) == len(self.errors)
+        """Valid but for inputs still to wire and parameters still to set."""
+        return self.spec is not None and bool(self.errors) and len(self.to_do) == len(self.errors)
 
     def brings(self, before: "Examined") -> list:
-        """The errors of this text that `before` did not have, inputs to wire aside."""
+        """The errors of this text that `before` did not have, those still to do aside."""
         had = {(e.message, e.hint) for e in before.errors}
-        return [e for e in self.errors if not UNWIRED.fullmatch(e.message)
+        return [e for e in self.errors if not TO_DO.fullmatch(e.message)
                 and (e.message, e.hint) not in had]
 
 
@@ -70,6 +75,29 @@ def examine(text: str, file: str) -> Examined:
     except DiagramError as error:
         found.errors = each(error)
     return found
+
+
+def _listed(ports: str) -> list[str]:
+    """Port names as the catalogue lists them; `in1 ... inN` as in1, in2."""
+    names = [p.strip() for p in _names(ports).split(",") if p.strip() and p.strip() != "(none)"]
+    return [n for name in names for n in ((f"{name.split()[0][:-1]}1", f"{name.split()[0][:-1]}2")
+                                          if " ... " in name else (name,))]
+
+
+class _Unset(Block):
+    """A block whose parameters are still to set, drawn with the ports its type lists."""
+
+    def __init__(self, name: str, cls):
+        self.type_name = cls.type_name if cls is not None else None
+        self.name = name
+        if cls is not None:
+            inputs, outputs = _ports(cls)
+            self.inputs = tuple(Port(p) for p in _listed(inputs))
+            self.outputs = tuple(Port(p) for p in _listed(outputs))
+            self.equation = cls.equation
+
+    def label(self) -> str:
+        return self.type_name
 
 
 @dataclass
@@ -94,10 +122,9 @@ def _sketch(spec) -> _Sketch | None:
         if block.type == SUBSYSTEM:
             return None
         made = make_block(name, block, parameters, robots, {}, errors)
-        if made is not None:
-            blocks[name] = made
+        blocks[name] = made if made is not None else _Unset(name, CATALOGUE.get(block.type))
     wires = resolve_wires(spec, blocks, errors)
-    if any(not UNWIRED.fullmatch(e.message) for e in errors.errors):
+    if any(not TO_DO.fullmatch(e.message) for e in errors.errors):
         return None
     return _Sketch(spec, spec.file, spec.title, blocks, wires)
 

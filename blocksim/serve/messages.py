@@ -80,20 +80,21 @@ def diagram_message(spec, diagram, svg: str, geometry: dict, text: str, client: 
     settings = diagram.settings
     return {"type": "diagram", "seq": seq, "client": client, "file": Path(spec.file).name,
             "title": diagram.title or Path(spec.file).stem, "description": diagram.description,
-            "text": text, "svg": svg, "geometry": geometry, "draft": False, "unwired": [],
+            "text": text, "svg": svg, "geometry": geometry, "draft": False, "to_do": [],
             "parameters": parameters(spec, diagram), "blocks": blocks(spec, diagram),
             "settings": {"t_final": settings.t_final, "dt": settings.dt,
                          "solver": settings.solver}, "solvers": list(SOLVERS)}
 
 
 def draft_message(examined, svg: str, geometry: dict, client: str, seq: int) -> dict:
-    """A diagram still being drawn: drawn, with the inputs it has still to wire (not run)."""
+    """A diagram still being drawn: drawn, with what is still to do (inputs to wire,
+    parameters to set); not run."""
     spec = examined.spec
     return {"type": "diagram", "seq": seq, "client": client, "file": Path(spec.file).name,
             "title": spec.title or Path(spec.file).stem, "description": spec.description,
             "text": examined.text, "svg": svg, "geometry": geometry, "draft": True,
-            "unwired": [{"line": e.line, "message": str(e), "block": e.block}
-                        for e in examined.unwired],
+            "to_do": [{"line": e.line, "message": str(e), "block": e.block}
+                      for e in examined.to_do],
             "parameters": parameters(spec, None), "blocks": blocks(spec, None),
             "settings": {}, "solvers": list(SOLVERS)}
 

@@ -335,12 +335,13 @@
     }
   }
 
-  // a diagram still being drawn: drawn, not run; the inputs it has still to wire listed
+  // a diagram still being drawn: drawn, not run; what is still to do listed (inputs to wire,
+  // parameters to set)
   function showDraft(message) {
-    const unwired = Array.isArray(message.unwired) ? message.unwired : [];
-    setStatus("draft", `draft: ${plural(unwired.length, "input")} to wire`,
-              unwired.map((e) => e.message).join("\n"));
-    ui.errors.replaceChildren(...unwired.map((e) => el("li", {class: "info", text: e.message})));
+    const toDo = Array.isArray(message.to_do) ? message.to_do : [];
+    setStatus("draft", `draft: ${plural(toDo.length, "thing")} to do`,
+              toDo.map((e) => e.message).join("\n"));
+    ui.errors.replaceChildren(...toDo.map((e) => el("li", {class: "info", text: e.message})));
   }
 
   // a gesture made by the server: its text is the editor's, as if typed (not sent back)
