@@ -92,6 +92,36 @@ class DevTools:
             time.sleep(poll)
         raise TimeoutError(f"the page never had {condition}")
 
+    def center(self, selector: str) -> tuple[float, float]:
+        """The page coordinates of the centre of the first element `selector` matches."""
+        box = self.evaluate(f"(() => {{ const r = document.querySelector({json.dumps(selector)})"
+                            ".getBoundingClientRect(); return [r.x + r.width / 2, r.y + r.height / 2]; })()")
+        if box is None:
+            raise LookupError(f"nothing on the page matches {selector}")
+        return tuple(box)
+
+    def mouse(self, kind: str, x: float, y: float, buttons: int = 0) -> None:
+        self.call("Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left",
+                  buttons=buttons, clickCount=1 if kind != "mouseMoved" else 0)
+
+    def drag(self, start: tuple[float, float], end: tuple[float, float], steps: int = 6) -> None:
+        """A real pointer drag, pressed at `start`, moved in `steps`, released at `end`."""
+        self.mouse("mousePressed", *start, buttons=1)
+        for k in range(1, steps + 1):
+            self.mouse("mouseMoved", start[0] + (end[0] - start[0]) * k / steps,
+                       start[1] + (end[1] - start[1]) * k / steps, buttons=1)
+        self.mouse("mouseReleased", *end)
+
+    def click(self, point: tuple[float, float]) -> None:
+        self.mouse("mousePressed", *point, buttons=1)
+        self.mouse("mouseReleased", *point)
+
+    def key(self, key: str, code: str, modifiers: int = 0, keycode: int = 0) -> None:
+        """A key pressed and released (modifiers: 2 Ctrl, 8 Shift)."""
+        for kind in ("rawKeyDown", "keyUp"):
+            self.call("Input.dispatchKeyEvent", type=kind, key=key, code=code,
+                      modifiers=modifiers, windowsVirtualKeyCode=keycode)
+
     def close(self):
         self.process.kill()
         self.process.wait(10)

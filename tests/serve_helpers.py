@@ -22,12 +22,13 @@ BLOCKSIM = Path(sys.executable).with_name("blocksim")
 
 
 class Server:
-    """`blocksim serve DIAGRAM --port 0 --no-browser`, started and stopped."""
+    """`blocksim serve DIAGRAM --port 0 --no-browser` (`--new DIAGRAM` with `new`), started
+    and stopped."""
 
-    def __init__(self, diagram: Path, *options: str):
+    def __init__(self, diagram: Path, *options: str, new: bool = False):
         self.diagram = diagram
         self.process = subprocess.Popen(
-            [BLOCKSIM, "serve", diagram.name, "--port", "0",
+            [BLOCKSIM, "serve", *(["--new"] if new else []), diagram.name, "--port", "0",
              "--no-browser", *options], cwd=diagram.parent, stdout=subprocess.PIPE,
             stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
         line = self.process.stdout.readline()

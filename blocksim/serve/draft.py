@@ -160,10 +160,15 @@ def _geometry(picture, meta) -> dict:
         for io, names in (("in", node.inputs), ("out", node.outputs)):
             free = [port for port in names if (port, io) not in placed]
             left = (io == "in") != node.feedback  # a flipped block takes its inputs at the right
+            side = "left" if left else "right"
             x = node.x - node.w / 2 if left else node.x + node.w / 2
-            for k, port in enumerate(free):  # a port not wired yet: spread along its side
-                y = node.y + node.h / 2 - node.h * (k + 1) / (len(free) + 1)
-                placed[(port, io)] = (x, y, "left" if left else "right")
+            taken = [py for px, py, where in placed.values() if where == side]
+            spots = len(taken) + len(free)
+            for port in free:  # a port not wired yet: the free spot of its side farthest from the others
+                y = max((node.y + node.h / 2 - node.h * (k + 1) / (spots + 1) for k in range(spots)),
+                        key=lambda y: min((abs(y - t) for t in taken), default=0.0))
+                taken.append(y)
+                placed[(port, io)] = (x, y, side)
         ports = [{"port": port, "io": io, "x": at(px, py)[0], "y": at(px, py)[1], "side": side}
                  for (port, io), (px, py, side) in placed.items()]
         blocks[name] = {"bbox": [float(v) for v in meta[f"block-{name}"]["data-bbox"].split()],

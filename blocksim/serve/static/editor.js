@@ -14,6 +14,7 @@
   const FIELD_DELAY = 400;  // ms, a parameter field → "set_param"
   const DRAG = 4;           // px the pointer moves before a press is a drag
   const SNAP = 14;          // SVG units from an input port that a wire's end snaps to
+  const ROOM = {x: 150, y: 110};  // SVG units of free canvas beside and below the drawing
 
   const $ = (id) => document.getElementById(id);
   const ed = window.blocksimEditor = {
@@ -427,9 +428,22 @@
   };
 
   // ---------------------------------------------------------------- the server's answers
+  // room to the right and below the drawing to drop blocks into new columns and rows
+  function widen(svg) {
+    const box = (svg.getAttribute("viewBox") || "").split(/[\s,]+/).map(Number);
+    if (box.length !== 4 || box.some((v) => !Number.isFinite(v)) || !(box[2] > 0)) return;
+    const scale = (box[2] + ROOM.x) / box[2];
+    svg.setAttribute("viewBox", `${box[0]} ${box[1]} ${box[2] + ROOM.x} ${box[3] + ROOM.y}`);
+    const max = parseFloat(svg.style.maxWidth);
+    if (Number.isFinite(max)) svg.style.maxWidth = `${max * scale}${svg.style.maxWidth.replace(/^[\d.]+/, "")}`;
+  }
+
   ed.drawn = (svg, message) => {
     ed.geometry = message.geometry || {blocks: {}, columns: {}, rows: {}};
-    if (svg && !svg.classList.contains("empty-canvas")) portHandles(svg, ed.geometry);
+    if (svg && !svg.classList.contains("empty-canvas")) {
+      widen(svg);
+      portHandles(svg, ed.geometry);
+    }
     markSelection();
     const now = performance.now();
     for (const [seq, pending] of ed.pending) {
