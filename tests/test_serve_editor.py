@@ -175,6 +175,8 @@ def test_the_lecture_scheme_drawn_from_new_runs_as_the_lecture_file(editor, tmp_
         chrome.drag(port(chrome, source, "out"), port(chrome, target, "in"))
         made(chrome, before)
     chrome.wait("document.querySelector('#status').dataset.state === 'ok'", timeout=120)
+    chrome.evaluate("(() => { const s = document.querySelector('#palette-search'); s.value = ''; "
+                    "s.dispatchEvent(new Event('input')); })()")
     shoot(chrome, "scheme")
 
     chrome.click(chrome.center("#save"))
@@ -216,7 +218,7 @@ def test_three_gestures_undone_give_the_file_back_byte_for_byte(editor):
     made(chrome, before)
     moved = text(chrome)
     assert [line.split(":", 1)[1].strip() for line in moved.splitlines() if line.startswith("  scope:")] \
-        == ["{type: Scope, n: 2, layout: {column: 7, row: 1}}"]
+        == ["{type: Scope, layout: {column: 7, row: 1}, n: 2}"]
     select(chrome, "gamma")
     before = edited(chrome)
     type_into(chrome, '#block-info input[data-key="gain"]', "7")
@@ -236,4 +238,30 @@ def test_three_gestures_undone_give_the_file_back_byte_for_byte(editor):
     chrome.wait(f"document.querySelector('#editor').value === {json.dumps(saved)}")
     chrome.key("Z", "KeyZ", modifiers=2 | 8, keycode=90)
     chrome.wait(f"document.querySelector('#editor').value === {json.dumps(moved)}")
+    assert console_errors(chrome) == []
+
+
+def test_the_robot_and_its_kinematics_grouped_on_the_canvas_run_as_the_flat_diagram(editor):
+    server, chrome = editor
+    flat = blocksim.load(str(LECTURE / "task_space_control.yaml")).run(engine="numpy")
+    for block in ("robot", "fk"):
+        point = chrome.center(f'#diagram g.block[data-block="{block}"]')
+        chrome.call("Input.dispatchMouseEvent", type="mousePressed", x=point[0], y=point[1],
+                    button="left", buttons=1, clickCount=1, modifiers=8)
+        chrome.call("Input.dispatchMouseEvent", type="mouseReleased", x=point[0], y=point[1],
+                    button="left", buttons=0, clickCount=1, modifiers=8)
+    chrome.wait(f"{ED}.chosen.size === 2")
+    before = edited(chrome)
+    chrome.click(chrome.center("#group"))
+    made(chrome, before)
+    chrome.wait("document.querySelector('#status').dataset.state === 'ok'", timeout=120)
+    assert chrome.evaluate("document.querySelectorAll('#diagram g.block[data-block=\"plant\"]').length") == 1
+    chrome.click(chrome.center("#save"))
+    chrome.wait(f"document.querySelector('#editor').value === {json.dumps(text(chrome))} && "
+                "document.querySelector('#status').textContent.startsWith('saved')")
+    saved = server.diagram.read_text()
+    assert "  plant:\n    type: Subsystem\n    diagram:\n" in saved
+    grouped = blocksim.load(str(server.diagram)).run(engine="numpy")
+    for inner, outer in [("plant.fk.mu", "fk.mu"), ("plant.robot.q", "robot.q"), ("jinv.qdot", "jinv.qdot")]:
+        assert np.array_equal(grouped[inner], flat[outer])
     assert console_errors(chrome) == []

@@ -191,3 +191,42 @@ def test_a_draft_with_inputs_to_wire_and_parameters_to_set_is_accepted_and_drawn
     ports = [p["port"] for p in drawn["geometry"]["blocks"]["p2"]["ports"]]
     assert sorted(ports) == ["acc", "pos", "vel"]
     assert "g2" in drawn["svg"]
+
+
+def test_grouping_the_robot_and_its_kinematics_makes_an_inline_subsystem_that_runs_as_flat(tmp_path):
+    import numpy as np
+
+    import blocksim
+    from blocksim.serve.group import group
+    after = group(TEXT, ["robot", "fk"], "plant", examine(TEXT, "task.yaml").diagram)
+    removed = {line for op, _, line in changed(TEXT, after) if op == "-"}
+    assert removed == {"  fk:      {type: ForwardKinematics, robot: arm}",
+                       "  robot:   {type: RobotKinematics, robot: arm, q0: [0.3, 1.2]}",
+                       "  - fk -> error.in2", "  - robot -> jinv.q", "  - jinv -> robot",
+                       "  - robot -> fk", "  - fk -> scope.in2"}
+    assert after.splitlines()[-4:] == ["  - plant.mu -> error.in2", "  - plant.q -> jinv.q",
+                                       "  - jinv.qdot -> plant.qdot", "  - plant.mu -> scope.in2"]
+    assert "        robot:   {type: RobotKinematics, robot: arm, q0: [0.3, 1.2]}" in after.splitlines()
+    assert comments(after) == comments(TEXT)
+    path = tmp_path / "grouped.yaml"
+    path.write_text(after)
+    grouped = blocksim.load(str(path)).run(engine="numpy")
+    flat = blocksim.load(str(TASK)).run(engine="numpy")
+    for inner, outer in [("plant.fk.mu", "fk.mu"), ("plant.robot.q", "robot.q"), ("error.out", "error.out"),
+                         ("jinv.qdot", "jinv.qdot")]:
+        assert np.array_equal(grouped[inner], flat[outer])
+
+
+def test_grouping_passes_the_parameters_its_blocks_name_in_with_set():
+    from blocksim.serve.group import group
+    after = group(TEXT, ["gamma", "command"], "law", examine(TEXT, "task.yaml").diagram)
+    lines = after.splitlines()
+    start = lines.index("  law:")
+    assert lines[start:start + 7] == ["  law:", "    type: Subsystem", "    set: {Gamma: Gamma}",
+                                      "    diagram:", "      parameters:", "        Gamma: 5.0",
+                                      "        period: 5"]
+    assert "      robots:" not in lines  # its blocks name no robot
+    import numpy as np
+    grouped = examine(after, "task.yaml").diagram.run(engine="numpy", set={"Gamma": 9.0})
+    flat = examine(TEXT, "task.yaml").diagram.run(engine="numpy", set={"Gamma": 9.0})
+    assert np.array_equal(grouped["law.gamma.out"], flat["gamma.out"])  # the file's Gamma reaches inside

@@ -20,9 +20,8 @@ from starlette.responses import JSONResponse, PlainTextResponse, Response
 from starlette.routing import Route, WebSocketRoute
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
-from .edits import GESTURES
 from .folder import Folder, OutsideFolder
-from .session import SETTINGS, Session, Worker
+from .session import OPS, SETTINGS, Session, Worker
 
 STATIC = {"explorer.js": "text/javascript", "explorer.css": "text/css",
           "editor.js": "text/javascript", "editor.css": "text/css",
@@ -204,10 +203,10 @@ def _fields(message: dict):
         return {"seq": seq, "save": seq}
     if kind == "gesture":
         op, args = message.get("op"), message.get("args", {})
-        if op not in GESTURES or not isinstance(args, dict) or len(args) > 10 or any(
+        if op not in OPS or not isinstance(args, dict) or len(args) > 10 or "diagram" in args or any(
                 not isinstance(k, str) or len(k) > 100 or len(str(v)) > MAX_VALUE
                 or not isinstance(v, (str, int, float, list, type(None))) for k, v in args.items()):
-            return f"a gesture is one of {', '.join(GESTURES)} with its arguments"
+            return f"a gesture is one of {', '.join(OPS)} with its arguments"
         if isinstance(args.get("cell"), list):
             args = {**args, "cell": tuple(args["cell"])}
         return {"seq": seq, "gesture": (op, args)}

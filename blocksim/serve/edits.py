@@ -166,9 +166,11 @@ def _check_name(document: Document, name: str) -> None:
 
 
 def free_name(text: str, type_name: str) -> str:
-    """A name for a new block of `type_name`: its name in lower case, numbered if taken."""
+    """A name for a new block of `type_name`: the last word of it in lower case (planner for
+    TrajectoryPlanner), numbered if taken."""
     taken = set(Document(text).blocks())
-    base = re.sub(r"(?<!^)(?=[A-Z])", "_", type_name).lower() or "block"
+    words = re.findall(r"[A-Z]+[a-z0-9]*|[a-z0-9]+", type_name)
+    base = words[-1].lower() if words else "block"
     if base not in taken:
         return base
     return next(f"{base}{k}" for k in range(2, len(taken) + 3) if f"{base}{k}" not in taken)
@@ -309,6 +311,6 @@ GESTURES = {"add_block": add_block, "delete_block": delete_block, "rename_block"
             "delete_wire": delete_wire, "clear_layout": clear_layout}
 
 
-def arguments(op: str) -> str:
-    """The arguments gesture `op` takes, for the message of a call without them."""
-    return ", ".join(list(inspect.signature(GESTURES[op]).parameters)[1:])
+def arguments(gesture) -> str:
+    """The arguments a gesture takes, for the message of a call without them."""
+    return ", ".join(list(inspect.signature(gesture).parameters)[1:])

@@ -27,10 +27,12 @@ from ..files.parts import number
 from ..present.report import write_report
 from .draft import drawing, examine
 from .edits import GESTURES, Refused, arguments, free_name
+from .group import group
 from .messages import diagram_message, draft_message, errors_message, result_message
 
 MAX_STEPS = 2_000_000  # of one run in the explorer; longer ones belong to `blocksim run`
 SETTINGS = ("t_final", "dt", "solver")
+OPS = {**GESTURES, "group": group}  # the gestures a page may ask for
 
 
 class Worker:
@@ -219,15 +221,17 @@ class Session:
         text = self._wanted["text"]
         if op == "add_block" and not args.get("name"):
             args = {**args, "name": free_name(text, str(args.get("type_name", "")))}
+        if op == "group":
+            args = {**args, "diagram": self._examine(text).diagram}
         try:
-            new = GESTURES[op](text, **args)
+            new = OPS[op](text, **args)
         except Refused as why:
             self.send({"type": "refused", "seq": seq, "op": op,
                        "errors": [{"line": None, "message": str(why), "block": None}]})
             return
         except TypeError:
             self.send({"type": "refused", "seq": seq, "op": op, "errors": [{
-                "line": None, "message": f"{op} takes {arguments(op)}",
+                "line": None, "message": f"{op} takes {arguments(OPS[op])}",
                 "block": None}]})
             return
         before, after = self._examine(text), examine(new, self.file)

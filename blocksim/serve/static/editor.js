@@ -19,11 +19,13 @@
   const $ = (id) => document.getElementById(id);
   const ed = window.blocksimEditor = {
     palette: [], types: new Map(), geometry: null, selected: null, selectedWire: null,
+    chosen: new Set(),
     undo: [], redo: [], pending: new Map(), timings: [], refusals: [], hooks: null,
   };
   const ui = {
     list: $("palette-list"), search: $("palette-search"), refusal: $("refusal"),
     diagram: $("diagram"), undo: $("undo"), redo: $("redo"), arrange: $("arrange"),
+    group: $("group"), groupName: $("group-name"),
     editor: $("editor"),
   };
   const bs = () => window.blocksim;
@@ -79,6 +81,9 @@
   ui.undo.addEventListener("click", ed.undoStep);
   ui.redo.addEventListener("click", ed.redoStep);
   ui.arrange.addEventListener("click", () => gesture("clear_layout", {}));
+  ui.group.addEventListener("click", () => {
+    if (ed.chosen.size) gesture("group", {blocks: Array.from(ed.chosen), name: ui.groupName.value.trim()});
+  });
 
   // ---------------------------------------------------------------- palette
   function symbolImage(svg) {
@@ -194,7 +199,11 @@
 
   function markSelection() {
     const svg = canvas();
+    ui.group.disabled = !ed.chosen.size;
     if (!svg) return;
+    for (const node of svg.querySelectorAll("g.block[data-block]")) {
+      node.classList.toggle("chosen", ed.chosen.has(node.dataset.block));
+    }
     for (const node of svg.querySelectorAll(".wire-selected")) node.classList.remove("wire-selected");
     if (ed.selectedWire) {
       for (const node of svg.querySelectorAll("g.wire")) {
@@ -326,6 +335,13 @@
       return;
     }
     const target = event.target instanceof Element ? event.target : null;
+    const chosen = blockOf(target);
+    if (event.shiftKey && chosen) {  // Shift-click: one more block (or one fewer) to group
+      if (ed.chosen.has(chosen)) ed.chosen.delete(chosen); else ed.chosen.add(chosen);
+      markSelection();
+      event.stopPropagation();
+      return;
+    }
     const wire = target && target.closest("g.wire, g.label");
     if (wire) {
       const drawn = wire.classList.contains("wire") ? wire
@@ -473,6 +489,7 @@
       }
     }
     if (message.op === "delete_block") ed.selected = null;
+    if (message.op === "group" || message.op === "delete_block") ed.chosen.clear();
     ed.lastEdited = message;
   };
 
