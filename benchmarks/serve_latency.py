@@ -1,6 +1,8 @@
-"""The explorer's latency: from a slider move to the new error plot on the page.
+"""The explorer's latency: from a slider move to the new error plot on the page, and the
+editor's: from a gesture to its redrawn canvas.
 
     .venv/bin/python benchmarks/serve_latency.py [--moves 40] [--screenshot docs/explorer.png]
+    .venv/bin/python benchmarks/serve_latency.py --gestures 8 [--chains 10 --length 20]
 
 Starts `blocksim serve` on the lecture's task-space diagram, opens the page in headless
 Chromium (tests/chromium.py's DevTools client) and moves the Gamma slider `--moves` times,
@@ -8,6 +10,12 @@ each time waiting for the redrawn error plot. The page measures each turn itself
 sending the change to plotly's promise of the drawn error plot (window.blocksim.latencies),
 beside the run's own wall time on the server. Also the turns of a drag: 20 moves 16 ms
 apart (a 60 Hz pointer), where the server coalesces and the page draws the newest.
+
+With --gestures N: a diagram of `--chains` chains of `--length` blocks (a Constant, Gains, a
+Scope: 200 blocks by default), each gesture a real pointer drag of one block to another cell;
+the page measures the move of the block under the pointer (before the release) and the
+release to the server's new drawing with its port handles (the YAML edited, validated as
+`blocksim validate` does, drawn by `blocksim draw`).
 """
 
 from __future__ import annotations
@@ -31,11 +39,66 @@ from serve_helpers import Server  # noqa: E402
 TASK = HERE.parent / "diagrams" / "lecture38" / "task_space_control.yaml"
 
 
+def chains(count: int, length: int) -> str:
+    """`count` chains: a Constant, length - 2 Gains (each output labelled with its name, as a
+    long chain is best read), a Scope."""
+    blocks, wires = [], []
+    for i in range(count):
+        names = [f"c{i}"] + [f"g{i}_{k}" for k in range(1, length - 1)] + [f"s{i}"]
+        blocks += [f"  c{i}: {{type: Constant, value: {i + 1}}}"]
+        blocks += [f"  {name}: {{type: Gain, gain: 1.01, label: {name}}}" for name in names[1:-1]]
+        blocks += [f"  s{i}: {{type: Scope, n: 1}}"]
+        wires += [f"  - {a} -> {b}" + (".in1" if b.startswith("s") else "") for a, b in zip(names, names[1:])]
+    return ("title: chains\nsimulation: {t_final: 1.0, dt: 0.01, solver: rk4}\nblocks:\n"
+            + "\n".join(blocks) + "\nwires:\n" + "\n".join(wires) + "\n")
+
+
+def gestures(args) -> None:
+    with tempfile.TemporaryDirectory() as folder:
+        folder = Path(folder)
+        (folder / "served").mkdir()
+        path = folder / "served" / "chains.yaml"
+        path.write_text(chains(args.chains, args.length))
+        server = Server(path)
+        chrome = DevTools(folder / "profile")
+        try:
+            chrome.open(server.url, 1400, 1050)
+            chrome.wait("window.blocksimEditor && window.blocksimEditor.geometry && "
+                        "document.querySelector('#diagram circle.port-handle')", timeout=300)
+            home = chrome.center('#diagram g.block[data-block="g0_5"]')
+            bottom = chrome.evaluate("document.querySelector('#diagram svg').getBoundingClientRect().bottom")
+            for k in range(args.gestures):  # to the free row under the drawing, and back
+                before = chrome.evaluate("window.blocksimEditor.lastEdited ? window.blocksimEditor.lastEdited.seq : 0")
+                start = chrome.center('#diagram g.block[data-block="g0_5"]')
+                chrome.drag(start, (home[0], bottom - 20) if k % 2 == 0 else home)
+                chrome.wait(f"window.blocksimEditor.lastEdited && window.blocksimEditor.lastEdited.seq > {before}"
+                            " && window.blocksimEditor.drawnSeq >= window.blocksimEditor.lastEdited.seq", timeout=300)
+            timings = json.loads(chrome.evaluate("JSON.stringify(window.blocksimEditor.timings)"))
+        finally:
+            chrome.close()
+            server.stop()
+    blocks = args.chains * args.length
+    moves = sorted(t["ms"] for t in timings if t["op"] == "move_block")
+    preview = sorted(t["ms"] for t in timings if t["op"] == "preview")
+    server_part = sorted(t["server"] for t in timings if t["op"] == "move_block")
+    print(f"{blocks} blocks, {len(moves)} drags of a block to another cell:")
+    print(f"  the block under the pointer moved: median {statistics.median(preview):.2f} ms, "
+          f"worst {preview[-1]:.2f} ms")
+    print(f"  release -> redrawn canvas: median {statistics.median(moves):.0f} ms, worst {moves[-1]:.0f} ms"
+          f" (release -> the edited text back: median {statistics.median(server_part):.0f} ms)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--moves", type=int, default=40)
     parser.add_argument("--screenshot", type=Path, help="also write a PNG of the page here")
+    parser.add_argument("--gestures", type=int, help="measure N gestures on a large diagram instead")
+    parser.add_argument("--chains", type=int, default=10)
+    parser.add_argument("--length", type=int, default=20)
     args = parser.parse_args()
+    if args.gestures:
+        gestures(args)
+        return
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
         (folder / "served").mkdir()

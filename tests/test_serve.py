@@ -44,7 +44,7 @@ def test_the_page_needs_the_token(server):
     assert "frame-ancestors 'none'" in headers["Content-Security-Policy"]
     assert headers["Referrer-Policy"] == "no-referrer"
     for path in ("/status", "/static/explorer.js", "/file?path=task_space_control.yaml",
-                 "/export?client=x"):
+                 "/export?client=x", "/palette", "/static/editor.js"):
         assert server.get(path, token=False)[0] == 403, path
 
 
@@ -320,3 +320,41 @@ def test_a_bug_of_blocksims_is_one_message_as_the_cli_gives_it(tmp_path, monkeyp
     assert sent == [{"type": "errors", "seq": 0, "errors": [{
         "line": None, "block": None, "message": "task_space_control.yaml: internal error: "
         "RuntimeError: boom; please report it with the diagram file"}]}]
+
+
+def test_a_gesture_is_answered_with_its_text_or_refused_with_validates_message(server, tmp_path):
+    page = server.socket()
+    try:
+        text = page.until("diagram")["text"]
+        seq = page.send("gesture", op="add_wire", args={"source": "gamma", "target": "error.in1"})
+        refused = page.until("refused", seq)
+        seq = page.send("gesture", op="move_block", args={"block": "fk", "column": 4, "row": 2})
+        edited = page.until("edited", seq)
+        drawn = page.until("diagram", seq)
+        wrong = page.until("errors", page.send("gesture", op="eval", args={}))
+        bad = page.until("refused", page.send("gesture", op="move_block", args={"block": "fk"}))
+    finally:
+        page.close()
+    would = tmp_path / TASK.name
+    would.write_text(text + "  - gamma -> error.in1\n")
+    cli = subprocess.run([BLOCKSIM, "validate", would.name], capture_output=True, text=True, cwd=tmp_path)
+    assert [e["message"] for e in refused["errors"]] == [cli.stderr.strip().removeprefix("error: ")]
+    assert edited["text"] == text.replace("  fk:      {type: ForwardKinematics, robot: arm}",
+                                          "  fk:      {type: ForwardKinematics, robot: arm, layout: {column: 4, row: 2}}")
+    assert drawn["text"] == edited["text"] and drawn["draft"] is False
+    assert (drawn["geometry"]["blocks"]["fk"]["column"], drawn["geometry"]["blocks"]["fk"]["row"]) == (4, 2)
+    assert wrong["errors"][0]["message"].startswith("a gesture is one of add_block, delete_block")
+    assert bad["errors"][0]["message"] == "move_block takes block, column, row"
+    assert server.diagram.read_text() == TASK.read_text()  # nothing is saved but by Save
+
+
+def test_the_palette_holds_every_block_type_with_its_family_and_equation(server):
+    from blocksim.library import CATALOGUE
+    status, _, body = server.get("/palette")
+    entries = json.loads(body)
+    assert status == 200
+    assert [e["type"] for e in entries] == [*CATALOGUE, "Subsystem"]
+    by_type = {e["type"]: e for e in entries}
+    assert by_type["Sum"]["family"] == "math" and by_type["Sum"]["equation"] == CATALOGUE["Sum"].equation
+    assert by_type["ForwardKinematics"]["symbol"].startswith("<svg")
+    assert [p["name"] for p in by_type["Gain"]["params"]][0] == "gain"

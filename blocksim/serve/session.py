@@ -219,17 +219,17 @@ class Session:
         """Make the gesture `op` on the newest text, or refuse it: when it cannot be made, or
         brings an error (other than an input to wire) the text did not have."""
         text = self._wanted["text"]
-        if op == "add_block" and not args.get("name"):
-            args = {**args, "name": free_name(text, str(args.get("type_name", "")))}
-        if op == "group":
-            args = {**args, "diagram": self._examine(text).diagram}
         try:
+            if op == "add_block" and not args.get("name"):
+                args = {**args, "name": free_name(text, str(args.get("type_name", "")))}
+            if op == "group":
+                args = {**args, "diagram": self._examine(text).diagram}
             new = OPS[op](text, **args)
         except Refused as why:
             self.send({"type": "refused", "seq": seq, "op": op,
                        "errors": [{"line": None, "message": str(why), "block": None}]})
             return
-        except TypeError:
+        except (TypeError, ValueError):  # arguments missing, or not of their kind
             self.send({"type": "refused", "seq": seq, "op": op, "errors": [{
                 "line": None, "message": f"{op} takes {arguments(OPS[op])}",
                 "block": None}]})

@@ -87,8 +87,8 @@
 
   // ---------------------------------------------------------------- palette
   function symbolImage(svg) {
-    if (!svg) return null;
-    return make("img", {alt: "", src: `data:image/svg+xml;charset=utf-8,${encodeURIComponent(svg)}`});
+    if (!svg) return make("span", {class: "symbol"});  // the type's name is its symbol
+    return make("img", {class: "symbol", alt: "", src: `data:image/svg+xml;charset=utf-8,${encodeURIComponent(svg)}`});
   }
 
   function renderPalette() {
