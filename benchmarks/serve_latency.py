@@ -64,7 +64,7 @@ def gestures(args) -> None:
         try:
             chrome.open(server.url, 1400, 1050)
             chrome.wait("window.blocksimEditor && window.blocksimEditor.geometry && "
-                        "document.querySelector('#diagram circle.port-handle')", timeout=300)
+                        "!!document.querySelector('#diagram circle.port-handle')", timeout=600)
             home = chrome.center('#diagram g.block[data-block="g0_5"]')
             bottom = chrome.evaluate("document.querySelector('#diagram svg').getBoundingClientRect().bottom")
             for k in range(args.gestures):  # to the free row under the drawing, and back
