@@ -1,0 +1,179 @@
+"""A diagram's text as the editor sees it: complete, a draft, or wrong; and its drawing with
+the geometry the canvas needs to drag blocks and draw wires.
+
+A diagram being drawn has inputs not wired yet and blocks whose parameters are still to set:
+`blocksim validate` says so ("input 'b.in2' is not connected", "block 'fk' (ForwardKinematics)
+needs parameter 'robot'"), and nothing else is wrong with it. Such a draft is drawn (a block
+still to set as a box with the ports its type lists) but not run or saved. A gesture is
+refused when it brings an error the text did not have, other than these two: a second wire
+into one input, an algebraic loop, a shape mismatch, each with validate's message.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import DiagramError, DiagramErrors
+from ..files import spec as spec_module
+from ..files.batch import single_run
+from ..files.build import resolve_wires
+from ..files.parts import Collector, evaluate_parameters, make_block, make_robots
+from ..files.spec import SUBSYSTEM
+from ..framework.block import Block, Port
+from ..library import CATALOGUE
+from ..present.catalogue import _names, _ports
+from ..present.draw import Picture, _annotate, _style
+
+TO_DO = re.compile(r"input '[\w.]+' is not connected|block '\w+' \(\w+\) needs parameter '\w+'")
+
+
+def each(error: DiagramError) -> list[DiagramError]:
+    return list(error.errors) if isinstance(error, DiagramErrors) else [error]
+
+
+@dataclass
+class Examined:
+    """What a text is: its spec (None when it is not a diagram file), its diagram when it is
+    complete and valid, validate's errors, and `to_do`: those of them that are inputs still to
+    wire and parameters still to set."""
+
+    text: str
+    spec: object = None
+    diagram: object = None
+    errors: list = field(default_factory=list)
+
+    @property
+    def to_do(self) -> list:
+        return [e for e in self.errors if TO_DO.fullmatch(e.message)]
+
+    @property
+    def draft(self) -> bool:
+        """Valid but for inputs still to wire and parameters still to set."""
+        return self.spec is not None and bool(self.errors) and len(self.to_do) == len(self.errors)
+
+    def brings(self, before: "Examined") -> list:
+        """The errors of this text that `before` did not have, those still to do aside."""
+        had = {(e.message, e.hint) for e in before.errors}
+        return [e for e in self.errors if not TO_DO.fullmatch(e.message)
+                and (e.message, e.hint) not in had]
+
+
+def examine(text: str, file: str) -> Examined:
+    """The text checked as `blocksim validate` checks it."""
+    found = Examined(text)
+    try:
+        if len(text.encode("utf-8")) > spec_module.MAX_BYTES:
+            raise DiagramError(f"the file is larger than {spec_module.MAX_BYTES} bytes",
+                               file=file, hint="a diagram holds parameters, blocks and wires, "
+                               "not data sets")
+        found.spec = spec_module.from_data(spec_module.parse_yaml(text, file), file, text,
+                                           chain=(Path(file).resolve(),))
+        found.diagram = single_run(found.spec, {})
+    except DiagramError as error:
+        found.errors = each(error)
+    return found
+
+
+def _listed(ports: str) -> list[str]:
+    """Port names as the catalogue lists them; `in1 ... inN` as in1, in2."""
+    names = [p.strip() for p in _names(ports).split(",") if p.strip() and p.strip() != "(none)"]
+    return [n for name in names for n in ((f"{name.split()[0][:-1]}1", f"{name.split()[0][:-1]}2")
+                                          if " ... " in name else (name,))]
+
+
+class _Unset(Block):
+    """A block whose parameters are still to set, drawn with the ports its type lists."""
+
+    def __init__(self, name: str, cls):
+        self.type_name = cls.type_name if cls is not None else None
+        self.name = name
+        if cls is not None:
+            inputs, outputs = _ports(cls)
+            self.inputs = tuple(Port(p) for p in _listed(inputs))
+            self.outputs = tuple(Port(p) for p in _listed(outputs))
+            self.equation = cls.equation
+
+    def label(self) -> str:
+        return self.type_name
+
+
+@dataclass
+class _Sketch:
+    """A draft as Picture draws it: its blocks and the wires it has."""
+
+    spec: object
+    file: str
+    title: str
+    blocks: dict
+    wires: list
+
+
+def _sketch(spec) -> _Sketch | None:
+    """The draft's blocks, built one by one, and its wires; None where a block cannot be
+    built or a subsystem would need its inside (the draft is then not drawn)."""
+    errors = Collector(spec.file)
+    parameters = evaluate_parameters(spec, {}, errors)
+    robots = make_robots(spec, parameters, {}, errors)
+    blocks = {}
+    for name, block in spec.blocks.items():
+        if block.type == SUBSYSTEM:
+            return None
+        made = make_block(name, block, parameters, robots, {}, errors)
+        blocks[name] = made if made is not None else _Unset(name, CATALOGUE.get(block.type))
+    wires = resolve_wires(spec, blocks, errors)
+    if any(not TO_DO.fullmatch(e.message) for e in errors.errors):
+        return None
+    return _Sketch(spec, spec.file, spec.title, blocks, wires)
+
+
+def drawing(examined: Examined) -> tuple[str, dict]:
+    """The SVG of a complete diagram or a draft, and its geometry in SVG units: each block's
+    box, cell and ports, and the x of each column and y of each row of the grid that
+    `layout:` hints name. ("", {}) when there is nothing to draw."""
+    diagram = examined.diagram
+    if diagram is None and examined.draft:
+        diagram = _sketch(examined.spec)
+    if diagram is None or not diagram.blocks:
+        return "", {"blocks": {}, "columns": {}, "rows": {}}
+    with _style():
+        picture = Picture(diagram)
+        figure, meta = picture.render()
+        buffer = io.StringIO()
+        figure.savefig(buffer, format="svg", metadata={"Date": None})
+    return _annotate(buffer.getvalue(), meta), _geometry(picture, meta)
+
+
+def _geometry(picture, meta) -> dict:
+    nodes = picture.layout.nodes
+    name, node = next(iter(nodes.items()))
+    box = [float(v) for v in meta[f"block-{name}"]["data-bbox"].split()]
+    x0, y1 = node.rect()[0] - box[0] / 72, node.rect()[3] + box[1] / 72
+
+    def at(x, y):
+        return round(float(x - x0) * 72, 2), round(float(y1 - y) * 72, 2)
+    blocks, columns, rows = {}, {}, {}
+    for name, node in nodes.items():
+        placed = dict(node.ports)
+        for io, names in (("in", node.inputs), ("out", node.outputs)):
+            free = [port for port in names if (port, io) not in placed]
+            left = (io == "in") != node.feedback  # a flipped block takes its inputs at the right
+            side = "left" if left else "right"
+            x = node.x - node.w / 2 if left else node.x + node.w / 2
+            taken = [py for px, py, where in placed.values() if where == side]
+            spots = len(taken) + len(free)
+            for port in free:  # a port not wired yet: the free spot of its side farthest from the others
+                y = max((node.y + node.h / 2 - node.h * (k + 1) / (spots + 1) for k in range(spots)),
+                        key=lambda y: min((abs(y - t) for t in taken), default=0.0))
+                taken.append(y)
+                placed[(port, io)] = (x, y, side)
+        ports = [{"port": port, "io": io, "x": at(px, py)[0], "y": at(px, py)[1], "side": side}
+                 for (port, io), (px, py, side) in placed.items()]
+        blocks[name] = {"bbox": [float(v) for v in meta[f"block-{name}"]["data-bbox"].split()],
+                        "column": node.column, "row": node.row, "feedback": node.feedback,
+                        "ports": ports}
+        if not node.feedback:
+            columns[node.column], rows[node.row] = at(node.x, node.y)
+    return {"blocks": blocks, "columns": columns, "rows": rows}
