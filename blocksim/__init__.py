@@ -1,17 +1,42 @@
-"""blocksim: the kinematic-control block diagrams of a robotics course, from YAML to traces."""
+"""blocksim: the kinematic-control block diagrams of a robotics course, from YAML to traces.
 
-from .backends.engine import EngineWarning
-from .errors import (AlgebraicLoopError, BlockFailure, BlocksimError, DiagramError, Interrupted,
-                     SimulationError)
-from .files.load import load
-from .framework.block import Block, Param, Port
-from .framework.diagram import Diagram
-from .library import register
-from .robotics.entries import robot
-from .simulation.result import Result
-from .solvers import StiffWarning
+The names below are imported at their first use (PEP 562), so that `import blocksim` and a
+command that needs little (`blocksim --help`) do not pay for numpy, networkx and the block
+library."""
+
+import importlib
+
 from .version import __version__
 
-__all__ = ["load", "Diagram", "Result", "Block", "Port", "Param", "register", "robot",
-           "BlocksimError", "DiagramError", "AlgebraicLoopError", "SimulationError",
-           "BlockFailure", "Interrupted", "EngineWarning", "StiffWarning", "__version__"]
+_WHERE = {  # each public name -> the module that defines it
+    "load": ".files.load",
+    "Diagram": ".framework.diagram",
+    "Result": ".simulation.result",
+    "Block": ".framework.block",
+    "Port": ".framework.block",
+    "Param": ".framework.block",
+    "register": ".library",
+    "robot": ".robotics.entries",
+    "BlocksimError": ".errors",
+    "DiagramError": ".errors",
+    "AlgebraicLoopError": ".errors",
+    "SimulationError": ".errors",
+    "BlockFailure": ".errors",
+    "Interrupted": ".errors",
+    "EngineWarning": ".backends.engine",
+    "StiffWarning": ".solvers",
+}
+
+__all__ = [*_WHERE, "__version__"]
+
+
+def __getattr__(name: str):
+    if name not in _WHERE:
+        raise AttributeError(f"module 'blocksim' has no attribute {name!r}")
+    value = getattr(importlib.import_module(_WHERE[name], __name__), name)
+    globals()[name] = value  # found here from now on
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_WHERE})

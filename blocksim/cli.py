@@ -184,9 +184,13 @@ def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, rep
         raise failure
     if failure is not None:
         _report(failure)
-    result.save(out)
+    drawing = None
     if not no_plots and len(result.t):
-        result.plot(out=out / "plots")
+        from .present.plotting import start
+        drawing = start(result, out / "plots")  # in a process of its own, while the traces
+    result.save(out)                            # are written here
+    if drawing is not None:
+        drawing.wait()
     if animate and len(result.t):
         from .present.animate import animate as write_gifs
         write_gifs(result, out / "plots")
@@ -368,6 +372,7 @@ def _bar(total: int, unit: str):
     terminal, else one line every LOG_INTERVAL s."""
     from tqdm import tqdm
     tqdm.monitor_interval = 0  # no monitor thread: the bars are updated often, and plots fork
+    tqdm.set_lock(threading.RLock())  # one process's bars: no multiprocessing lock to import
     if sys.stderr.isatty():
         return tqdm(total=total, delay=DELAY, unit=unit, unit_scale=True, leave=False)
     return tqdm(total=total, delay=DELAY, unit=unit, unit_scale=True, leave=False, ascii=True,

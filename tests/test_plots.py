@@ -7,7 +7,9 @@ from click.testing import CliRunner
 from PIL import Image
 
 import blocksim
+from blocksim.present import plotting
 from blocksim.present.animate import animate, arms
+from blocksim.present.notation import Notation
 from blocksim.cli import main
 from blocksim.errors import DiagramError
 from blocksim.analysis.laws import Law, comparisons, recognise
@@ -141,3 +143,70 @@ def test_cli_run_writes_plots_animation_and_report(tmp_path):
     assert done.exit_code == 0, done.output
     assert (out / "plots" / "robot.gif").exists() and (out / "report.html").exists()
     assert (out / "plots" / "scope.png").exists()
+
+
+def png_rms(first, second) -> float:
+    """The root mean square of two PNGs' pixel differences, 0 to 255, as matplotlib's
+    image comparison reckons it."""
+    from matplotlib.testing.compare import calculate_rms
+    a, b = (np.asarray(Image.open(path).convert("RGB"), dtype=np.int16) for path in (first, second))
+    assert a.shape == b.shape
+    return calculate_rms(a, b)
+
+
+def test_a_trace_is_thinned_to_each_column_s_extremes_in_order():
+    t = np.linspace(0.0, 1.0, 10_001)
+    y = np.sin(40 * t) + np.where(np.arange(t.size) == 4321, 5.0, 0.0)  # one spike
+    kept_t, kept_y = plotting._thinned(t, y, 100)
+    assert len(kept_t) <= 2 * 100 + 2 and np.all(np.diff(kept_t) > 0)
+    assert kept_t[0] == t[0] and kept_t[-1] == t[-1]
+    size = int(np.ceil(t.size / 100))
+    for start in range(0, t.size - size + 1, size):
+        run = slice(start, start + size)
+        inside = (kept_t >= t[run][0]) & (kept_t <= t[run][-1])
+        assert kept_y[inside].min() == y[run].min() and kept_y[inside].max() == y[run].max()
+    short = t[:400]
+    assert plotting._thinned(short, y[:400], 100)[0] is short  # short: every sample
+
+
+def test_the_thinned_line_draws_the_picture_of_every_sample(tmp_path, monkeypatch):
+    result = short_run("task_space_control.yaml", t_final=10.0)
+    canvas = plotting.Canvas()
+    notation = Notation(result.diagram)
+    plotting._signal(canvas, result, notation, "robot.q", tmp_path / "thinned.png")
+    monkeypatch.setattr(plotting, "_thinned", lambda t, y, columns: (t, y))
+    plotting._signal(canvas, result, notation, "robot.q", tmp_path / "every.png")
+    assert 0 < png_rms(tmp_path / "thinned.png", tmp_path / "every.png") < 1.0
+
+
+def test_the_reused_figure_draws_what_a_new_one_draws(tmp_path):
+    result = short_run("task_space_control.yaml")
+    notation = Notation(result.diagram)
+    reused = plotting.Canvas()
+    for name in ("planner.acc", "fk.mu", "robot.q"):  # a legend, other limits, then robot.q
+        plotting._signal(reused, result, notation, name, tmp_path / "reused.png")
+    plotting._signal(plotting.Canvas(), result, notation, "robot.q", tmp_path / "new.png")
+    assert png_rms(tmp_path / "reused.png", tmp_path / "new.png") == 0.0
+
+
+def test_the_forked_drawing_draws_what_one_process_draws(tmp_path, monkeypatch):
+    result = short_run("task_space_control.yaml")
+    result.plot(out=tmp_path / "forked")
+    monkeypatch.setattr(plotting.os, "cpu_count", lambda: 1)
+    result.plot(out=tmp_path / "here")
+    names = sorted(p.name for p in (tmp_path / "here").iterdir())
+    assert names == sorted(p.name for p in (tmp_path / "forked").iterdir())
+    for name in names:
+        assert png_rms(tmp_path / "here" / name, tmp_path / "forked" / name) == 0.0, name
+
+
+def test_a_failure_in_the_drawing_process_is_raised_by_wait(tmp_path, monkeypatch):
+    result = short_run("joint_space_control.yaml", t_final=0.2)
+
+    def full(canvas, *args):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(plotting, "_norm", full)
+    drawing = plotting.start(result, tmp_path)
+    assert drawing.process is not None  # drawn apart: the error crossed from that process
+    with pytest.raises(OSError, match="No space left on device"):
+        drawing.wait()

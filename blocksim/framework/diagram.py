@@ -10,6 +10,7 @@ engine (blocksim.backends.engine: numpy, or the fused compiled loop where it pay
 from __future__ import annotations
 
 import copy
+import functools
 from dataclasses import replace
 from typing import Any, Mapping
 
@@ -18,7 +19,7 @@ from ..simulation.result import Result
 from ..simulation.traces import check_memory
 from ..solvers import FIXED_STEP, Settings
 from .block import Signature
-from .graph import block_order, check_loops, port_graph, signal_shapes
+from .graph import block_order, port_graph, signal_shapes
 from .plan import Plan, Signal
 
 
@@ -44,9 +45,7 @@ class Diagram:
         self.wires = tuple(built.wires)
         self.settings = Settings.from_mapping(dict(spec.simulation), spec.file,
                                               getattr(spec.simulation, "lines", {}))
-        self.graph = port_graph(self.blocks, self.wires)
-        check_loops(self.graph, spec.file)
-        self.order = block_order(self.blocks, self.wires)
+        self.order = block_order(self.blocks, self.wires, spec.file)  # checks for loops
         self._lines = lines = {name: b.line for name, b in spec.blocks.items()}
         shapes = signal_shapes(self.blocks, self.wires, self.order, spec.file, lines)
         self.signals = tuple(Signal(f"{name}.{port.name}", name, port.name,
@@ -60,6 +59,11 @@ class Diagram:
         self._sizes = {name: self.blocks[name].state_size for name in self.order}
         self._rates_differ = False
         self._compile()
+
+    @functools.cached_property
+    def graph(self):
+        """The port graph (blocksim.framework.graph), made at the first use."""
+        return port_graph(self.blocks, self.wires)
 
     def batched(self, blocks: Mapping[str, Any], batch: tuple[int, ...], variants=()) -> "Diagram":
         """This diagram with `blocks` put in, each computing every variant of a batch at once.

@@ -4,16 +4,20 @@ Nodes are ports, `(block, port, "in" | "out")`. A wire is an edge from an output
 inside a block with direct feedthrough every input has an edge to every output. A cycle in
 this graph is an algebraic loop. Blocks are ordered so that each feedthrough block comes
 after the blocks that feed it (a block without feedthrough needs nothing to give its output).
+The order is found without networkx (importing it costs more than a short run); networkx
+builds the port graph where it is asked for (a loop to spell, `blocksim draw`).
 """
 
 from __future__ import annotations
 
-import networkx as nx
+import heapq
 
 from ..errors import AlgebraicLoopError, DiagramErrors, ShapeError
 
 
-def port_graph(blocks: dict, wires) -> nx.DiGraph:
+def port_graph(blocks: dict, wires):
+    """The port graph, a networkx DiGraph."""
+    import networkx as nx
     graph = nx.DiGraph()
     for name, block in blocks.items():
         graph.add_nodes_from((name, p.name, "in") for p in block.inputs)
@@ -28,8 +32,9 @@ def port_graph(blocks: dict, wires) -> nx.DiGraph:
     return graph
 
 
-def check_loops(graph: nx.DiGraph, file: str) -> None:
+def check_loops(graph, file: str) -> None:
     """AlgebraicLoopError spelling the first loop port by port."""
+    import networkx as nx
     try:
         cycle = nx.find_cycle(graph)
     except nx.NetworkXNoCycle:
@@ -47,13 +52,31 @@ def check_loops(graph: nx.DiGraph, file: str) -> None:
              "Integrator (or another block with state, such as RobotKinematics or UnitDelay)")
 
 
-def block_order(blocks: dict, wires) -> list[str]:
-    """Blocks in evaluation order: file order, except where a feedthrough block must wait."""
-    depends = nx.DiGraph()
-    depends.add_nodes_from(blocks)
-    depends.add_edges_from((w.source, w.target) for w in wires if blocks[w.target].feedthrough)
-    index = {name: i for i, name in enumerate(blocks)}
-    return list(nx.lexicographical_topological_sort(depends, key=index.__getitem__))
+def block_order(blocks: dict, wires, file: str) -> list[str]:
+    """Blocks in evaluation order: file order, except where a feedthrough block must wait
+    (Kahn's sort, the earliest ready block first, as networkx's lexicographical one); an
+    AlgebraicLoopError where they cannot be ordered (a block's outputs are all feedthrough
+    or none, so a cycle of blocks is a loop of ports)."""
+    names = list(blocks)
+    feeds = {name: [] for name in names}
+    waits = dict.fromkeys(names, 0)
+    for wire in {(w.source, w.target) for w in wires if blocks[w.target].feedthrough}:
+        feeds[wire[0]].append(wire[1])
+        waits[wire[1]] += 1
+    index = {name: i for i, name in enumerate(names)}
+    ready = [index[name] for name in names if not waits[name]]
+    order = []
+    while ready:
+        name = names[heapq.heappop(ready)]
+        order.append(name)
+        for target in feeds[name]:
+            waits[target] -= 1
+            if not waits[target]:
+                heapq.heappush(ready, index[target])
+    if len(order) < len(names):
+        check_loops(port_graph(blocks, wires), file)
+        raise AssertionError("blocks that cannot be ordered, but no loop of ports")
+    return order
 
 
 def signal_shapes(blocks: dict, wires, order, file: str, lines: dict) -> dict[tuple, tuple]:

@@ -1,5 +1,11 @@
 """Plots of a run: one PNG per signal, desired against actual for each Scope, the x-y path of
-planar arms in task space, the error norm against its law, and an overview grid."""
+planar arms in task space, the error norm against its law, and an overview grid.
+
+The PNGs are drawn in a process of their own, forked once the run is done (`start`), while
+`blocksim run` writes the traces; it imports matplotlib (the command itself does not), then
+forks two processes that share the figures out. Making a figure, its axes and their ticks
+costs more than drawing into them, so the signals' PNGs are drawn in one figure, cleared for
+each; a long trace is drawn as the smallest and largest sample of each pixel column."""
 
 from __future__ import annotations
 
@@ -24,16 +30,10 @@ DESIRED = dict(color="#111827", linestyle="--", linewidth=1.2, zorder=3)
 ACTUAL = dict(color="#2563eb", linewidth=1.6)
 MARGINS = dict(left=0.8, right=0.2, bottom=0.55, top=0.4)  # inches around the axes: room
                                                         # for tick labels, axis labels, a title
-BUCKETS = 1000  # a trace of more samples is drawn as each bucket's min and max: the same
-                # picture at 770 pixels wide, and legend placement ("best") costs far less
-_JOBS: list = []  # the figures of one plot(out=...) call, for the worker processes to draw
-
-
-def _pyplot():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
+DPI = 110
+PATH_POINTS = 4000  # the x-y path: every few samples, at most about this many
+PNG = {"compress_level": 1}  # zlib's fastest: the same pixels, a third of the encoding time
+_JOBS: list = []  # the figures of one drawing, for the forked processes to draw
 
 
 @contextmanager
@@ -43,11 +43,13 @@ def _style():
         yield
 
 
-def _thinned(t, y):
-    """(t, y) down to the first and last sample and each bucket's min and max, in order."""
-    if len(t) <= 2 * BUCKETS:
+def _thinned(t, y, columns: int):
+    """(t, y) down to the first and last sample and the smallest and largest of each of
+    `columns` runs of samples, in order: where a run spans at most a pixel column, the same
+    line as every sample's, no peak lost, and legend placement ("best") costs far less."""
+    if len(t) <= 4 * columns:
         return t, y
-    size = math.ceil(len(t) / BUCKETS)
+    size = math.ceil(len(t) / columns)
     rows = len(t) // size
     block = y[:rows * size].reshape(rows, size)
     starts = np.arange(rows) * size
@@ -57,10 +59,20 @@ def _thinned(t, y):
     return t[keep], y[keep]
 
 
+def _columns(axes) -> int:
+    """The axes' width in pixels, in the PNG (its position is set: see _fit)."""
+    return max(1, round(axes.get_position().width * axes.figure.get_figwidth() * DPI))
+
+
+def _line(axes, t, y, **style):
+    """A trace over time, drawn as its extremes per pixel column (see _thinned)."""
+    return axes.plot(*_thinned(t, y, _columns(axes)), **style)
+
+
 def _draw(axes, result, name, label_prefix=""):
     trace = result[name].reshape(len(result.t), -1)
     for column, label in zip(trace.T, column_names(name, result.shapes[name])):
-        axes.plot(*_thinned(result.t, column), label=label_prefix + label, linewidth=1.4)
+        _line(axes, result.t, column, label=label_prefix + label, linewidth=1.4)
     axes.set_xlabel("t [s]")
     if trace.shape[1] <= 8:
         axes.legend(loc="best")
@@ -75,10 +87,44 @@ def _fit(fig, top=MARGINS["top"], hspace=0.0, wspace=0.0):
                         hspace=hspace, wspace=wspace)
 
 
-def _save(plt, fig, path):
-    with atomic_path(path) as temporary:
-        fig.savefig(temporary, format="png", dpi=110)
-    plt.close(fig)
+def _matplotlib() -> None:
+    """matplotlib, imported where it is not yet (forked processes share what is)."""
+    import matplotlib.backends.backend_agg  # noqa: F401
+
+
+class Canvas:
+    """Where the PNGs of one process are drawn: figures without pyplot (nothing to close),
+    and the signals' one figure, kept and cleared for each (`reused`)."""
+
+    def __init__(self):
+        self.kept = {}
+
+    def figure(self, figsize, rows=1, columns=1, **grid):
+        """A new figure of rows x columns axes (an array of them, as plt.subplots gives)."""
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+        fig = Figure(figsize=figsize)
+        FigureCanvasAgg(fig)
+        return fig, fig.subplots(rows, columns, **grid)
+
+    def reused(self, figsize):
+        """The figure of one axes of this size, with nothing drawn in it (margins from _fit)."""
+        if figsize not in self.kept:
+            fig, axes = self.figure(figsize)
+            _fit(fig)
+            self.kept[figsize] = fig, axes
+        fig, axes = self.kept[figsize]
+        for artist in [*axes.lines, *axes.collections, *axes.patches, *axes.texts]:
+            artist.remove()
+        if axes.get_legend() is not None:
+            axes.get_legend().remove()
+        axes.set_prop_cycle(None)
+        axes.relim()  # the limits of what is drawn next alone
+        return fig, axes
+
+    def save(self, fig, path):
+        with atomic_path(path) as temporary:
+            fig.savefig(temporary, format="png", dpi=DPI, pil_kwargs=PNG)
 
 
 def _title(notation, name) -> str:
@@ -90,95 +136,166 @@ def plot(result, names=None, out=None):
     """One figure of the named signals (all by default), or, with `out`, every PNG into it:
     `block.port.png` per signal, `<scope>.png` per Scope, `<fk>.xy.png` per planar arm's
     task-space path, `<error>.norm.png` per error, and `overview.png`."""
+    if out is not None:
+        _matplotlib()  # here, once: forked, the drawing processes share it
+        return start(result, out, names).wait()
     from .notation import Notation
-    plt = _pyplot()
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
     names = list(names or result.names)
     notation = Notation(result.diagram)
     with _style():
-        if out is None:
-            fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.2 * len(names)), squeeze=False)
-            for ax, name in zip(axes[:, 0], names):
-                _draw(ax, result, name)
-                ax.set_title(_title(notation, name))
-            _fit(fig, hspace=0.75)
-            return fig
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        jobs = [(_overview, (names, out / "overview.png"))]  # the longest first
-        jobs += [(_signal, (name, out / f"{name}.png")) for name in names]
-        paths = {}
-        for block, desired, actual in comparisons(result.diagram):
-            if "scope" in result.diagram.blocks[block].roles:
-                jobs.append((_scope, (block, out / f"{block}.png")))
-            if _planar_path(result, actual):
-                paths.setdefault(actual, desired)
-        jobs += [(_path, (desired, actual, out / f"{actual.rsplit('.', 1)[0]}.xy.png"))
-                 for actual, desired in paths.items()]
-        laws = {law.error: law for law in recognise(result.diagram)}
-        jobs += [(_norm, (f"{block}.out", laws.get(f"{block}.out"), out / f"{block}.norm.png"))
-                 for block, _, _ in comparisons(result.diagram)
-                 if "sum" in result.diagram.blocks[block].roles]
-        _render([(draw, (plt, result, notation, *args)) for draw, args in jobs])
-    return out
+        fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.2 * len(names)), squeeze=False)
+        _fit(fig, hspace=0.75)
+        for ax, name in zip(axes[:, 0], names):
+            _draw(ax, result, name)
+            ax.set_title(_title(notation, name))
+    return fig
 
 
-def _render(jobs) -> None:
-    """Draw every figure, in two processes where the machine has the cores (forked, so they
-    share the traces); else one after the other."""
+def jobs(result, names, out: Path) -> list:
+    """(draw, arguments) of every PNG into `out`, the longest first."""
+    names = list(names or result.names)
+    diagram = result.diagram
+    found = [(_overview, (names, out / "overview.png"))]
+    found += [(_signal, (name, out / f"{name}.png")) for name in names]
+    paths = {}
+    for block, desired, actual in comparisons(diagram):
+        if "scope" in diagram.blocks[block].roles:
+            found.append((_scope, (block, out / f"{block}.png")))
+        if _planar_path(result, actual):
+            paths.setdefault(actual, desired)
+    found += [(_path, (desired, actual, out / f"{actual.rsplit('.', 1)[0]}.xy.png"))
+              for actual, desired in paths.items()]
+    laws = {law.error: law for law in recognise(diagram)}
+    found += [(_norm, (f"{block}.out", laws.get(f"{block}.out"), out / f"{block}.norm.png"))
+              for block, _, _ in comparisons(diagram) if "sum" in diagram.blocks[block].roles]
+    return found
+
+
+class Drawing:
+    """The PNGs of a run being drawn; `wait()` returns `out` once they are all written, or
+    raises what stopped them (an OSError: a disk full)."""
+
+    def __init__(self, out: Path, process=None, outcome=None):
+        self.out, self.process, self.outcome = out, process, outcome
+
+    def wait(self) -> Path:
+        if self.process is None:
+            return self.out
+        try:
+            failure = self.outcome.recv()
+        except EOFError:
+            failure = RuntimeError(f"the plots' process ended with exit code "
+                                   f"{self.process.exitcode}")
+        finally:
+            self.process.join()
+            self.process = None
+        if failure is not None:
+            raise failure
+        return self.out
+
+
+def start(result, out, names=None) -> Drawing:
+    """Begin drawing every PNG of `result` into `out` (see plot): in a forked process where
+    the machine can fork, while the caller goes on (writing the traces); else here, now."""
+    from .notation import Notation
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    work = [(draw, (result, Notation(result.diagram), *args))
+            for draw, args in jobs(result, names, out)]
+    if (os.cpu_count() or 1) < 2 or not _can_fork():  # nothing to draw beside
+        _render(work, 1)
+        return Drawing(out)
+    context = multiprocessing.get_context("fork")
+    outcome, sender = context.Pipe(duplex=False)
+    process = context.Process(target=_draw_apart, args=(work, sender), daemon=False)
+    process.start()
+    sender.close()
+    return Drawing(out, process, outcome)
+
+
+def _can_fork() -> bool:
+    return ("fork" in multiprocessing.get_all_start_methods()
+            and threading.active_count() == 1)  # forking a process with threads may deadlock
+
+
+def _draw_apart(work, sender) -> None:
+    """The forked process: every PNG, then None (or the exception) down the pipe."""
+    try:
+        _render(work, min(len(work), os.cpu_count() or 1, 2))
+        sender.send(None)
+    except BaseException as failure:  # noqa: BLE001: the caller raises it
+        try:
+            sender.send(failure)
+        except Exception:  # an exception that does not pickle
+            sender.send(RuntimeError(f"{type(failure).__name__}: {failure}"))
+
+
+def _render(work, workers: int) -> None:
+    """Draw every figure: in `workers` processes (forked, so they share the traces and the
+    imported matplotlib), or here, one after the other."""
     global _JOBS
-    workers = min(len(jobs), os.cpu_count() or 1, 4)
-    if workers < 2 or "fork" not in multiprocessing.get_all_start_methods() \
-            or threading.active_count() > 1:  # forking a process with threads may deadlock
-        for draw, args in jobs:
-            draw(*args)
+    _matplotlib()
+    if workers < 2 or not _can_fork():
+        canvas = Canvas()
+        with _style():
+            for draw, args in work:
+                draw(canvas, *args)
         return
-    _JOBS = jobs
+    _JOBS = work
     try:
         with multiprocessing.get_context("fork").Pool(workers) as pool:
-            pool.map(_draw_job, range(len(jobs)), chunksize=1)
+            pool.map(_draw_job, range(len(work)), chunksize=1)
     finally:
         _JOBS = []
 
 
+_CANVAS: list = []  # a worker process's canvas, made at its first job
+
+
 def _draw_job(index: int) -> None:
+    if not _CANVAS:
+        _CANVAS.append(Canvas())
     draw, args = _JOBS[index]
-    draw(*args)
+    with _style():
+        draw(_CANVAS[0], *args)
 
 
-def _signal(plt, result, notation, name, path):
-    fig, ax = plt.subplots(figsize=(7, 3.2))
+def _signal(canvas, result, notation, name, path):
+    fig, ax = canvas.reused((7, 3.2))
     _draw(ax, result, name)
     ax.set_title(_title(notation, name))
-    _fit(fig)
-    _save(plt, fig, path)
+    canvas.save(fig, path)
 
 
-def _scope(plt, result, notation, scope, path):
+def _scope(canvas, result, notation, scope, path):
     """Desired (in1, dashed) against actual (in2, ...), one panel per component."""
     signals = result.scopes[scope]
     shape = result.shapes[signals[0]]
     comps = int(np.prod(shape)) if all(result.shapes[s] == shape for s in signals) else 0
     if not comps:
-        fig, ax = plt.subplots(figsize=(7, 3.6))
+        fig, ax = canvas.figure((7, 3.6))
+        _fit(fig)
         for signal in signals:
             _draw(ax, result, signal)
         ax.set_title(f"{scope}: {', '.join(signals)}")
-        _fit(fig)
-        _save(plt, fig, path)
+        canvas.save(fig, path)
         return
-    fig, axes = plt.subplots(comps, 1, figsize=(7, 1.2 + 1.9 * comps), sharex=True, squeeze=False)
+    fig, axes = canvas.figure((7, 1.2 + 1.9 * comps), comps, 1, sharex=True, squeeze=False)
+    _fit(fig, top=0.45, hspace=0.12)
     for k, ax in enumerate(axes[:, 0]):
         for i, signal in enumerate(signals):
             symbol = notation.signal(*signal.rsplit(".", 1))
             style = DESIRED if i == 0 else ACTUAL if i == 1 else {}
             column = result[signal].reshape(len(result.t), -1)[:, k]
             label = column_names(signal, shape)[k]
-            ax.plot(*_thinned(result.t, column), label=f"{label}  ${symbol}$", **style)
+            _line(ax, result.t, column, label=f"{label}  ${symbol}$", **style)
         ax.legend(loc="best")
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(f"{scope}: desired {signals[0]} against actual {', '.join(signals[1:])}", fontsize=10)
-    _fit(fig, top=0.45, hspace=0.12)
-    _save(plt, fig, path)
+    canvas.save(fig, path)
 
 
 def _planar_path(result, actual) -> bool:
@@ -197,13 +314,14 @@ def arm_points(robot, q) -> np.ndarray:
     return np.concatenate([np.zeros(points.shape[:-2] + (1, 2)), points], axis=-2)
 
 
-def _path(plt, result, notation, desired, actual, path):
+def _path(canvas, result, notation, desired, actual, path):
     """The x-y path, desired and actual, with the arm drawn at the start and at the end."""
     fk = result.diagram.blocks[actual.rsplit(".", 1)[0]]
     feeds = {(w.target, w.target_port): w.source_signal for w in result.diagram.wires}
     q = result[feeds[(actual.rsplit(".", 1)[0], "q")]]
-    fig, ax = plt.subplots(figsize=(5.6, 5.2))
-    every = max(1, len(result.t) // (4 * BUCKETS))  # a smooth path: every few samples, and the last
+    fig, ax = canvas.figure((5.6, 5.2))
+    _fit(fig)
+    every = max(1, len(result.t) // PATH_POINTS)  # a smooth path: every few samples, and the last
     d, a = (np.concatenate([result[s][::every], result[s][-1:]]) for s in (desired, actual))
     for name, values, kind, style in ((desired, d, "desired", DESIRED), (actual, a, "actual", ACTUAL)):
         ax.plot(values[:, 0], values[:, 1], **style,
@@ -217,27 +335,28 @@ def _path(plt, result, notation, desired, actual, path):
     ax.set_ylabel("y")
     ax.legend(loc="best")
     ax.set_title(f"{result.diagram.title or 'path'}: the x-y path")
-    _fit(fig)
-    _save(plt, fig, path)
+    canvas.save(fig, path)
 
 
-def _norm(plt, result, notation, error, law, path):
+def _norm(canvas, result, notation, error, law, path):
     """|e(t)| on a log scale, and the law's |expm(-K t) e(0)| beside it when it is known."""
     e = result[error].reshape(len(result.t), -1)
     norm = np.linalg.norm(e, axis=1)
-    fig, ax = plt.subplots(figsize=(7, 3.4))
+    fig, ax = canvas.figure((7, 3.4))
+    _fit(fig)
+    ax.set_yscale("log")
     symbol = notation.signal(*error.rsplit(".", 1))
     floor = np.finfo(float).tiny
-    ax.semilogy(*_thinned(result.t, np.maximum(norm, floor)), label=f"$\\|{symbol}\\|$ simulated ({error})",
-                **ACTUAL)
+    _line(ax, result.t, np.maximum(norm, floor), label=f"$\\|{symbol}\\|$ simulated ({error})",
+          **ACTUAL)
     if law is not None and norm[0] > 0:
         expected = np.linalg.norm(law.expected(result.t, result[error][0]).reshape(len(result.t), -1),
                                   axis=1)
         gain = notation.box(law.gain_block).strip("$") if law.gain_block else "0"
         value = (f"{float(law.gain):g}" if np.ndim(law.gain) == 0 else
                  np.array2string(np.asarray(law.gain), precision=4, separator=", "))
-        ax.semilogy(*_thinned(result.t, np.maximum(expected, floor)), label=f"expected $\\|e^{{-{gain}\\,t}}"
-                    f"\\,{symbol}(0)\\|$, ${gain}$ = {value}", **DESIRED)
+        _line(ax, result.t, np.maximum(expected, floor), label=f"expected $\\|e^{{-{gain}\\,t}}"
+              f"\\,{symbol}(0)\\|$, ${gain}$ = {value}", **DESIRED)
         deviation = np.max(np.abs(norm - expected))
         ax.set_title(f"error norm |{error}| against its law: largest difference {deviation:.2e}")
     else:
@@ -247,19 +366,18 @@ def _norm(plt, result, notation, error, law, path):
         ax.set_ylim(bottom=max(positive.min() / 3, 1e-16 * positive.max()))
     ax.set_xlabel("t [s]")
     ax.legend(loc="best")
-    _fit(fig)
-    _save(plt, fig, path)
+    canvas.save(fig, path)
 
 
-def _overview(plt, result, notation, names, path):
+def _overview(canvas, result, notation, names, path):
     columns = min(3, len(names)) or 1
     rows = math.ceil(len(names) / columns) or 1
-    fig, axes = plt.subplots(rows, columns, figsize=(4.5 * columns, 2.6 * rows), squeeze=False)
+    fig, axes = canvas.figure((4.5 * columns, 2.6 * rows), rows, columns, squeeze=False)
+    _fit(fig, top=0.75, hspace=0.6, wspace=0.3)
     for ax in axes.flat[len(names):]:
         ax.set_visible(False)
     for ax, name in zip(axes.flat, names):
         _draw(ax, result, name)
         ax.set_title(_title(notation, name), fontsize=9)
     fig.suptitle(result.diagram.title or Path(result.diagram.file).stem)
-    _fit(fig, top=0.75, hspace=0.6, wspace=0.3)
-    _save(plt, fig, path)
+    canvas.save(fig, path)

@@ -1,0 +1,47 @@
+"""What a command imports: `blocksim --help` needs click alone, and a run without plots
+neither networkx nor matplotlib (each costs more than a short run's simulation)."""
+
+import subprocess
+import sys
+
+import pytest
+from conftest import LECTURE
+
+HEAVY = ("numpy", "networkx", "matplotlib", "scipy", "yaml", "tqdm", "llvmlite")
+
+
+def imported_by(code: str) -> set[str]:
+    """The top-level packages a fresh Python has imported after running `code`."""
+    done = subprocess.run([sys.executable, "-c", f"{code}\nimport sys\n"
+                           "print(' '.join(sorted({m.split('.')[0] for m in sys.modules})))"],
+                          check=True, capture_output=True, text=True)
+    return set(done.stdout.splitlines()[-1].split())
+
+
+def test_help_imports_none_of_the_heavy_packages():
+    found = imported_by("from blocksim.cli import main\n"
+                        "try:\n    main(['--help'])\nexcept SystemExit:\n    pass")
+    assert "click" in found and not found & set(HEAVY)
+
+
+def test_import_blocksim_imports_its_names_when_they_are_used():
+    assert not imported_by("import blocksim") & set(HEAVY)
+    found = imported_by("import blocksim\nassert blocksim.Diagram.__name__ == 'Diagram'")
+    assert "numpy" in found
+
+
+def test_a_run_without_plots_needs_neither_networkx_nor_matplotlib(tmp_path):
+    found = imported_by("from blocksim.cli import main\ntry:\n"
+                        f"    main(['run', {str(LECTURE / 'task_space_control.yaml')!r}, "
+                        f"'--no-plots', '--t-final', '0.1', '-o', {str(tmp_path)!r}])\n"
+                        "except SystemExit:\n    pass")
+    assert "numpy" in found and "yaml" in found
+    assert not found & {"networkx", "matplotlib"}
+    assert (tmp_path / "run.json").exists()
+
+
+def test_an_unknown_name_is_an_attribute_error():
+    import blocksim
+    with pytest.raises(AttributeError, match="^module 'blocksim' has no attribute 'Simulate'$"):
+        blocksim.Simulate  # noqa: B018
+    assert "Simulate" not in dir(blocksim) and "load" in dir(blocksim)
