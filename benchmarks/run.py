@@ -1,6 +1,7 @@
 """blocksim against hand-written RK4 loops, interleaved in one process: times, ratios, memory.
 
     .venv/bin/python benchmarks/run.py [--rounds 5]
+    .venv/bin/python benchmarks/run.py --write-readme [FILE]
 
 Each round runs every case once, in turn, so a busy machine slows all of them alike; the
 figures are medians over the rounds. The cases: the lecture's task-space and joint-space
@@ -11,19 +12,26 @@ in one batched run (the signals its metrics need), and a grid of 1000 (Gamma x q
 redundant 3R scheme with a Saturation on qdot, each variant checked against its own single
 run; a sweep of 1000 planner radii (the planner then computed in the compiled stage); a
 sweep of 1000 gains of the Puma's pose control (six joints, four lanes) against one run;
-`blocksim run --no-plots` as a command, against the same run in process, and
-`blocksim run` with its plots against it. Peak memory is traced (tracemalloc) in a separate
+`blocksim run --no-plots` as a command, against the same run in process; and the start-up
+a user meets (benchmarks/startup.py): `blocksim run` with its plots against `--no-plots`, case
+A as a command in a fresh process against the Python-float loop's own process, and
+`blocksim --help`. Peak memory is traced (tracemalloc) in a separate
 pass. In fresh processes (each its own empty cache of compiled modules, then the same cache
 again): case A, the default engine's first run of the task-space diagram; the 1000-gain
 sweep by the default engine after one short warm-up run, compilation included; and
 feedback loops through 10, 100 and 1000 Gains, compiled and run, against the numpy engine;
 the sweep and the loops through 10 and 100 again with numba as the fused engine's compiler
 (BLOCKSIM_COMPILER=numba).
+
+The figures are written to benchmarks/results/<UTC time>.json; `--write-readme` writes the
+README's Speed table from the last of them (benchmarks/speed_table.py) and measures nothing.
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime
+import json
 import os
 import statistics
 import subprocess
@@ -40,6 +48,8 @@ sys.path.insert(0, str(HERE))
 
 import blocksim  # noqa: E402
 import reference  # noqa: E402
+import speed_table  # noqa: E402
+import startup  # noqa: E402
 
 DIAGRAMS = HERE.parent / "diagrams" / "lecture38"
 TASK, JOINT = DIAGRAMS / "task_space_control.yaml", DIAGRAMS / "joint_space_control.yaml"
@@ -213,11 +223,11 @@ def fresh_round() -> dict:
     return figures
 
 
-def command_time(*flags, env=None, plots=False) -> float:
-    """Wall time of `blocksim run DIAGRAM --no-plots [flags]` (or with its plots) as a command
-    (the numpy engine unless `flags` say otherwise)."""
-    command = [str(Path(sys.executable).with_name("blocksim")), "run", str(TASK),
-               *([] if plots else ["--no-plots"]), *(flags or ["--engine", "numpy"])]
+def command_time(*flags, env=None) -> float:
+    """Wall time of `blocksim run DIAGRAM --no-plots [flags]` as a command (the numpy engine
+    unless `flags` say otherwise)."""
+    command = [*startup.blocksim_command(), "run", str(TASK), "--no-plots",
+               *(flags or ["--engine", "numpy"])]
     with tempfile.TemporaryDirectory() as out:
         started = time.perf_counter()
         subprocess.run(command + ["-o", out], check=True, capture_output=True,
@@ -242,15 +252,6 @@ def command_overhead(rounds: int) -> tuple[float, float]:
         blocksim.load(TASK).run(engine="numpy")
         runs.append(time.perf_counter() - started)
     return statistics.median(walls), statistics.median(runs)
-
-
-def plots_cost(rounds: int) -> tuple[float, float]:
-    """Median wall times of `blocksim run` with its plots and with --no-plots, taking turns."""
-    with_plots, without = [], []
-    for _ in range(rounds):
-        with_plots.append(command_time(plots=True))
-        without.append(command_time())
-    return statistics.median(with_plots), statistics.median(without)
 
 
 def checks(outputs) -> list[str]:
@@ -323,8 +324,16 @@ def peak_memory(run) -> float:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds (default 5)")
-    rounds = parser.parse_args(argv).rounds
+    parser.add_argument("--write-readme", nargs="?", const=HERE.parent / "README.md",
+                        metavar="FILE", help="write the Speed table of the last output file "
+                        "into FILE (default README.md) and measure nothing")
+    arguments = parser.parse_args(argv)
+    if arguments.write_readme:
+        print(f"{speed_table.write(arguments.write_readme)}: the table of {speed_table.latest()}")
+        return
+    rounds = arguments.rounds
     processes, first = fresh_cases(rounds), fused_start_up()  # while this process holds little
+    started = startup.measure(rounds)
     runs = cases()
     times = {name: [] for name in runs}
     outputs = {}
@@ -338,7 +347,6 @@ def main(argv=None) -> None:
     median = {name: statistics.median(values) for name, values in times.items()}
     memory = {name: peak_memory(run) for name, run in runs.items()}
     wall, in_process = command_overhead(rounds)
-    plotted, unplotted = plots_cost(rounds)
 
     print(f"blocksim {blocksim.__version__}, numpy {np.__version__}, Python "
           f"{sys.version.split()[0]}: medians of {rounds} interleaved rounds")
@@ -369,8 +377,6 @@ def main(argv=None) -> None:
           f"{median['Puma sweep 1000'] / median['Puma numpy engine']:.2f}x one numpy-engine run")
     print(f"  `blocksim run --no-plots`: {wall:.3f} s as a command, {in_process:.3f} s in process: "
           f"+{wall - in_process:.3f} s (target <= 0.5 s)")
-    print(f"  `blocksim run` with its plots: {plotted:.2f} s, {plotted / unplotted:.2f}x its "
-          f"--no-plots {unplotted:.2f} s (target <= 2x)")
     print(f"  `blocksim run --engine fused --no-plots`: {first[0]:.2f} s compiling afresh, "
           f"{first[1]:.2f} s from the cache")
     print("fresh processes, medians of as many rounds (cold: an empty cache of compiled "
@@ -398,9 +404,31 @@ def main(argv=None) -> None:
         else:
             print(f"  loop through {gains} ({int(float(lines))} lines, over the compiler's "
                   f"limit): the numpy engine runs it, 1 s in {numpy_run:.3f} s")
-    print("checks")
-    for line in checks(outputs):
+    print("start-up, fresh processes (benchmarks/startup.py)")
+    for line in startup.report(started):
         print(f"  {line}")
+    print("checks")
+    checked = checks(outputs)
+    for line in checked:
+        print(f"  {line}")
+    print(f"-> {save(median, outputs, memory, processes, started, rounds, checked)}")
+
+
+def save(median, outputs, memory, processes, started, rounds, checked) -> Path:
+    """The figures as benchmarks/results/<UTC time>.json, which speed_table reads."""
+    when = datetime.datetime.now(datetime.timezone.utc)
+    figures = {
+        "when": when.strftime("%Y-%m-%d %H:%M UTC"), "version": blocksim.__version__,
+        "numpy": np.__version__, "python": sys.version.split()[0], "rounds": rounds,
+        "median": median, "memory": memory,
+        "engines": {name: getattr(output, "engine", None) for name, output in outputs.items()},
+        "rk45 error": task_space_law(outputs["task rk45"]),
+        "processes": processes, "startup": started, "checks": checked,
+    }
+    speed_table.RESULTS.mkdir(exist_ok=True)
+    path = speed_table.RESULTS / f"{when.strftime('%Y%m%dT%H%M%SZ')}.json"
+    path.write_text(json.dumps(figures, indent=1) + "\n")
+    return path
 
 
 if __name__ == "__main__":

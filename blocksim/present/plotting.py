@@ -103,7 +103,7 @@ class Canvas:
         """A new figure of rows x columns axes (an array of them, as plt.subplots gives)."""
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
-        fig = Figure(figsize=figsize)
+        fig = Figure(figsize=figsize, dpi=DPI)
         FigureCanvasAgg(fig)
         return fig, fig.subplots(rows, columns, **grid)
 

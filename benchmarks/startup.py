@@ -1,0 +1,89 @@
+"""What a new user waits for at the command line, as wall times of fresh processes.
+
+    .venv/bin/python benchmarks/startup.py [--rounds 5]
+
+Each round runs, in turn: `blocksim run` of the task-space diagram with every plot and with
+`--no-plots` (the default engine, its machine code from the cache after the first round, as
+a user's second run finds it: case A's cached start), the Python-float hand loop of the same
+diagram in a process of its own (Python, numpy, the loop), `blocksim --help`, and
+`python -c pass`. The figures are medians over the rounds, so a busy machine slows every
+case alike; the load average is printed beside them. benchmarks/run.py takes these too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+TASK = HERE.parent / "diagrams" / "lecture38" / "task_space_control.yaml"
+FLOAT_LOOP = f"import sys; sys.path.insert(0, {str(HERE)!r}); import reference; " \
+             "reference.task_space_scalar()"
+
+
+def wall(command: list[str], env: dict | None = None) -> float:
+    """Wall time of one process running `command` to its end (it must succeed)."""
+    started = time.perf_counter()
+    subprocess.run(command, check=True, capture_output=True, env=env)
+    return time.perf_counter() - started
+
+
+def blocksim_command() -> list[str]:
+    """The `blocksim` script beside this Python (that of the install being measured)."""
+    return [str(Path(sys.executable).with_name("blocksim"))]
+
+
+def measure(rounds: int) -> dict:
+    """Medians over `rounds` interleaved rounds, in seconds, and the load average around them."""
+    blocksim = blocksim_command()
+    cases = {
+        "plots": lambda out: blocksim + ["run", str(TASK), "-o", out],
+        "no plots": lambda out: blocksim + ["run", str(TASK), "--no-plots", "-o", out],
+        "float loop process": lambda out: [sys.executable, "-c", FLOAT_LOOP],
+        "help": lambda out: blocksim + ["--help"],
+        "python": lambda out: [sys.executable, "-c", "pass"],
+    }
+    times = {name: [] for name in cases}
+    load = [os.getloadavg()[0]]
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
+        env = {**os.environ, "BLOCKSIM_CACHE": cache}
+        wall(cases["no plots"](out), env)  # fills the cache of machine code: a cached start
+        for _ in range(rounds):
+            for name, command in cases.items():
+                times[name].append(wall(command(out), env))
+            load.append(os.getloadavg()[0])
+    median = {name: statistics.median(values) for name, values in times.items()}
+    return {**median, "rounds": rounds, "load": max(load), "cores": os.cpu_count()}
+
+
+def report(figures: dict) -> list[str]:
+    """The figures as lines, with their targets."""
+    return [
+        f"`blocksim run` with every plot: {figures['plots']:.2f} s, "
+        f"{figures['plots'] / figures['no plots']:.2f}x its --no-plots {figures['no plots']:.2f} s "
+        "(target <= 2x, stretch 1.3x)",
+        f"case A as a command, `blocksim run --no-plots`, fresh process: {figures['no plots']:.3f} s, "
+        f"{figures['no plots'] / figures['float loop process']:.2f}x the Python-float loop's "
+        f"process {figures['float loop process']:.3f} s (target <= 0.4 s)",
+        f"`blocksim --help`: {figures['help']:.3f} s (target < 0.2 s); `python -c pass` "
+        f"{figures['python']:.3f} s",
+        f"medians of {figures['rounds']}; load average up to {figures['load']:.1f} on "
+        f"{figures['cores']} cores",
+    ]
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds (default 5)")
+    for line in report(measure(parser.parse_args(argv).rounds)):
+        print(line)
+
+
+if __name__ == "__main__":
+    main()
