@@ -333,7 +333,7 @@ def main(argv=None) -> None:
         return
     rounds = arguments.rounds
     processes, first = fresh_cases(rounds), fused_start_up()  # while this process holds little
-    started = startup.measure(rounds)
+    start_up = startup.measure(rounds)
     runs = cases()
     times = {name: [] for name in runs}
     outputs = {}
@@ -347,6 +347,8 @@ def main(argv=None) -> None:
     median = {name: statistics.median(values) for name, values in times.items()}
     memory = {name: peak_memory(run) for name, run in runs.items()}
     wall, in_process = command_overhead(rounds)
+    checked = checks(outputs)
+    path = save(median, outputs, memory, processes, start_up, rounds, checked)
 
     print(f"blocksim {blocksim.__version__}, numpy {np.__version__}, Python "
           f"{sys.version.split()[0]}: medians of {rounds} interleaved rounds")
@@ -405,13 +407,12 @@ def main(argv=None) -> None:
             print(f"  loop through {gains} ({int(float(lines))} lines, over the compiler's "
                   f"limit): the numpy engine runs it, 1 s in {numpy_run:.3f} s")
     print("start-up, fresh processes (benchmarks/startup.py)")
-    for line in startup.report(started):
+    for line in startup.report(start_up):
         print(f"  {line}")
     print("checks")
-    checked = checks(outputs)
     for line in checked:
         print(f"  {line}")
-    print(f"-> {save(median, outputs, memory, processes, started, rounds, checked)}")
+    print(f"-> {path}")
 
 
 def save(median, outputs, memory, processes, started, rounds, checked) -> Path:
