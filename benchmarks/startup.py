@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -27,11 +28,15 @@ FLOAT_LOOP = f"import sys; sys.path.insert(0, {str(HERE)!r}); import reference; 
              "reference.task_space_scalar()"
 
 
-def wall(command: list[str], env: dict | None = None) -> float:
-    """Wall time of one process running `command` to its end (it must succeed)."""
+def wall(command: list[str], env: dict | None = None) -> tuple[float, float]:
+    """Wall time of one process running `command` to its end (it must succeed), and the
+    processor time (user and system) of it and the processes it waited for."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     started = time.perf_counter()
     subprocess.run(command, check=True, capture_output=True, env=env)
-    return time.perf_counter() - started
+    elapsed = time.perf_counter() - started
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return elapsed, after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
 
 
 def blocksim_command() -> list[str]:
@@ -40,7 +45,8 @@ def blocksim_command() -> list[str]:
 
 
 def measure(rounds: int) -> dict:
-    """Medians over `rounds` interleaved rounds, in seconds, and the load average around them."""
+    """Medians over `rounds` interleaved rounds of the wall times, in seconds, and of the
+    processor times ("cpu": what a busy machine distorts least), and the load average."""
     blocksim = blocksim_command()
     cases = {
         "plots": lambda out: blocksim + ["run", str(TASK), "-o", out],
@@ -49,17 +55,20 @@ def measure(rounds: int) -> dict:
         "help": lambda out: blocksim + ["--help"],
         "python": lambda out: [sys.executable, "-c", "pass"],
     }
-    times = {name: [] for name in cases}
+    times, cpu = {name: [] for name in cases}, {name: [] for name in cases}
     load = [os.getloadavg()[0]]
     with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
         env = {**os.environ, "BLOCKSIM_CACHE": cache}
         wall(cases["no plots"](out), env)  # fills the cache of machine code: a cached start
         for _ in range(rounds):
             for name, command in cases.items():
-                times[name].append(wall(command(out), env))
+                elapsed, used = wall(command(out), env)
+                times[name].append(elapsed)
+                cpu[name].append(used)
             load.append(os.getloadavg()[0])
     median = {name: statistics.median(values) for name, values in times.items()}
-    return {**median, "rounds": rounds, "load": max(load), "cores": os.cpu_count()}
+    return {**median, "cpu": {name: statistics.median(values) for name, values in cpu.items()},
+            "rounds": rounds, "load": max(load), "cores": os.cpu_count()}
 
 
 def report(figures: dict) -> list[str]:
@@ -73,6 +82,8 @@ def report(figures: dict) -> list[str]:
         f"process {figures['float loop process']:.3f} s (target <= 0.4 s)",
         f"`blocksim --help`: {figures['help']:.3f} s (target < 0.2 s); `python -c pass` "
         f"{figures['python']:.3f} s",
+        "processor time (user and system, the processes waited for included): "
+        + ", ".join(f"{name} {used:.3f} s" for name, used in figures["cpu"].items()),
         f"medians of {figures['rounds']}; load average up to {figures['load']:.1f} on "
         f"{figures['cores']} cores",
     ]
