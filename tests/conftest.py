@@ -1,10 +1,15 @@
 """Shared test helpers: paths to the shipped diagrams, a writer for diagrams made in tests, and
 rotations written out independently of blocksim."""
 
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+if os.environ.get("BLOCKSIM_HIDE_NUMBA"):  # the plain install, as the README's first command
+    sys.modules["numba"] = None            # makes it (.ci/run runs the fused suites so)
 
 ROOT = Path(__file__).resolve().parent.parent
 LECTURE = ROOT / "diagrams" / "lecture38"

@@ -15,7 +15,6 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 import blocksim
 from blocksim.errors import SimulationError
 
-pytest.importorskip("numba")
 
 SIMULATION = {"t_final": 0.3, "dt": 0.001, "solver": "rk4"}
 ADAPTIVE = {"solver": "dop853", "rtol": 1e-10, "atol": 1e-12}

@@ -8,6 +8,7 @@ whose fused form is None (a case the type does not fuse) is skipped.
 """
 
 import collections
+import itertools
 import json
 import math
 import re
@@ -212,8 +213,19 @@ def cache(tmp_path, monkeypatch):
     return tmp_path / "cache"
 
 
-def test_auto_runs_a_short_run_in_numpy_and_compiles_where_it_pays(cache):
+@pytest.fixture
+def numpy_call(monkeypatch):
+    """The numpy engine's derivative, as auto measures it, made to take `seconds` a call:
+    auto's choice depends on no machine's speed."""
+    def take(seconds: float):
+        ticks = itertools.count()
+        monkeypatch.setattr(engine, "clock", lambda: next(ticks) * seconds)
+    return take
+
+
+def test_auto_runs_a_short_run_in_numpy_and_compiles_where_it_pays(cache, numpy_call):
     pytest.importorskip("llvmlite")
+    numpy_call(3e-5)  # about what the task-space loop's takes on a 2-core machine
     diagram = blocksim.load(TASK)
     assert diagram.run(t_final=0.5).engine == "numpy"  # compiling would cost more than the run
     long = diagram.run(t_final=60)
@@ -225,11 +237,12 @@ def test_auto_runs_a_short_run_in_numpy_and_compiles_where_it_pays(cache):
     assert blocksim.load(TASK).run(t_final=2).engine == "fused"
 
 
-def test_auto_measures_the_numpy_engine_before_it_decides(cache):
-    """A computed torque's numpy run costs far more than its signals' elements tell (1.4 s
+def test_auto_measures_the_numpy_engine_before_it_decides(cache, numpy_call):
+    """A computed torque's numpy run costs far more than its signals' elements tell (3 s
     for 1 s of it, against an estimate of 0.07 s; compiling takes 0.3 s): the measured derivative
     says so."""
     pytest.importorskip("llvmlite")
+    numpy_call(7.5e-4)  # about what its derivative takes on a 2-core machine
     diagram = blocksim.load(ROOT / "diagrams" / "dynamics" / "computed_torque.yaml")
     assert diagram.run(signals=["robot.q"], t_final=1.0).engine == "fused"
 
@@ -302,9 +315,14 @@ def test_the_command_line_chooses_and_records_the_engine(tmp_path):
 
 
 def test_a_stiff_run_says_so_once_early_and_in_the_progress_line(tmp_path, monkeypatch):
+    """tqdm's clock a microsecond a reading: its rate reads "sample/s" on any machine (a slow
+    one's real clock gives "s/sample")."""
+    import tqdm.std
     from blocksim import cli
     monkeypatch.setattr(cli, "DELAY", 0.0)
     monkeypatch.setattr(cli, "LOG_INTERVAL", 0.0)
+    ticks = itertools.count()
+    monkeypatch.setattr(tqdm.std, "time", lambda: next(ticks) * 1e-6)
     result = CliRunner().invoke(main, ["run", str(TASK), "-o", str(tmp_path), "--no-plots",
                                        "--solver", "rk45", "--set", "Gamma=1e7",
                                        "--t-final", "0.002"])

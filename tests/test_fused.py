@@ -17,7 +17,6 @@ from blocksim.files.batch import prepare
 from conftest import LECTURE, ROOT
 from test_batch import MATRIX
 
-pytest.importorskip("numba")
 
 TASK = LECTURE / "task_space_control.yaml"
 SHORT = {"t_final": 0.5}

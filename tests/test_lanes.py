@@ -2,17 +2,19 @@
 of a stage exactly, libmvec's sin and cos against libm's, and sweeps by lanes and threads
 equal to their variants' single runs."""
 
+import importlib.util
 import math
 
 import numpy as np
 import pytest
 
 import blocksim
-from blocksim.backends import lanes
+from blocksim.backends import fused, lanes
 from conftest import LECTURE
 
-numba = pytest.importorskip("numba")
 vector = pytest.mark.skipif(not lanes.available(), reason="no AVX2 or no libmvec here")
+needs_numba = pytest.mark.skipif(importlib.util.find_spec("numba") is None,
+                                 reason="numba is not installed")
 
 TASK = LECTURE / "task_space_control.yaml"
 STAGE = ["    v0 = x[j, 0]",
@@ -53,7 +55,11 @@ def test_lanes_pay_only_for_trigonometry_and_never_across_a_branch_on_a_lane(mon
 
 
 @vector
+@needs_numba
 def test_libmvec_sin_and_cos_within_four_units_in_the_last_place():
+    """numba's sin4 and cos4 (the native compiler's: tests/test_native.py)."""
+    import numba
+
     @numba.njit
     def both(a):
         out = np.empty((2, a.size))
@@ -96,9 +102,9 @@ def test_the_variants_parts_are_whole_blocks_one_a_thread(monkeypatch):
     swept = blocksim.load(TASK).run(set={"gamma.gain": np.linspace(1, 2, 1000)},
                                     engine="fused", t_final=0.01)
     program, = swept.diagram._programs.values()
-    monkeypatch.setattr(numba, "get_num_threads", lambda: 3)
+    monkeypatch.setattr(fused, "_threads", lambda: 3)
     assert program._parts() == [(0, 336), (336, 672), (672, 1000)]
-    monkeypatch.setattr(numba, "get_num_threads", lambda: 1)
+    monkeypatch.setattr(fused, "_threads", lambda: 1)
     assert program._parts() == [(0, 1000)]
 
 
@@ -107,25 +113,24 @@ def test_a_sweep_on_three_threads_equals_it_on_one_to_the_bit(monkeypatch):
     sweep = {"gamma.gain": np.linspace(1.0, 20.0, 70)}  # five blocks of 16, the last short
     runs = []
     for threads in (1, 3):
-        monkeypatch.setattr(numba, "get_num_threads", lambda threads=threads: threads)
+        monkeypatch.setattr(fused, "_threads", lambda threads=threads: threads)
         runs.append(diagram.run(set=sweep, engine="fused", t_final=0.5))
     for name in runs[0].names:
         np.testing.assert_array_equal(runs[1][name], runs[0][name], err_msg=name)
 
 
 @vector
-@pytest.mark.parametrize("compiler", ["native", "numba"])
+@pytest.mark.parametrize("compiler", ["native", pytest.param("numba", marks=needs_numba)])
 def test_a_module_of_four_lanes_compiles_with_the_slp_vectorizer(tmp_path, monkeypatch,
                                                                   compiler):
     """Its lanes' arithmetic in packed AVX instructions (four doubles in a ymm register), by
     either compiler; numba's global setting as it was, after."""
-    from numba.core import config
-
     from blocksim.backends import modules, native
     monkeypatch.setenv("BLOCKSIM_CACHE", str(tmp_path))  # compiled here, not loaded
     monkeypatch.setenv("BLOCKSIM_COMPILER", compiler)
     monkeypatch.setattr(modules, "_MODULES", {})
-    was = config.SLP_VECTORIZE
+    config = importlib.import_module("numba.core.config") if compiler == "numba" else None
+    was = config and config.SLP_VECTORIZE
     swept = blocksim.load(TASK).run(set={"gamma.gain": np.linspace(1.0, 20.0, 8)},
                                     engine="fused", t_final=0.01)
     program, = swept.diagram._programs.values()
@@ -137,4 +142,4 @@ def test_a_module_of_four_lanes_compiles_with_the_slp_vectorizer(tmp_path, monke
         assembly = run.inspect_asm(run.signatures[0])
     packed = [line for line in assembly.splitlines() if "ymm" in line
               and any(f"{op}pd" in line for op in ("vmul", "vadd", "vsub", "vdiv"))]
-    assert packed and config.SLP_VECTORIZE == was
+    assert packed and (config is None or config.SLP_VECTORIZE == was)

@@ -197,7 +197,6 @@ def test_a_new_process_loads_the_machine_code_kept_on_disk(tmp_path, monkeypatch
     first = blocksim.load(TASK).run(engine="fused", t_final=0.2)
     kept, = tmp_path.glob("native_*.o")
     monkeypatch.setattr(modules, "_MODULES", {})  # a new process, as far as the modules go
-    monkeypatch.setattr(native.machine(), "loaded", {})
     monkeypatch.setattr(native.Machine, "compile", lambda self, module: pytest.fail("compiled"))
     assert modules.status(first.diagram._programs[next(iter(first.diagram._programs))]
                           .source) == "cached"
@@ -206,7 +205,6 @@ def test_a_new_process_loads_the_machine_code_kept_on_disk(tmp_path, monkeypatch
     monkeypatch.undo()
     monkeypatch.setenv("BLOCKSIM_CACHE", str(tmp_path))
     monkeypatch.setattr(modules, "_MODULES", {})
-    monkeypatch.setattr(native.machine(), "loaded", {})
     kept.write_bytes(kept.read_bytes()[:-100])  # damaged
     third = blocksim.load(TASK).run(engine="fused", t_final=0.2)
     np.testing.assert_array_equal(third["jinv.qdot"], first["jinv.qdot"])

@@ -4,9 +4,11 @@
 or numba, blocksim.backends.modules), every block on the way has a fused form, the solver
 is fixed-step, and its estimated time, compiling (or loading machine code kept on disk)
 included, is below the numpy engine's, measured from its derivative at the start. The two
-agree to 1e-12 (tests/test_engines.py, tests/test_differential.py); a run that fails in the
-compiled loop is run again by the numpy engine, which reports it, and a diagram that cannot
-be compiled is run by the numpy engine with an EngineWarning.
+agree to 1e-12 (tests/test_engines.py, tests/test_differential.py). A diagram that cannot
+be compiled (outside the compiler's subset and no numba, machine code that does not link) or
+whose compiled run fails is run by the numpy engine with an EngineWarning, and its Result's
+`fallback` (run.json's) says why; with engine "fused", one that cannot be compiled is a
+DiagramError.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from ..simulation.traces import Traces
 from ..solvers import FIXED_STEP, TABLEAUX
 from . import modules, numpy as numpy_engine
 from .fused import Program
+from .modules import EngineWarning
 
 ENGINES = ("auto", "numpy", "fused")
 # Seconds, measured on a 2-core machine (benchmarks/run.py), for the estimates:
@@ -42,12 +45,12 @@ CACHED = 0.06            # loading a module's machine code from numba's cache
 COMPILE = 1.0            # compiling a module: about this, and this per line of stage and hit
 COMPILE_LINE = 4e-3      # (as written: a stage for four variants at once has four times more)
 TRIVIAL = 0.01           # a numpy run this short is not worth generating code for
+clock = time.perf_counter  # what measured_numpy_time times the numpy engine by (the tests'
+                           # own: no test depends on the machine's speed)
 MAX_LINES = {"native": 20000, "numba": 4000}  # a longer stage is not compiled (over 10 s,
                                               # numba's over 20 s)
 
 
-class EngineWarning(UserWarning):
-    """The fused engine could not run this diagram; the numpy engine ran it instead."""
 
 
 def run(diagram, settings, kept, engine: str = "auto", progress=None) -> Result:
@@ -61,12 +64,16 @@ def run(diagram, settings, kept, engine: str = "auto", progress=None) -> Result:
     if diagram.batch and diagram._rates_differ:
         return _by_rates(diagram, settings, kept, engine, progress)
     program = choose(diagram, settings, kept, engine)
+    fallback = None
     if program is not None:
-        result = _fused(diagram, program, settings, kept, progress)
-        if result is not None:
+        result = _fused(diagram, program, settings, kept, progress, engine)
+        if isinstance(result, Result):
             return result
+        fallback = result
     traces = Traces(kept, settings.grid(), settings.log_every)
-    return numpy_engine.run(diagram, settings, traces, progress)
+    result = numpy_engine.run(diagram, settings, traces, progress)
+    result.fallback = fallback
+    return result
 
 
 def choose(diagram, settings, kept, engine: str = "auto"):
@@ -128,9 +135,9 @@ def measured_numpy_time(plan, settings) -> float:
             f(grid[0], plan.x0)  # its tables of time alone
             calls = []
             for _ in range(2):
-                started = time.perf_counter()
+                started = clock()
                 f(grid[0], plan.x0)
-                calls.append(time.perf_counter() - started)
+                calls.append(clock() - started)
     except Exception:  # a block's check at the start: the run will report it
         return numpy_time(plan, settings)
     steps = len(grid) - 1
@@ -156,34 +163,47 @@ def fused_time(program, settings) -> float:
     return start + steps * variants * max(program.lines, 1) * line / cores
 
 
-def _fused(diagram, program, settings, kept, progress) -> Result | None:
-    """The run by the compiled loop; None when it must be run by the numpy engine (a step
-    failed there, or the module could not be compiled: an EngineWarning says so)."""
+def _fused(diagram, program, settings, kept, progress, engine: str = "auto") -> Result | str:
+    """The run by the compiled loop, or why the numpy engine must run it instead (the module
+    could not be compiled, or its run failed: an EngineWarning says so). A module that cannot
+    be compiled is a DiagramError under engine "fused"."""
     traces = Traces(kept, settings.grid(), settings.log_every)
     started = time.perf_counter()
     try:
         try:
             program.compile(settings)
-        except (KeyboardInterrupt, DiagramError):
+        except KeyboardInterrupt:
             raise
+        except DiagramError as error:  # outside the subset, and no numba
+            if engine == "fused":
+                raise
+            return _fall_back(f"the fused engine cannot compile this diagram: {error.message}")
         except Exception as error:  # the compiler's own errors, or a RecursionError
-            warnings.warn(EngineWarning(
-                f"the fused engine cannot compile this diagram ({type(error).__name__}: "
-                f"{' '.join(str(error).split())[:120]}); the numpy engine runs it"),
-                stacklevel=4)
-            return None
+            return _fall_back(f"the fused engine cannot compile this diagram ("
+                              f"{type(error).__name__}: {' '.join(str(error).split())[:120]})")
         program.run(settings, traces, progress)
     except KeyboardInterrupt:  # while compiling
         error = Interrupted("interrupted")
     except Interrupted as interrupted:
         error = interrupted
-    except SimulationError:
-        return None
+    except SimulationError as failed:  # the numpy engine says which block, and why
+        return _fall_back("the fused engine's run failed" + (
+            "" if failed.time is None else f" at t = {failed.time:g} s"))
+    except DiagramError:
+        raise
+    except (IndexError, ValueError) as failed:  # the compiled code's own (native.Entry)
+        return _fall_back(f"the fused engine's run failed ({type(failed).__name__}: {failed})")
     else:
         return Result(diagram, settings, traces, time.perf_counter() - started, engine="fused")
     error.partial = Result(diagram, settings, traces, time.perf_counter() - started, error,
                            engine="fused")
     raise error
+
+
+def _fall_back(reason: str) -> str:
+    """`reason`, said in an EngineWarning that the numpy engine runs the diagram."""
+    warnings.warn(EngineWarning(f"{reason}; the numpy engine runs it"), stacklevel=5)
+    return reason
 
 
 def _by_rates(diagram, settings, kept, engine, progress) -> Result:

@@ -4,8 +4,11 @@ blocksim.backends.native.
 Each function is lowered once for each set of argument types it is called with; every scalar
 variable is a stack slot (LLVM's mem2reg makes registers of them), every array an element
 pointer and its shape. Python's semantics hold where they differ from C's: its operators
-(blocksim.backends.operators), and, or and a if c else b evaluated lazily, arrays made in a
-function freed when replaced or at the return.
+(blocksim.backends.operators), and, or, a if c else b and chained comparisons evaluated
+lazily, arrays made in a function freed when replaced or at the return, a negative index
+counted from the end. An index out of bounds (or a negative size) reads and writes a scratch
+element instead and marks the call's status word (FAULTS), which the caller raises as
+Python would: the compiled code never touches memory that is not its own.
 """
 
 from __future__ import annotations
@@ -19,11 +22,12 @@ from llvmlite import ir
 from . import lanes
 from .operators import DOUBLE, INT, arithmetic, comparison
 from .subset import (B1, CONSTANTS, DTYPES, F8, I8, INTRINSICS, LIBM, Array, Source, Typing,
-                     Unsupported, typing)
+                     Unsupported, literal_int, typing)
 
 BIT, BYTE = ir.IntType(1), ir.IntType(8)
 SCALAR = {F8: DOUBLE, I8: INT, B1: BIT}
 STORAGE = {F8: DOUBLE, I8: INT, B1: BYTE}  # numpy's bool is a byte
+FAULTS = {1: (IndexError, "index out of bounds"), 2: (ValueError, "negative dimensions")}
 
 
 @dataclass
@@ -48,6 +52,7 @@ class Lowering:
             for type_ in signature:
                 parameters += ([STORAGE[type_.dtype].as_pointer()] + [INT] * type_.ndim
                                if isinstance(type_, Array) else [SCALAR[type_]])
+            parameters.append(INT.as_pointer())  # the status word (FAULTS)
             result = SCALAR[types.returns] if types.returns else ir.VoidType()
             function = ir.Function(self.module, ir.FunctionType(result, parameters),
                                    f"{name}_{len(self.lowered)}")
@@ -72,7 +77,7 @@ class Lowering:
                     for v in value.ravel()]
             array = ir.ArrayType(storage, len(flat))
             variable = ir.GlobalVariable(self.module, array, f"{name}_constant")
-            variable.global_constant, variable.linkage = True, "internal"
+            variable.global_constant, variable.linkage = True, "internal"  # never written
             variable.initializer = ir.Constant(array, flat)
             self.declared[key] = variable
         return self.declared[key], value
@@ -90,7 +95,10 @@ class Body:
         self.slots = ir.IRBuilder(function.append_basic_block("slots"))
         self.b = ir.IRBuilder(function.append_basic_block("body"))
         self.variables, self.arrays, self.owned, self.loops = {}, {}, {}, []
-        parameters = iter(function.args)
+        self.status, self.scratch = function.args[-1], {}
+        self.fault = self.slots.alloca(INT, name="fault")
+        self.slots.store(ir.Constant(INT, 0), self.fault)
+        parameters = iter(function.args[:-1])
         for argument, type_ in zip(types.function.args.args, signature):
             if isinstance(type_, Array):
                 data = next(parameters)
@@ -106,9 +114,19 @@ class Body:
         if not self.b.block.is_terminated:
             if self.function.function_type.return_type != ir.VoidType():
                 raise Unsupported(f"{self.node.name}() may end without a return")
-            self.release()
+            self.leave()
             self.b.ret_void()
         self.slots.branch(self.function.blocks[1])
+
+    def leave(self):
+        """What a return does first: the arrays made here freed, the faults reported."""
+        self.release()
+        self.b.store(self.b.or_(self.b.load(self.status), self.b.load(self.fault)), self.status)
+
+    def flag(self, bad, code: int):
+        """The status word gets `code` where the bit `bad` is set."""
+        self.b.store(self.b.or_(self.b.load(self.fault), self.b.select(
+            bad, ir.Constant(INT, code), ir.Constant(INT, 0))), self.fault)
 
     # statements
 
@@ -141,7 +159,7 @@ class Body:
         if not (isinstance(call, ast.Call) and ast.unparse(call.func) == "range"
                 and 1 <= len(call.args) <= 3 and not call.keywords):
             raise Unsupported(f"for over {ast.unparse(call)}")
-        step = 1 if len(call.args) < 3 else _integer(call.args[2])
+        step = 1 if len(call.args) < 3 else literal_int(call.args[2])
         start = self.value(call.args[0], I8) if len(call.args) > 1 else ir.Constant(INT, 0)
         stop = self.value(call.args[-1 if len(call.args) < 3 else 1], I8)
         counter = self.slots.alloca(INT)
@@ -186,7 +204,7 @@ class Body:
         result = self.function.function_type.return_type
         value = None if node.value is None else self.value(
             node.value, next(t for t, s in SCALAR.items() if s == result))
-        self.release()
+        self.leave()
         self.b.ret(value) if value is not None else self.b.ret_void()
 
     def _Expr(self, node):
@@ -226,13 +244,18 @@ class Body:
             pointer = STORAGE[type_.dtype].as_pointer()
             data = self.slots.alloca(pointer)
             self.slots.store(ir.Constant(pointer, None), data)
-            self.owned[name] = (type_.dtype, data, [self.slots.alloca(INT)
-                                                   for _ in range(type_.ndim)])
+            shape = [self.slots.alloca(INT) for _ in range(type_.ndim)]
+            for slot in shape:  # an array read before it is made has no elements
+                self.slots.store(ir.Constant(INT, 0), slot)
+            self.owned[name] = (type_.dtype, data, shape)
         dtype, data, shape = self.owned[name]
         sizes = call.args[0].elts if isinstance(call.args[0], ast.Tuple) else [call.args[0]]
         sizes = [self.value(size, I8) for size in sizes]
-        count = ir.Constant(INT, 1)
+        count, zero = ir.Constant(INT, 1), ir.Constant(INT, 0)
         for size, slot in zip(sizes, shape):
+            negative = self.b.icmp_signed("<", size, zero)
+            self.flag(negative, 2)
+            size = self.b.select(negative, zero, size)
             self.b.store(size, slot)
             count = self.b.mul(count, size)
         self.free(data)
@@ -253,18 +276,24 @@ class Body:
             self.free(data)
 
     def element(self, node):
-        """The pointer to the element `a[i, j, ...]` and its dtype."""
+        """The pointer to the element `a[i, j, ...]` and its dtype: an index below 0 counts
+        from the end, as in Python; one out of bounds points at a scratch element and marks
+        the status."""
         array = self.array(node.value)
         indices = node.slice.elts if isinstance(node.slice, ast.Tuple) else [node.slice]
-        if len(indices) != len(array.shape):
-            raise Unsupported(f"{ast.unparse(node)}: {len(array.shape)} axes")
-        flat = None
+        flat, inside, zero = None, None, ir.Constant(INT, 0)
         for index, size in zip(indices, array.shape):
             value = self.value(index, I8)
-            if isinstance(index, ast.UnaryOp) and isinstance(index.op, ast.USub):
-                value = self.b.add(value, size)  # a[-1]
+            value = self.b.select(self.b.icmp_signed("<", value, zero), self.b.add(value, size),
+                                  value)
+            within = self.b.icmp_unsigned("<", value, size)
+            inside = within if inside is None else self.b.and_(inside, within)
             flat = value if flat is None else self.b.add(self.b.mul(flat, size), value)
-        return self.b.gep(array.data, [flat]), array.dtype
+        self.flag(self.b.not_(inside), 1)
+        if array.dtype not in self.scratch:
+            self.scratch[array.dtype] = self.slots.alloca(STORAGE[array.dtype])
+        return self.b.select(inside, self.b.gep(array.data, [flat]),
+                             self.scratch[array.dtype]), array.dtype
 
     def store(self, pointer, dtype: str, node):
         value = self.value(node, dtype)
@@ -272,9 +301,7 @@ class Body:
 
     def vector(self, target, call):
         """`a, b, c, d = sin4(w, x, y, z)`: libmvec's four-wide form."""
-        name = ast.unparse(call.func) if isinstance(call, ast.Call) else None
-        if name not in ("sin4", "cos4") or len(target.elts) != lanes.WIDTH:
-            raise Unsupported(f"an assignment of {ast.unparse(call)} to a tuple")
+        name = ast.unparse(call.func)
         kind = lanes.vector_call_type()
         function = self.lowering.declare(lanes.SYMBOLS[name[:3]], kind.return_type, kind.args)
         values = lanes.packed_call(self.b, function, [self.value(a, F8) for a in call.args])
@@ -324,7 +351,7 @@ class Body:
             return ir.Constant(DOUBLE, CONSTANTS[ast.unparse(node)]), F8
         if isinstance(node, ast.Subscript):
             if isinstance(node.value, ast.Attribute):  # a.shape[k]
-                return self.array(node.value.value).shape[_integer(node.slice)], I8
+                return self.array(node.value.value).shape[literal_int(node.slice)], I8
             pointer, dtype = self.element(node)
             value = self.b.load(pointer)
             return (self.b.icmp_unsigned("!=", value, ir.Constant(BYTE, 0)) if dtype == B1
@@ -337,6 +364,8 @@ class Body:
             value = self.value(node.operand, type_)
             if isinstance(node.op, ast.UAdd):
                 return value, type_
+            if isinstance(node.op, ast.Invert):  # of an int (subset.Typing): -x - 1
+                return self.b.not_(value), type_
             return (self.b.fneg(value) if type_ == F8 else self.b.neg(value)), type_
         if isinstance(node, ast.BoolOp):
             return self.lazy(node), B1
@@ -347,27 +376,48 @@ class Body:
         return self.call(node, type_), type_
 
     def binary(self, op, left, right, type_: str):
-        if isinstance(op, ast.Pow):
-            base, exponent = self.value(left, F8), self.expression(right)
-            if exponent[1] == F8:
-                return self.intrinsic("pow", base, exponent[0])
-            power = self.lowering.declare("llvm.powi.f64.i32", DOUBLE, [DOUBLE, ir.IntType(32)])
-            return self.b.call(power, [base, self.b.trunc(self.cast(*exponent, I8),
-                                                          ir.IntType(32))])
+        if isinstance(op, ast.Pow) and type_ == I8:  # to a literal int >= 0 (subset.Typing)
+            return self.power(self.value(left, I8), literal_int(right))
+        if isinstance(op, ast.Pow):  # C's pow, as CPython's float ** float calls it
+            return self.intrinsic("pow", self.value(left, F8), self.value(right, F8))
         operand = F8 if isinstance(op, ast.Div) else type_
         return arithmetic(self.b, self.intrinsic, op, self.value(left, operand),
                           self.value(right, operand), operand)
 
-    def compare(self, node):
-        result, left = None, node.left
-        for op, right in zip(node.ops, node.comparators):
-            a, b = self.typing.type_of(left), self.typing.type_of(right)
-            type_ = F8 if F8 in (a, b) else I8
-            test = comparison(self.b, op, self.value(left, type_), self.value(right, type_),
-                              type_)
-            result = test if result is None else self.b.and_(result, test)
-            left = right
+    def power(self, base, exponent: int):
+        """base ** exponent of ints, by squaring: what int64 multiplication gives."""
+        result = ir.Constant(INT, 1)
+        while exponent:
+            if exponent & 1:
+                result = self.b.mul(result, base)
+            exponent >>= 1
+            if exponent:
+                base = self.b.mul(base, base)
         return result
+
+    def compare(self, node):
+        """`a < b <= c`: each operand evaluated once, the next only while the tests hold."""
+        left, have = self.expression(node.left)
+        arrivals, done = [], None
+        for n, (op, right) in enumerate(zip(node.ops, node.comparators)):
+            value, kind = self.expression(right)
+            type_ = F8 if F8 in (have, kind) else I8
+            test = comparison(self.b, op, self.cast(left, have, type_),
+                              self.cast(value, kind, type_), type_)
+            if n == len(node.ops) - 1:
+                break
+            done = done or self.function.append_basic_block("compared")
+            more = self.function.append_basic_block("more")
+            arrivals.append((test, self.b.block))
+            self.b.cbranch(test, more, done)
+            self.b.position_at_end(more)
+            left, have = value, kind
+        if done is None:
+            return test
+        arrivals.append((test, self.b.block))
+        self.b.branch(done)
+        self.b.position_at_end(done)
+        return self.merge(BIT, arrivals)
 
     def lazy(self, node):
         """`a and b`, `a or b`: b evaluated only when a does not decide."""
@@ -420,6 +470,7 @@ class Body:
             for value in values[1:]:  # Python's: the first unless a later one is past it
                 sign = "<" if name == "min" else ">"
                 past = (self.b.icmp_signed(sign, value, result) if type_ == I8 else
+                        self.b.icmp_unsigned(sign, value, result) if type_ == B1 else
                         self.b.fcmp_ordered(sign, value, result))
                 result = self.b.select(past, value, result)
             return result
@@ -439,10 +490,10 @@ class Body:
                     self.b.fcmp_unordered("uno", value, value) if short == "isnan" else
                     self.b.fcmp_ordered("==", size, infinity))
         if name in ("math.floor", "math.ceil"):
-            return self.b.fptosi(self.intrinsic(short, self.value(args[0], F8)), INT)
+            return self.whole(self.intrinsic(short, self.value(args[0], F8)))
         if name == "int":
             value, have = self.expression(args[0])
-            return self.b.fptosi(value, INT) if have == F8 else self.cast(value, have, I8)
+            return self.whole(value) if have == F8 else self.cast(value, have, I8)
         if name in ("float", "bool"):
             return self.value(args[0], type_)
         if name == "len":
@@ -458,9 +509,13 @@ class Body:
             return self.user(name, args)
         raise Unsupported(f"a call of {name}")
 
+    def whole(self, value):
+        """A float's int, toward zero: NaN 0 and beyond int64 its end (CPython raises for
+        those; C's conversion would be undefined)."""
+        convert = self.lowering.declare("llvm.fptosi.sat.i64.f64", INT, [DOUBLE])
+        return self.b.call(convert, [value])
+
     def any(self, array: Value):
-        if len(array.shape) != 1:
-            raise Unsupported("any() of an array of more than one axis")
         counter, found = self.slots.alloca(INT), self.slots.alloca(BIT)
         self.b.store(ir.Constant(INT, 0), counter)
         self.b.store(ir.Constant(BIT, 0), found)
@@ -489,15 +544,4 @@ class Body:
                 values += [array.data, *array.shape]
             else:
                 values.append(self.expression(argument)[0])
-        return self.b.call(self.lowering.function(name, tuple(signature)), values)
-
-
-def _integer(node) -> int:
-    """A literal int, negative ones too."""
-    try:
-        value = ast.literal_eval(node)
-    except ValueError:
-        value = None
-    if not isinstance(value, int) or isinstance(value, bool):
-        raise Unsupported(f"{ast.unparse(node)} is not a literal int")
-    return value
+        return self.b.call(self.lowering.function(name, tuple(signature)), values + [self.status])

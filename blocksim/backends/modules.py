@@ -1,13 +1,18 @@
 """The fused engine's generated modules, compiled: by llvmlite alone where the source is in
-its subset (blocksim.backends.native, every module blocksim writes today), else by numba,
-whose disk cache keeps their machine code.
+its subset (blocksim.backends.native, every module blocksim writes today), else by numba.
 
-$BLOCKSIM_COMPILER chooses: "native" (the default) or "numba". For numba a module is named
-by the hash of its source and written once into the cache folder ($BLOCKSIM_CACHE, else
-~/.cache/blocksim/fused, ours alone); numba caches each compiled function next to it
-(`__pycache__/<module>.<function>-<line>.py<version>.nbi`), so a later process that
-generates the same source loads the machine code instead of compiling it. The native
-compiler keeps nothing on disk: it compiles a module in a tenth of a second or so.
+$BLOCKSIM_COMPILER chooses: "native" (the default) or "numba". Both keep machine code in the
+cache folder ($BLOCKSIM_CACHE, else ~/.cache/blocksim/fused, ours alone): the native
+compiler an object file for each function and argument types (`native_<hash>_<name>_<hash>.o`,
+its SHA-256 first); numba the module, named by the hash of its source, and each compiled
+function next to it (`__pycache__/<module>.<function>-<line>.py<version>.nbi`). A later
+process that generates the same source loads the machine code instead of compiling it. The
+folder is pruned (prune) to MAX_BYTES and MAX_AGE, least recently used first; `blocksim
+cache info|clear` shows and empties it.
+
+The modules of this process are kept for LOADED modules at most, least recently used first:
+a long `blocksim serve` session compiles a module for each edit, and the native compiler's
+machine code is freed with its module.
 """
 
 from __future__ import annotations
@@ -15,14 +20,25 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import os
+import shutil
 import sys
+import time
+import warnings
 from pathlib import Path
 
 from ..atomic import atomic_path
 from ..errors import DiagramError
 
 COMPILERS = ("native", "numba")
-_MODULES: dict[str, object] = {}
+LOADED = 32                   # modules kept loaded in a process
+MAX_BYTES = 256 * 2 ** 20     # the cache folder's machine code, at most
+MAX_AGE = 30 * 86400          # seconds a file of it is kept unused
+_MODULES: dict[tuple[str, str], object] = {}  # (compiler, module name) -> module, by last use
+
+
+class EngineWarning(UserWarning):
+    """The fused engine could not run this diagram as asked: another compiler or the numpy
+    engine ran it instead."""
 
 
 def name(source: str) -> str:
@@ -41,22 +57,41 @@ def compiler() -> str:
 def load(source: str):
     """The module of `source`, whose functions compile at their first call (the native
     compiler's, falling back to numba for what it has not, or numba's)."""
-    module = name(source)
-    if module not in _MODULES:
-        _MODULES[module] = _native(source) if compiler() == "native" else _numba(source)
-    return _MODULES[module]
+    key = (used(), name(source))
+    module = _MODULES.pop(key, None)
+    if module is None:
+        module = _native(source) if key[0] == "native" else _numba(source)
+    _MODULES[key] = module  # the most recently used last
+    while len(_MODULES) > LOADED:
+        del _MODULES[next(iter(_MODULES))]
+    return module
 
 
 def _native(source: str):
     try:
-        from .subset import Unsupported
         from .native import Module
+        from .subset import Unsupported
     except ImportError:  # no llvmlite
         return _numba(source)
     try:
-        return Module(source, fallback=lambda: _numba(source), cache=folder())
-    except Unsupported:
-        return _numba(source)
+        return Module(source, fallback=lambda reason: _instead(source, reason), cache=folder())
+    except Unsupported as error:
+        return _instead(source, f"Unsupported: {error}")
+
+
+def _instead(source: str, reason: str):
+    """numba's module, where the native compiler cannot compile `source` (`reason`), said
+    in an EngineWarning; DiagramError without numba (the caller runs the numpy engine)."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        raise DiagramError(f"the native compiler cannot compile this diagram ({reason}) and "
+                           "numba is not installed", hint="pip install 'blocksim[fast]', or "
+                                                          "run it with --engine numpy") \
+            from None
+    warnings.warn(EngineWarning(f"the native compiler cannot compile this diagram ({reason}); "
+                                "numba compiles it"), stacklevel=2)
+    return _numba(source)
 
 
 def _numba(source: str):
@@ -74,6 +109,9 @@ def _numba(source: str):
     if not path.exists() or path.read_text() != source:
         with atomic_path(path) as temporary:
             temporary.write_text(source)
+        prune(path.parent)
+    else:
+        os.utime(path)
     spec = importlib.util.spec_from_file_location(module, path)
     loaded = importlib.util.module_from_spec(spec)
     sys.modules[module] = loaded  # numba's cache finds the module it compiled by its name
@@ -85,7 +123,7 @@ def status(source: str) -> str:
     """"loaded" (in this process), "cached" (the compiler's machine code of it is on disk)
     or "new" (it would be compiled)."""
     module = name(source)
-    if module in _MODULES:
+    if (used(), module) in _MODULES:
         return "loaded"
     if native():
         from .native import cached
@@ -122,3 +160,41 @@ def folder(create: bool = True) -> Path:
         if sys.platform != "win32" and path.stat().st_mode & 0o077:
             os.chmod(path, 0o700)
     return path
+
+
+def files(path: Path) -> list[Path]:
+    """The cache folder's files: the native compiler's, numba's modules and numba's own."""
+    return [*path.glob("native_*.o"), *path.glob("blocksim_fused_*.py"),
+            *path.glob("__pycache__/blocksim_fused_*")]
+
+
+def prune(path: Path, max_bytes: int = MAX_BYTES, max_age: float = MAX_AGE,
+          now: float | None = None) -> list[Path]:
+    """The cache folder's files unused (their modification time) for `max_age` seconds
+    removed, then the least recently used until they take `max_bytes` at most; those
+    removed."""
+    now = time.time() if now is None else now
+    kept = []
+    for file in files(path):
+        try:
+            kept.append((file.stat().st_mtime, file.stat().st_size, file))
+        except FileNotFoundError:  # removed by another process meanwhile
+            continue
+    kept.sort()
+    total, removed = sum(size for _, size, _ in kept), []
+    for used_at, size, file in kept:
+        if now - used_at <= max_age and total <= max_bytes:
+            break
+        file.unlink(missing_ok=True)
+        total -= size
+        removed.append(file)
+    return removed
+
+
+def clear(path: Path) -> int:
+    """Every file of the cache folder removed; how many."""
+    removed = files(path)
+    for file in removed:
+        file.unlink(missing_ok=True)
+    shutil.rmtree(path / "__pycache__", ignore_errors=True)
+    return len(removed)

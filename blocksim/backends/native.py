@@ -5,16 +5,25 @@ Gamma sweep's module: 0.5 s to import numba and compile its first function, 1.5 
 the module). The module is a small typed subset of Python (blocksim.backends.subset), so
 it is translated straight to LLVM IR here, optimized by LLVM's O3 with its vectorizers, and
 called through ctypes, which releases the GIL: the fused engine's threads run it at once.
-What the subset has not raises Unsupported, and numba compiles the module instead
-(blocksim.backends.modules). The arithmetic is IEEE, without fast-math, as numba's is.
+What the subset has not raises Unsupported before any code is made, and numba compiles the
+module instead, or the numpy engine runs the diagram (blocksim.backends.modules). The
+arithmetic is IEEE, without fast-math, as numba's is.
+
+Each function's machine code is linked by LLVM's ORC JIT into a library of its own, whose
+outside symbols (libm's, libc's allocator, libmvec's) are bound by name here (RUNTIME): a
+symbol found nowhere is a LinkError, never a jump to nowhere. The library is freed with the
+last Function that calls it (blocksim.backends.modules keeps the modules in use), and the
+object code is kept in the cache folder, whose size and age modules.prune bounds.
 """
 
 from __future__ import annotations
 
 import ctypes
+import ctypes.util
 import functools
 import hashlib
 import itertools
+import os
 import threading
 from pathlib import Path
 
@@ -23,17 +32,24 @@ from llvmlite import ir
 
 from ..atomic import atomic_path
 from . import lanes
-from .lowering import BIT, DOUBLE, INT, STORAGE, Lowering
-from .subset import F8, I8, Array, Source, Unsupported, kind
+from .lowering import BIT, DOUBLE, FAULTS, INT, STORAGE, Lowering
+from .subset import F8, I8, INTRINSICS, LIBM, Array, Source, Unsupported, kind
 
 _LOCK = threading.Lock()  # one compile at a time: the JIT is shared
+RUNTIME = {"m": [*INTRINSICS, *LIBM, "floor", "ceil", "pow", "fmod", "sincos", "exp2",
+                 "ldexp", "exp10", "log2"],
+           "c": ["malloc", "calloc", "free", "memset", "memcpy", "memmove"]}
+
+
+class LinkError(RuntimeError):
+    """The machine code needs a symbol that is bound nowhere."""
 
 
 class Module:
     """A generated module whose functions, called from Python, compile at their first call
     for the types of their arguments, their machine code kept in the folder `cache` (None:
     nowhere): Unsupported here when the source is outside the subset; a function that
-    cannot be lowered for its arguments is `fallback()`'s."""
+    cannot be compiled for its arguments is `fallback(reason)`'s."""
 
     def __init__(self, text: str, fallback=None, cache: Path | None = None):
         self.source, self.fallback, self.cache = Source(text), fallback, cache
@@ -54,7 +70,8 @@ class Module:
 
 class Function:
     """One function of a Module, called with numpy arrays and Python scalars: each
-    argument packed into 64-bit words (an array: its address and its shape)."""
+    argument packed into 64-bit words (an array: its address and its shape), then the
+    status word, which says whether the call went out of bounds (lowering.FAULTS)."""
 
     def __init__(self, module: Module, name: str):
         self.module, self.name, self.compiled = module, name, {}
@@ -70,34 +87,40 @@ class Function:
 
     def _compile(self, signature: tuple):
         """The entry's machine code, loaded from the cache or compiled (and kept there); the
-        fallback's function where the lowering meets what it has not."""
+        fallback's function where the subset or the linking fails."""
         path = self.module.path(self.name, signature)
         entry = f"{self.name}_{self.module.key}_{_hash(repr(signature))}"
         code = checked(path.read_bytes()) if path is not None and path.exists() else None
-        if code is None:
-            try:
+        try:
+            if code is None:
                 code = machine().compile(self._lower(signature, entry))
-            except Unsupported:
-                if self.module.fallback is None:
-                    raise
-                return getattr(self.module.fallback(), self.name)
-            if path is not None:
-                with atomic_path(path) as temporary:
-                    temporary.write_bytes(hashlib.sha256(code).digest() + code)
-        function = ctypes.CFUNCTYPE(None, ctypes.c_void_p)(machine().load(code, entry))
-        return functools.partial(_packed, function, signature)
+                if path is not None:
+                    with atomic_path(path) as temporary:
+                        temporary.write_bytes(hashlib.sha256(code).digest() + code)
+                    from .modules import prune
+                    prune(path.parent)
+            elif path is not None:
+                os.utime(path)  # used: the cache is pruned least recently used first
+            return Entry(machine().link(code, entry), entry, signature)
+        except (Unsupported, LinkError) as error:
+            if self.module.fallback is None:
+                raise
+            return getattr(self.module.fallback(f"{type(error).__name__}: {error}"), self.name)
 
     def _lower(self, signature: tuple, name: str) -> ir.Module:
         """The function for `signature`, and an entry `name` that unpacks the words and
-        calls it."""
+        calls it, the status word last."""
         module = ir.Module(name=name)
         inner = Lowering(self.module.source, module).function(self.name, signature)
         entry = ir.Function(module, ir.FunctionType(ir.VoidType(), [INT.as_pointer()]), name)
         builder = ir.IRBuilder(entry.append_basic_block())
         at = itertools.count()
 
+        def address():
+            return builder.gep(entry.args[0], [ir.Constant(INT, next(at))])
+
         def word():
-            return builder.load(builder.gep(entry.args[0], [ir.Constant(INT, next(at))]))
+            return builder.load(address())
         arguments = []
         for type_ in signature:
             if isinstance(type_, Array):
@@ -107,26 +130,51 @@ class Function:
                 arguments.append(builder.bitcast(word(), DOUBLE))
             else:
                 arguments.append(word() if type_ == I8 else builder.trunc(word(), BIT))
-        builder.call(inner, arguments)
+        builder.call(inner, arguments + [address()])
         builder.ret_void()
         return module
 
 
+class Entry:
+    """A function's compiled entry, called with its arguments as 64-bit words; it holds the
+    JIT library its code is in, which is freed with it."""
+
+    def __init__(self, library, name: str, signature: tuple):
+        self.library, self.signature = library, signature
+        self.call = ctypes.CFUNCTYPE(None, ctypes.c_void_p)(library[name])
+
+    def __call__(self, *args) -> None:
+        """An array's address and its shape, a float's bits, an int or a bool; then the
+        status word: what went wrong raised as Python would have."""
+        words = []
+        for value, type_ in zip(args, self.signature):
+            if isinstance(type_, Array):
+                words += [value.ctypes.data, *value.shape]
+            elif type_ == F8:
+                words.append(int(np.float64(value).view(np.int64)))
+            else:
+                words.append(int(value))
+        packed = np.array(words + [0], dtype=np.int64)
+        self.call(packed.ctypes.data)
+        status = int(packed[-1])
+        if status:
+            error, message = FAULTS[min(code for code in FAULTS if status & code)]
+            raise error(f"{message} in compiled code")
+
+
 class Machine:
-    """This processor as LLVM's target, and the JIT each compiled module's object code
-    joins."""
+    """This processor as LLVM's target, and the ORC JIT each function's library joins."""
 
     def __init__(self):
         import llvmlite.binding as llvm
         llvm.initialize_native_target()
         llvm.initialize_native_asmprinter()
-        self.llvm, self.loaded = llvm, {}
+        self.llvm, self.names = llvm, itertools.count()
         self.target = llvm.Target.from_default_triple().create_target_machine(
             cpu=llvm.get_host_cpu_name(), features=llvm.get_host_cpu_features().flatten(),
             opt=3, jit=True)
-        self.jit = llvm.create_mcjit_compiler(llvm.parse_assembly(""), self.target)
-        if lanes.available():  # sin4/cos4 call libmvec
-            llvm.load_library_permanently(lanes.LIBRARY)
+        self.jit = llvm.create_lljit_compiler(self.target, suppress_errors=True)
+        self.symbols = runtime()
 
     def optimized(self, module: ir.Module):
         """`module` parsed and optimized: LLVM's O3 with its loop and SLP vectorizers."""
@@ -147,13 +195,37 @@ class Machine:
     def assembly(self, module: ir.Module) -> str:
         return self.target.emit_assembly(self.optimized(module))
 
-    def load(self, code: bytes, entry: str) -> int:
-        """The address of `entry` in the object code `code`, loaded once a process."""
-        if entry not in self.loaded:
-            self.jit.add_object_file(self.llvm.ObjectFileRef.from_data(code))
-            self.jit.finalize_object()
-            self.loaded[entry] = self.jit.get_function_address(entry)
-        return self.loaded[entry]
+    def link(self, code: bytes, entry: str):
+        """The object code `code` linked into a library of its own, with the runtime's
+        symbols; its `entry` exported. LinkError for a symbol bound nowhere."""
+        builder = self.llvm.JITLibraryBuilder().add_object_img(code).export_symbol(entry)
+        for name, address in self.symbols.items():
+            builder.import_symbol(name, address)
+        try:
+            return builder.link(self.jit, f"{entry}_{next(self.names)}")
+        except RuntimeError as error:
+            raise LinkError(f"the machine code of {entry.split('_')[0]}() does not link "
+                            f"({' '.join(str(error).split())})") from None
+
+
+def runtime() -> dict[str, int]:
+    """The addresses of the symbols compiled code may call (RUNTIME, and libmvec's where
+    lanes run): found by name in libm, libc and libmvec; one a library has not is left
+    out, and code that calls it fails to link."""
+    symbols = {}
+    libraries = dict(RUNTIME)
+    if lanes.available():
+        libraries[lanes.LIBRARY] = list(lanes.SYMBOLS.values())
+    for library, names in libraries.items():
+        try:
+            loaded = ctypes.CDLL(ctypes.util.find_library(library) or library)
+        except OSError:
+            continue
+        for name in names:
+            function = getattr(loaded, name, None)
+            if function is not None:
+                symbols[name] = ctypes.cast(function, ctypes.c_void_p).value
+    return symbols
 
 
 @functools.cache
@@ -172,21 +244,6 @@ def compiler() -> str:
                                                     "subset.py", "lanes.py"))
     return "\n".join([code, llvmlite.__version__, llvm.get_host_cpu_name(),
                       llvm.get_host_cpu_features().flatten()])
-
-
-def _packed(entry, signature: tuple, *args) -> None:
-    """`entry` called with `args` as 64-bit words: an array's address and its shape, a
-    float's bits, an int or a bool."""
-    words = []
-    for value, type_ in zip(args, signature):
-        if isinstance(type_, Array):
-            words += [value.ctypes.data, *value.shape]
-        elif type_ == F8:
-            words.append(int(np.float64(value).view(np.int64)))
-        else:
-            words.append(int(value))
-    packed = np.array(words, dtype=np.int64)
-    entry(packed.ctypes.data)
 
 
 def key(text: str) -> str:

@@ -53,11 +53,14 @@ def float_divmod(b: ir.IRBuilder, intrinsic, x, y):
 
 
 def int_divmod(b: ir.IRBuilder, x, y):
-    """x // y and x % y of ints, Python's (rounding to minus infinity), both 0 where y is 0."""
+    """x // y and x % y of ints, Python's (rounding to minus infinity), both 0 where y is 0;
+    by -1 without the processor's trap (the least int64 // -1 wraps to itself)."""
     zero, one = ir.Constant(INT, 0), ir.Constant(INT, 1)
     nonzero = b.icmp_signed("!=", y, zero)
-    safe = b.select(nonzero, y, one)
+    minus = b.icmp_signed("==", y, ir.Constant(INT, -1))
+    safe = b.select(b.or_(b.not_(nonzero), minus), one, y)
     q, r = b.sdiv(x, safe), b.srem(x, safe)
+    q = b.select(minus, b.sub(zero, x), q)
     fix = b.and_(b.icmp_signed("!=", r, zero),
                  b.icmp_unsigned("!=", b.icmp_signed("<", r, zero), b.icmp_signed("<", safe, zero)))
     return (b.select(nonzero, b.select(fix, b.sub(q, one), q), zero),

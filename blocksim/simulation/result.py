@@ -48,6 +48,7 @@ class Result:
                  engine: str = "numpy"):
         self.diagram = diagram
         self.engine = engine  # which engine computed it: "numpy" or "fused" (blocksim.backends)
+        self.fallback = None  # why the numpy engine ran it where the fused one was to
         self.settings = settings
         self.t = traces.times[:traces.count]
         self.traces = traces.as_dict()
@@ -103,6 +104,7 @@ class Result:
             "samples": int(len(self.t)),
             **({"batch": list(self.batch)} if self.batch else {}),
             "engine": self.engine,
+            "fallback": self.fallback,
             "signals": {name: list(shape) for name, shape in self.shapes.items()},
             "status": self.status,
             "error": None if self.error is None else str(self.error),
