@@ -263,6 +263,32 @@ def blocks(type_name):
     click.echo(describe(type_name) if type_name else overview())
 
 
+@main.group()
+def cache():
+    """The fused engine's machine code kept on disk ($BLOCKSIM_CACHE, else
+    ~/.cache/blocksim/fused), pruned to its size and age limits, least recently used first."""
+
+
+@cache.command("info")
+def cache_info():
+    """Where the cache is, its files and their size, and its limits."""
+    from .backends import modules
+    info = modules.info(modules.folder(create=False))
+    click.echo(f"cache: {info['folder']}")
+    for kind, (count, size) in info["files"].items():
+        click.echo(f"  {kind}: {count} files, {size / 2 ** 20:.1f} MB")
+    click.echo(f"  limits: {modules.MAX_BYTES / 2 ** 20:.0f} MB, {modules.MAX_AGE // 86400:.0f} "
+               "days unused (least recently used removed first)")
+
+
+@cache.command("clear")
+def cache_clear():
+    """Remove every file of the cache (each run compiles anew, once)."""
+    from .backends import modules
+    path = modules.folder(create=False)
+    click.echo(f"cache: {path}: {modules.clear(path)} files removed")
+
+
 @main.command()
 @click.argument("diagram")
 @click.option("--port", type=click.IntRange(0, 65535), default=8765, show_default=True,

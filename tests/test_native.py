@@ -3,6 +3,7 @@ same source: the subset is Python, so Python is the reference for every operator
 statement; then the fused engine's own modules, and what falls back to numba."""
 
 import math
+import re
 import sys
 
 import numpy as np
@@ -221,3 +222,174 @@ def test_without_numba_the_fused_engine_runs_on_llvmlite_alone(tmp_path, monkeyp
     alone = blocksim.load(TASK).run(set={"gamma.gain": 20.0}, engine="numpy", t_final=0.2)
     assert swept.engine == "fused"
     np.testing.assert_allclose(swept["jinv.qdot"][:, -1], alone["jinv.qdot"], rtol=0, atol=1e-12)
+
+
+# --- failures that fall back, never crash ----------------------------------------------------
+
+def _missing_malloc(monkeypatch):
+    """The lowering made to call a symbol found nowhere (run() allocates with np.empty)."""
+    from blocksim.backends.lowering import Lowering
+    declare = Lowering.declare
+    monkeypatch.setattr(Lowering, "declare", lambda self, name, *types: declare(
+        self, "blocksim_missing_malloc" if name == "malloc" else name, *types))
+
+
+def test_a_symbol_the_jit_cannot_resolve_is_a_link_error_not_a_crash(tmp_path, monkeypatch):
+    _missing_malloc(monkeypatch)
+    source = "import numpy as np\n\ndef run(x):\n    y = np.empty(3)\n    y[0] = 1.0\n" \
+             "    x[0] = y[0]\n"
+    with pytest.raises(native.LinkError, match=r"^the machine code of run\(\) calls "
+                                               r"blocksim_missing_malloc, found in no library$"):
+        Module(source, cache=tmp_path).run(np.zeros(1))
+
+
+@pytest.fixture
+def plain(tmp_path, monkeypatch):
+    """The plain install (no numba), an empty cache, and a numpy engine slow enough that auto
+    compiles (its clock: a millisecond a derivative)."""
+    from blocksim.backends import engine
+    monkeypatch.setitem(sys.modules, "numba", None)
+    monkeypatch.setenv("BLOCKSIM_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(modules, "_MODULES", {})
+    ticks = iter(range(10 ** 9))
+    monkeypatch.setattr(engine, "clock", lambda: next(ticks) * 1e-3)
+    return tmp_path
+
+
+def test_a_module_that_does_not_link_runs_on_numpy_with_a_notice(plain, monkeypatch):
+    from blocksim.backends.engine import EngineWarning
+    _missing_malloc(monkeypatch)
+    with pytest.warns(EngineWarning, match=r"^the fused engine cannot compile this diagram: the "
+                                           r"native compiler cannot compile this diagram "
+                                           r"\(LinkError: .*\) and numba is not installed; the "
+                                           r"numpy engine runs it$"):
+        result = blocksim.load(TASK).run(t_final=1.0)
+    alone = blocksim.load(TASK).run(t_final=1.0, engine="numpy")
+    assert result.engine == "numpy" and "LinkError" in result.fallback
+    np.testing.assert_array_equal(result["jinv.qdot"], alone["jinv.qdot"])
+    assert alone.fallback is None and alone.info()["fallback"] is None
+
+
+def test_the_command_line_says_the_fallback_or_exits_2_under_engine_fused(plain, monkeypatch):
+    import json
+
+    from click.testing import CliRunner
+
+    from blocksim.cli import main
+    _missing_malloc(monkeypatch)
+    runner = CliRunner()
+    ran = runner.invoke(main, ["run", str(TASK), "-o", str(plain / "auto"), "--no-plots",
+                               "--t-final", "1"])
+    assert ran.exit_code == 0, ran.output
+    warned, = [line for line in ran.stderr.splitlines() if line.startswith("warning:")]
+    assert "LinkError" in warned and warned.endswith("; the numpy engine runs it")
+    info = json.loads((plain / "auto" / "run.json").read_text())
+    assert info["engine"] == "numpy" and "LinkError" in info["fallback"]
+    refused = runner.invoke(main, ["run", str(TASK), "-o", str(plain / "fused"), "--no-plots",
+                                   "--t-final", "1", "--engine", "fused"])
+    assert refused.exit_code == 2
+    assert re.search(r"^error: the native compiler cannot compile this diagram \(LinkError: the "
+                     r"machine code of run\(\) calls blocksim_missing_malloc, found in no "
+                     r"library\) and numba is not installed; "
+                     r"pip install 'blocksim\[fast\]', or run it with --engine numpy$",
+                     refused.stderr, re.M), refused.stderr
+    assert "Traceback" not in refused.output
+
+
+def test_outside_the_subset_without_numba_auto_runs_numpy_and_fused_exits_2(plain,
+                                                                           monkeypatch):
+    """A generated module the subset has not (made so here): the numpy engine with a notice,
+    or the clear error under engine "fused"."""
+    from blocksim.backends import fused
+    from blocksim.backends.engine import EngineWarning
+    from blocksim.errors import DiagramError
+    generate = fused.Program._generate
+    monkeypatch.setattr(fused.Program, "_generate", lambda self, cut: (
+        lambda made: (made[0].replace("    ok = True", "    ok = not ~True", 1), *made[1:]))(
+        generate(self, cut)))
+    with pytest.warns(EngineWarning, match=r"\(Unsupported: ~True: ~ of a b1 \(of ints only\)\) "
+                                           r"and numba is not installed; the numpy engine runs it"):
+        assert blocksim.load(TASK).run(t_final=1.0).engine == "numpy"
+    with pytest.raises(DiagramError, match=r"^the native compiler cannot compile this diagram"):
+        blocksim.load(TASK).run(t_final=1.0, engine="fused")
+
+
+def test_a_run_that_goes_out_of_bounds_in_compiled_code_is_an_index_error():
+    source = "def run(x, i, out):\n    out[0] = x[i]\n    x[i] = 2.0\n"
+    x, out = np.arange(3.0), np.zeros(1)
+    for i, value in ((-1, 2.0), (-3, 0.0), (2, 2.0)):
+        Module(source).run(x.copy(), i, out)
+        assert out[0] == value
+    for i in (3, -4, 2 ** 40):
+        kept = x.copy()
+        with pytest.raises(IndexError, match="index out of bounds in compiled code"):
+            Module(source).run(kept, i, out)
+        np.testing.assert_array_equal(kept, x)  # nothing written out of its place
+    with pytest.raises(ValueError, match="negative dimensions in compiled code"):
+        Module("import numpy as np\n\ndef run(n):\n    y = np.zeros(n)\n").run(-2)
+
+
+def test_a_compiler_switch_in_one_process_loads_each_compilers_module(tmp_path, monkeypatch):
+    pytest.importorskip("numba")
+    monkeypatch.setenv("BLOCKSIM_CACHE", str(tmp_path))
+    monkeypatch.setattr(modules, "_MODULES", {})
+    source = "import numpy as np\nfrom numba import njit\n\n@njit\ndef run(x):\n    x[0] = 1.0\n"
+    monkeypatch.setenv("BLOCKSIM_COMPILER", "native")
+    assert isinstance(modules.load(source), Module) and modules.status(source) == "loaded"
+    monkeypatch.setenv("BLOCKSIM_COMPILER", "numba")
+    assert modules.status(source) == "new"
+    assert not isinstance(modules.load(source), Module) and modules.status(source) == "loaded"
+
+
+def test_modules_no_longer_used_are_freed_least_recently_used_first(tmp_path, monkeypatch):
+    import gc
+    import weakref
+    monkeypatch.setenv("BLOCKSIM_CACHE", str(tmp_path))
+    monkeypatch.setattr(modules, "_MODULES", {})
+    monkeypatch.setattr(modules, "LOADED", 2)
+    sources = [f"def run(x):\n    x[0] = {gain!r}\n" for gain in (1.0, 2.0, 3.0)]
+    kept = []
+    for source in sources[:2]:
+        module = modules.load(source)
+        module.run(np.zeros(1))
+        kept.append(weakref.ref(module))
+    modules.load(sources[0])  # used again: the second is now the least recent
+    modules.load(sources[2])
+    del module
+    gc.collect()
+    assert kept[0]() is not None and kept[1]() is None
+    assert [modules.status(s) for s in sources] == ["loaded", "cached", "loaded"]
+
+
+def test_the_cache_is_pruned_by_age_then_size_least_recently_used_first(tmp_path):
+    import os
+    now = 1e9
+    ages = {"native_a.o": 40, "native_b.o": 5, "native_c.o": 3, "blocksim_fused_d.py": 1,
+            "native_e.o": 0}  # days since last use
+    for name, days in ages.items():
+        (tmp_path / name).write_bytes(b"x" * 1000)
+        os.utime(tmp_path / name, (now - days * 86400,) * 2)
+    (tmp_path / "other.txt").write_text("not ours")
+    removed = modules.prune(tmp_path, max_bytes=3000, max_age=30 * 86400, now=now)
+    assert [p.name for p in removed] == ["native_a.o", "native_b.o"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "blocksim_fused_d.py", "native_c.o", "native_e.o", "other.txt"]
+
+
+def test_blocksim_cache_info_and_clear(tmp_path, monkeypatch):
+    from click.testing import CliRunner
+
+    from blocksim.cli import main
+    monkeypatch.setenv("BLOCKSIM_CACHE", str(tmp_path))
+    monkeypatch.setattr(modules, "_MODULES", {})
+    Module("def run(x):\n    x[0] = 1.0\n", cache=tmp_path).run(np.zeros(1))
+    size = sum(p.stat().st_size for p in tmp_path.glob("native_*.o"))
+    shown = CliRunner().invoke(main, ["cache", "info"])
+    assert shown.exit_code == 0
+    assert shown.output.splitlines() == [
+        f"cache: {tmp_path}", f"  native machine code: 1 files, {size / 2 ** 20:.1f} MB",
+        "  numba modules: 0 files, 0.0 MB",
+        "  limits: 256 MB, 30 days unused (least recently used removed first)"]
+    cleared = CliRunner().invoke(main, ["cache", "clear"])
+    assert cleared.output == f"cache: {tmp_path}: 1 files removed\n"
+    assert not any(tmp_path.iterdir())

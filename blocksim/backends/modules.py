@@ -168,6 +168,17 @@ def files(path: Path) -> list[Path]:
             *path.glob("__pycache__/blocksim_fused_*")]
 
 
+def info(path: Path) -> dict:
+    """The cache folder and, for the native compiler's files and numba's, how many and their
+    bytes."""
+    kinds = {"native machine code": [*path.glob("native_*.o")],
+             "numba modules": [*path.glob("blocksim_fused_*.py"),
+                               *path.glob("__pycache__/blocksim_fused_*")]}
+    return {"folder": str(path),
+            "files": {kind: (len(found), sum(f.stat().st_size for f in found))
+                      for kind, found in kinds.items()}}
+
+
 def prune(path: Path, max_bytes: int = MAX_BYTES, max_age: float = MAX_AGE,
           now: float | None = None) -> list[Path]:
     """The cache folder's files unused (their modification time) for `max_age` seconds

@@ -93,7 +93,7 @@ class Function:
         code = checked(path.read_bytes()) if path is not None and path.exists() else None
         try:
             if code is None:
-                code = machine().compile(self._lower(signature, entry))
+                code = machine().compile(machine().bound(self._lower(signature, entry)))
                 if path is not None:
                     with atomic_path(path) as temporary:
                         temporary.write_bytes(hashlib.sha256(code).digest() + code)
@@ -194,6 +194,15 @@ class Machine:
 
     def assembly(self, module: ir.Module) -> str:
         return self.target.emit_assembly(self.optimized(module))
+
+    def bound(self, module: ir.Module) -> ir.Module:
+        """`module`, whose outside functions are all bound (RUNTIME); else LinkError."""
+        missing = sorted(f.name for f in module.functions if f.is_declaration and not
+                         f.name.startswith("llvm.") and f.name not in self.symbols)
+        if missing:
+            raise LinkError(f"the machine code of {module.name.split('_')[0]}() calls "
+                            f"{', '.join(missing)}, found in no library")
+        return module
 
     def link(self, code: bytes, entry: str):
         """The object code `code` linked into a library of its own, with the runtime's
