@@ -10,10 +10,9 @@ import ast
 
 from llvmlite import ir
 
-from .subset import F8, Unsupported
+from .subset import F8, SIGNS, Unsupported
 
 DOUBLE, INT = ir.DoubleType(), ir.IntType(64)
-SIGNS = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==", ast.NotEq: "!="}
 
 
 def arithmetic(b: ir.IRBuilder, intrinsic, op, x, y, type_: str):

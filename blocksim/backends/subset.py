@@ -5,7 +5,10 @@ bool; a variable assigned two takes the wider, as in numba), arrays of them (the
 the module's np.array constants, and np.empty/np.zeros in a function), `for ... in
 range(...)` with a literal step, if/else, break, continue, return, Python's operators, and,
 or and a if c else b, min, max, abs, float, int, len, math's functions, a.any() and lanes'
-sin4/cos4. blocksim.backends.lowering translates it to LLVM IR.
+sin4/cos4. blocksim.backends.lowering translates it to LLVM IR. What is outside it is
+Unsupported here, before any code is made: by its form (Source, _Check), or by its types
+(Typing), where Python's result would not be what the machine code computes (~ of a bool,
+int ** a computed int, and/or of values that are not bools, a float index).
 """
 
 from __future__ import annotations
