@@ -51,8 +51,6 @@ MAX_LINES = {"native": 20000, "numba": 4000}  # a longer stage is not compiled (
                                               # numba's over 20 s)
 
 
-
-
 def run(diagram, settings, kept, engine: str = "auto", progress=None) -> Result:
     """The run of `diagram` (checked `settings`, the signals `kept`) by `engine`."""
     if engine not in ENGINES:

@@ -217,8 +217,10 @@ class Body:
     # variables and arrays
 
     def slot(self, name: str):
-        if name not in self.variables:
-            self.variables[name] = self.slots.alloca(SCALAR[self.types[name]], name=name)
+        if name not in self.variables:  # 0 first: a read before Python would have a value
+            type_ = SCALAR[self.types[name]]  # is defined (undefined, LLVM may drop a fault)
+            self.variables[name] = self.slots.alloca(type_, name=name)
+            self.slots.store(ir.Constant(type_, 0), self.variables[name])
         return self.variables[name]
 
     def array(self, node) -> Value:
@@ -290,8 +292,9 @@ class Body:
             inside = within if inside is None else self.b.and_(inside, within)
             flat = value if flat is None else self.b.add(self.b.mul(flat, size), value)
         self.flag(self.b.not_(inside), 1)
-        if array.dtype not in self.scratch:
+        if array.dtype not in self.scratch:  # 0 first: a read of it is defined
             self.scratch[array.dtype] = self.slots.alloca(STORAGE[array.dtype])
+            self.slots.store(ir.Constant(STORAGE[array.dtype], 0), self.scratch[array.dtype])
         return self.b.select(inside, self.b.gep(array.data, [flat]),
                              self.scratch[array.dtype]), array.dtype
 

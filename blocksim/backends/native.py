@@ -175,17 +175,16 @@ class Machine:
             opt=3, jit=True)
         self.jit = llvm.create_lljit_compiler(self.target, suppress_errors=True)
         self.symbols = runtime()
+        options = llvm.create_pipeline_tuning_options(speed_level=3)
+        options.loop_vectorization = options.slp_vectorization = True
+        self.passes = llvm.create_pass_builder(self.target, options)  # one for every module
 
     def optimized(self, module: ir.Module):
         """`module` parsed and optimized: LLVM's O3 with its loop and SLP vectorizers."""
-        llvm = self.llvm
         module.triple = self.target.triple
         module.data_layout = str(self.target.target_data)
-        parsed = llvm.parse_assembly(str(module))
-        options = llvm.create_pipeline_tuning_options(speed_level=3)
-        options.loop_vectorization = options.slp_vectorization = True
-        passes = llvm.create_pass_builder(self.target, options)
-        passes.getModulePassManager().run(parsed, passes)
+        parsed = self.llvm.parse_assembly(str(module))
+        self.passes.getModulePassManager().run(parsed, self.passes)
         return parsed
 
     def compile(self, module: ir.Module) -> bytes:
