@@ -88,8 +88,7 @@ def test_operators_and_functions_compute_what_python_computes(a, b, n):
     compiled, reference = np.zeros(17), np.zeros(17)
     Module(ARITHMETIC).run(a, b, n, compiled)
     python(ARITHMETIC)["run"](a, b, n, reference)
-    np.testing.assert_array_equal(np.delete(compiled, 9), np.delete(reference, 9))
-    np.testing.assert_allclose(compiled[9], reference[9], rtol=4e-16)  # powi against C's pow
+    np.testing.assert_array_equal(compiled, reference)  # a ** 2: C's pow, as CPython's
 
 
 @pytest.mark.parametrize("x", [[1.0, 2.0, 3.0, 4.0, 5.0], [1.0, -2.0, 30.0, 4.0, 5.0],
