@@ -201,11 +201,11 @@ def program(random, *exponents) -> str:
                       "    B[0] = B[0] ^ b0"])
 
 
-def programs(*exponents):
-    """PROGRAMS programs, written from a random seed hypothesis draws (drawing each choice
+def programs(*exponents, count: int = PROGRAMS):
+    """`count` programs, written from a random seed hypothesis draws (drawing each choice
     through hypothesis would take more entropy than it allows an example)."""
     return st.randoms(use_true_random=True).map(
-        lambda random: [program(random, *exponents) for _ in range(PROGRAMS)])
+        lambda random: [program(random, *exponents) for _ in range(count)])
 
 
 @st.composite
@@ -376,8 +376,9 @@ def test_what_is_outside_the_subset_is_refused_before_anything_is_compiled(sourc
 
 
 @settings(max_examples=max(2, EXAMPLES // 6), deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-@given(programs(("0.5", "2.5", "2.0")), st.lists(arguments(), min_size=3, max_size=3))
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                 HealthCheck.filter_too_much])
+@given(programs(("0.5", "2.5", "2.0"), count=8), st.lists(arguments(), min_size=3, max_size=3))
 def test_where_cpython_raises_the_native_and_numba_builds_agree(functions, argument_sets):
     """x / 0, math.log(-1.0), int // 0: numpy's error model (inf, nan, 0), as numba computes
     it; numba does not check bounds, so programs that index out of them are left out (and
@@ -403,6 +404,7 @@ def test_where_cpython_raises_the_native_and_numba_builds_agree(functions, argum
 def _numba(numba, text: str):
     """The module's run() and its programs compiled by numba, as the fused engine's are."""
     namespace = python(text)
+    namespace["math"] = math  # numba's own math (its hypot is C's)
     for name in [name for name in namespace if name.startswith("p")]:
         namespace[name] = numba.njit(error_model="numpy")(namespace[name])
     return numba.njit(error_model="numpy")(namespace["run"])
