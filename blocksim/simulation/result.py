@@ -65,6 +65,7 @@ class Result:
                  engine: str = "numpy", events=(), stopped: float | None = None):
         self.diagram = diagram
         self.engine = engine  # which engine computed it: "numpy" or "fused" (blocksim.backends)
+        self.fallback = None  # why the numpy engine ran it where the fused one was to
         self.settings = settings
         self.t = traces.times[:traces.count]
         self.traces = traces.as_dict()
@@ -138,6 +139,7 @@ class Result:
             "samples": int(len(self.t)),
             **({"batch": list(self.batch)} if self.batch else {}),
             "engine": self.engine,
+            "fallback": self.fallback,
             "signals": {name: list(shape) for name, shape in self.shapes.items()},
             "status": self.status,
             "events": self.events[:EVENTS_KEPT],
