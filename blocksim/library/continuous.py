@@ -14,12 +14,12 @@ from .robot import on_batched_robot
 class Integrator(Block):
     """out(t) = x0 + integral of in from 0 to t, optionally reset and kept within bounds.
 
-    With `reset`, out jumps to reset_value where the input `reset` crosses 0; with `lower`
-    and `upper`, it stays within them.
-
     Ports: in (and reset, reset_value) -> out (no direct feedthrough: loops may close here).
-    At a bound the derivative is cut to zero while in points outward, and the state leaves
-    the bound when in turns back; reaching and leaving a bound are events (block rule 15).
+
+    With `reset`, out jumps to reset_value where the input `reset` crosses 0; with `lower`
+    and `upper`, it stays within them. At a bound the derivative is cut to zero while in
+    points outward, and the state leaves the bound when in turns back; reaching and leaving
+    a bound are events (block rule 15).
     """
 
     roles = frozenset({"integrator", "keeps_space"})

@@ -28,6 +28,8 @@ class RobotDynamics(Block):
     Ports: tau -> q, qdot (no direct feedthrough: loops close through here).
 
     Its state is [q, qdot]; q'' is the model's forward dynamics (M from one Newton-Euler pass).
+    With `limits: true` each joint stays within the robot's qlim (Stops), and its state ends
+    with where each joint rests on a limit.
     """
 
     roles = frozenset({"robot_dynamics"})

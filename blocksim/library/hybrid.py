@@ -120,6 +120,7 @@ class Relay(Block):
     """out = on_value from when in rises to `on`, off_value from when it falls to `off`.
 
     Ports: in -> out (the mode is its state: no direct feedthrough, loops close through it).
+
     It starts off unless in >= on at t = 0.
     """
 
@@ -179,9 +180,10 @@ class Relay(Block):
 class Switch(Block):
     """out = in1 where control meets the criterion against threshold, else in2.
 
-    Ports: in1, control, in2 -> out (in1 and in2 of one shape, control a scalar). Whether
-    control meets it is the switch's mode, its state: held through each step, changed where
-    control crosses threshold (an event), so no step straddles the switch.
+    Ports: in1, control, in2 -> out (in1 and in2 of one shape, control a scalar).
+
+    Whether control meets it is the switch's mode, its state: held through each step,
+    changed where control crosses threshold (an event), so no step straddles the switch.
     """
 
     params = (Param("threshold", "what control is compared with", 0.0),
@@ -234,9 +236,10 @@ class Switch(Block):
 class Sign(Block):
     """out = sign(in): -1, 0 or 1, of a scalar.
 
-    Ports: in -> out. The sign is the block's mode, its state: held through each step,
-    changed where in crosses 0 (an event), so no step straddles the jump (and loops may
-    close through it: no direct feedthrough).
+    Ports: in -> out (no direct feedthrough: loops may close through it).
+
+    The sign is the block's mode, its state: held through each step, changed where in
+    crosses 0 (an event), so no step straddles the jump.
     """
 
     equation = "out = sign(in)"
@@ -283,8 +286,9 @@ def _flat(value, shape):
 class DeadZone(Block):
     """out = 0 for in within [lower, upper], else in minus the nearer bound, elementwise.
 
-    Ports: in -> out, in's shape. Entering and leaving the zone are events (a kink: no step
-    straddles one).
+    Ports: in -> out, in's shape.
+
+    Entering and leaving the zone are events (a kink: no step straddles one).
     """
 
     params = (Param("lower", "the zone's lower end", -0.5), Param("upper", "its upper end", 0.5))

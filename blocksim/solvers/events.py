@@ -20,7 +20,6 @@ are the bracket's crossed end's.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
