@@ -283,21 +283,21 @@ def cache():
 @cache.command("info")
 def cache_info():
     """Where the cache is, its files and their size, and its limits."""
-    from .backends import modules
-    info = modules.info(modules.folder(create=False))
+    from .backends.cache import MAX_AGE, MAX_BYTES, folder, info as described
+    info = described(folder(create=False))
     click.echo(f"cache: {info['folder']}")
     for kind, (count, size) in info["files"].items():
         click.echo(f"  {kind}: {count} files, {size / 2 ** 20:.1f} MB")
-    click.echo(f"  limits: {modules.MAX_BYTES / 2 ** 20:.0f} MB, {modules.MAX_AGE // 86400:.0f} "
+    click.echo(f"  limits: {MAX_BYTES / 2 ** 20:.0f} MB, {MAX_AGE // 86400:.0f} "
                "days unused (least recently used removed first)")
 
 
 @cache.command("clear")
 def cache_clear():
     """Remove every file of the cache (each run compiles anew, once)."""
-    from .backends import modules
-    path = modules.folder(create=False)
-    click.echo(f"cache: {path}: {modules.clear(path)} files removed")
+    from .backends.cache import clear, folder
+    path = folder(create=False)
+    click.echo(f"cache: {path}: {clear(path)} files removed")
 
 
 @main.command()

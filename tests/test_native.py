@@ -12,7 +12,7 @@ import pytest
 pytest.importorskip("llvmlite")
 
 import blocksim  # noqa: E402
-from blocksim.backends import lanes, modules, native  # noqa: E402
+from blocksim.backends import cache, lanes, modules, native  # noqa: E402
 from blocksim.backends.subset import Unsupported  # noqa: E402
 from blocksim.backends.native import Module  # noqa: E402
 from conftest import LECTURE, ROOT  # noqa: E402
@@ -369,7 +369,7 @@ def test_the_cache_is_pruned_by_age_then_size_least_recently_used_first(tmp_path
         (tmp_path / name).write_bytes(b"x" * 1000)
         os.utime(tmp_path / name, (now - days * 86400,) * 2)
     (tmp_path / "other.txt").write_text("not ours")
-    removed = modules.prune(tmp_path, max_bytes=3000, max_age=30 * 86400, now=now)
+    removed = cache.prune(tmp_path, max_bytes=3000, max_age=30 * 86400, now=now)
     assert [p.name for p in removed] == ["native_a.o", "native_b.o"]
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         "blocksim_fused_d.py", "native_c.o", "native_e.o", "other.txt"]

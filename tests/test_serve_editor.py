@@ -11,6 +11,7 @@ import base64
 import json
 import os
 import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
@@ -141,6 +142,17 @@ def validate(folder: Path, name: str, text: str) -> subprocess.CompletedProcess:
     return subprocess.run([BLOCKSIM, "validate", name], capture_output=True, text=True, cwd=folder)
 
 
+def written(server, page: str, timeout: float = 60.0) -> str:
+    """The diagram file once it holds the page's text (saved), polled: the status line that
+    says "saved" may be overwritten at once by the run that follows."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if server.diagram.read_text() == page:
+            return page
+        time.sleep(0.05)
+    raise TimeoutError(f"{server.diagram} never held the page's text")
+
+
 def test_the_lecture_scheme_drawn_from_new_runs_as_the_lecture_file(editor, tmp_path):
     server, chrome = editor
     shoot(chrome, "empty")
@@ -180,8 +192,7 @@ def test_the_lecture_scheme_drawn_from_new_runs_as_the_lecture_file(editor, tmp_
     shoot(chrome, "scheme")
 
     chrome.click(chrome.center("#save"))
-    chrome.wait("document.querySelector('#status').textContent.startsWith('saved')")
-    saved = server.diagram.read_text()
+    saved = written(server, text(chrome))
     assert saved == text(chrome)
     assert "# the task error decays as e^(-Gamma t)" in saved
     assert "layout: {column: 5, row: 1}" in saved.split("fk:")[1].splitlines()[0]
@@ -257,9 +268,7 @@ def test_the_robot_and_its_kinematics_grouped_on_the_canvas_run_as_the_flat_diag
     chrome.wait("document.querySelector('#status').dataset.state === 'ok'", timeout=120)
     assert chrome.evaluate("document.querySelectorAll('#diagram g.block[data-block=\"plant\"]').length") == 1
     chrome.click(chrome.center("#save"))
-    chrome.wait(f"document.querySelector('#editor').value === {json.dumps(text(chrome))} && "
-                "document.querySelector('#status').textContent.startsWith('saved')")
-    saved = server.diagram.read_text()
+    saved = written(server, text(chrome))
     assert "  plant:\n    type: Subsystem\n    diagram:\n" in saved
     grouped = blocksim.load(str(server.diagram)).run(engine="numpy")
     for inner, outer in [("plant.fk.mu", "fk.mu"), ("plant.robot.q", "robot.q"), ("jinv.qdot", "jinv.qdot")]:

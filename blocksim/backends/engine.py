@@ -69,9 +69,20 @@ def run(diagram, settings, kept, engine: str = "auto", progress=None) -> Result:
             return result
         fallback = result
     traces = Traces(kept, settings.grid(), settings.log_every)
-    result = numpy_engine.run(diagram, settings, traces, progress)
-    result.fallback = fallback
+    try:
+        result = numpy_engine.run(diagram, settings, traces, progress)
+    except SimulationError as error:  # it names the block and the time: that says it all
+        if getattr(error, "partial", None) is not None:
+            error.partial.fallback = None if fallback is None else str(fallback)
+        raise
+    if isinstance(fallback, _RunFailed):  # the compiled run failed where numpy's did not
+        _fall_back(fallback)
+    result.fallback = None if fallback is None else str(fallback)
     return result
+
+
+class _RunFailed(str):
+    """Why the compiled run failed: said only if the numpy engine's run does not fail too."""
 
 
 def choose(diagram, settings, kept, engine: str = "auto"):
@@ -214,7 +225,7 @@ def _fused(diagram, program, settings, kept, progress, engine: str = "auto") -> 
     except Interrupted as interrupted:
         error = interrupted
     except SimulationError as failed:  # the numpy engine says which block, and why
-        return _fall_back("the fused engine's run failed" + (
+        return _RunFailed("the fused engine's run failed" + (
             "" if failed.time is None else f" at t = {failed.time:g} s"))
     except DiagramError:
         raise
@@ -230,7 +241,7 @@ def _fused(diagram, program, settings, kept, progress, engine: str = "auto") -> 
 def _fall_back(reason: str) -> str:
     """`reason`, said in an EngineWarning that the numpy engine runs the diagram."""
     warnings.warn(EngineWarning(f"{reason}; the numpy engine runs it"), stacklevel=5)
-    return reason
+    return str(reason)
 
 
 def _by_rates(diagram, settings, kept, engine, progress) -> Result:

@@ -13,7 +13,7 @@ Each function's machine code is linked by LLVM's ORC JIT into a library of its o
 outside symbols (libm's, libc's allocator, libmvec's) are bound by name here (RUNTIME): a
 symbol found nowhere is a LinkError, never a jump to nowhere. The library is freed with the
 last Function that calls it (blocksim.backends.modules keeps the modules in use), and the
-object code is kept in the cache folder, whose size and age modules.prune bounds.
+object code is kept in the cache folder, whose size and age cache.prune bounds.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from llvmlite import ir
 
 from ..atomic import atomic_path
 from . import lanes
+from .cache import prune
 from .lowering import BIT, DOUBLE, FAULTS, INT, STORAGE, Lowering
 from .subset import F8, I8, INTRINSICS, LIBM, Array, Source, Unsupported, kind
 
@@ -97,7 +98,6 @@ class Function:
                 if path is not None:
                     with atomic_path(path) as temporary:
                         temporary.write_bytes(hashlib.sha256(code).digest() + code)
-                    from .modules import prune
                     prune(path.parent)
             elif path is not None:
                 os.utime(path)  # used: the cache is pruned least recently used first

@@ -189,10 +189,12 @@ class Drawing:
     """The PNGs of a run being drawn; `wait()` returns `out` once they are all written, or
     raises what stopped them (an OSError: a disk full)."""
 
-    def __init__(self, out: Path, process=None, outcome=None):
-        self.out, self.process, self.outcome = out, process, outcome
+    def __init__(self, out: Path, process=None, outcome=None, failure=None):
+        self.out, self.process, self.outcome, self.failure = out, process, outcome, failure
 
     def wait(self) -> Path:
+        if self.failure is not None:  # drawn here, and it failed: said here, as if forked
+            raise self.failure
         if self.process is None:
             return self.out
         try:
@@ -217,7 +219,10 @@ def start(result, out, names=None) -> Drawing:
     work = [(draw, (result, Notation(result.diagram), *args))
             for draw, args in jobs(result, names, out)]
     if (os.cpu_count() or 1) < 2 or not _can_fork():  # nothing to draw beside
-        _render(work, 1)
+        try:
+            _render(work, 1)
+        except Exception as failure:  # noqa: BLE001: wait() raises it
+            return Drawing(out, failure=failure)
         return Drawing(out)
     context = multiprocessing.get_context("fork")
     outcome, sender = context.Pipe(duplex=False)
