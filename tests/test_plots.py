@@ -206,7 +206,8 @@ def test_a_failure_in_the_drawing_process_is_raised_by_wait(tmp_path, monkeypatc
     def full(canvas, *args):
         raise OSError(28, "No space left on device")
     monkeypatch.setattr(plotting, "_norm", full)
+    forked = plotting._can_fork()  # not where the process has threads (an earlier test's)
     drawing = plotting.start(result, tmp_path)
-    assert drawing.process is not None  # drawn apart: the error crossed from that process
+    assert (drawing.process is not None) == forked  # drawn apart: the error crosses from there
     with pytest.raises(OSError, match="No space left on device"):
         drawing.wait()
