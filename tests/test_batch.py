@@ -201,7 +201,7 @@ def test_saturation_bounds_sweep_in_one_batched_pass(engine, tmp_path):
     """A grid of Gamma by qmax: Saturation batches its bounds (no variant-by-variant block), and
     each variant equals its own single run to 1e-12."""
     if engine == "fused":
-        pytest.importorskip("numba")
+        pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     diagram = saturated_3r(tmp_path)
     gammas, limits = np.array([2.0, 6.0]), np.array([0.3, 0.8, 1.5])
     grid = {"Gamma": np.repeat(gammas, 3), "qmax": np.tile(limits, 2)}

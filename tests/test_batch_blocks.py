@@ -38,7 +38,7 @@ def assert_one_batched_pass(diagram, grid, engine, signals, **settings):
     """The sweep `grid` (name -> one value per variant) runs with no Variants block, and each
     variant equals its own single run (numpy engine) to 1e-12."""
     if engine == "fused":
-        pytest.importorskip("numba")
+        pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     swept = diagram.run(set=grid, engine=engine, signals=signals, **settings)
     assert swept.engine == engine
     looped = [name for name, block in swept.diagram.blocks.items() if isinstance(block, Variants)]

@@ -36,7 +36,7 @@ def test_a_mux_of_a_vector_and_a_scalar_joins_them_in_a_sweep():
 
 
 def test_a_mux_of_a_vector_and_a_scalar_joins_them_fused():
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     result = mixed_mux(fused=True)
     assert result.fused
     np.testing.assert_allclose(result["m.out"][[0, -1]], [[1, 2, 3], [1, 2, 3.5]], atol=1e-15)

@@ -79,7 +79,7 @@ def test_the_joint_with_actuator_lag_equals_its_closed_loop():
 
 @pytest.mark.parametrize("name", DIAGRAMS)
 def test_each_runs_fused_as_numpy(name):
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     diagram = blocksim.load(CONTROL / f"{name}.yaml")
     fused, numpy = diagram.run(fused=True), diagram.run()
     assert fused.fused

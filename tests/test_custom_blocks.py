@@ -177,7 +177,7 @@ def test_a_swept_time_constant_and_initial_state_of_an_ode(write_diagram):
 
 @pytest.mark.parametrize("text", [LAW, FEEDBACK, EVERYTHING], ids=["law", "feedback", "everything"])
 def test_fused_gives_the_numpy_traces(write_diagram, text):
-    pytest.importorskip("numba")
+    pytest.importorskip("numba")  # EVERYTHING's code reads math.nan, outside the native subset
     diagram = blocksim.load(write_diagram(text))
     result = diagram.run(fused=True)
     assert result.fused is True
@@ -185,7 +185,7 @@ def test_fused_gives_the_numpy_traces(write_diagram, text):
 
 
 def test_a_fused_sweep_of_a_parameter_inside_an_expression(write_diagram):
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     diagram = blocksim.load(write_diagram(FEEDBACK))
     sweep = {"k1": np.array([1.0, 4.0, 9.0]), "plant.x0": np.array([[1.0, 0.0], [0.5, 1.0], [0.0, 2.0]])}
     result = diagram.run(set=sweep, fused=True, t_final=1.0)
@@ -385,7 +385,7 @@ def test_register_takes_a_block_class_of_a_new_name(registry):
 @pytest.mark.parametrize("rate", [{}, {"sample_time": 0.01}], ids=["continuous", "sampled"])
 def test_an_expression_of_t_runs_fused_as_in_numpy(rate):
     """x' = sin(3t) - x + cos(t) through a Function and an ODE, both reading t."""
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     diagram = blocksim.load({
         "simulation": {"t_final": 1.0, "dt": 0.001},
         "blocks": {"f": {"type": "Function", "inputs": ["x"], "expr": "sin(3*t) - x", **rate},

@@ -270,7 +270,7 @@ def test_a_sweep_over_sample_times_runs_one_batched_pass_per_rate(write_diagram,
     """Variants grouped by their hits: 6 variants at 2 sample times are 2 passes of 3, each
     variant equal to its own single run to 1e-12."""
     if engine == "fused":
-        pytest.importorskip("numba")
+        pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     from blocksim.backends import engine as engines
     diagram = blocksim.load(write_diagram(TWO_RATES))
     times, gains = np.array([0.05, 0.1] * 3), np.repeat([1.0, 2.0, 3.0], 2)
@@ -293,7 +293,7 @@ def test_a_sweep_over_sample_times_runs_one_batched_pass_per_rate(write_diagram,
 
 @pytest.fixture
 def same_traces():
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     from test_fused import assert_same_traces
     return assert_same_traces
 

@@ -22,7 +22,7 @@ DIVERGES = ("block 'robot' (RobotDynamics): its state robot.qdot[1] diverges "
 def test_computed_torque_at_huge_gains_stops_naming_the_state_the_block_and_the_time(
         engine, tmp_path):
     if engine == "fused":
-        pytest.importorskip("numba")
+        pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     out = tmp_path / "out"
     result = CliRunner().invoke(main, ["run", str(CT), "--set", "Kp=1e7", "--set", "Kd=1e4",
                                        "--no-plots", "--engine", engine, "-o", str(out)])
@@ -48,7 +48,7 @@ def _growth(a: float, t_final: float, x0=1.0, source=None) -> dict:
 @pytest.mark.parametrize("engine", ["numpy", "fused"])
 def test_a_state_growing_fourfold_a_step_trips_at_the_sample_it_passes_1e6(engine):
     if engine == "fused":
-        pytest.importorskip("numba")
+        pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     with pytest.raises(SimulationError) as caught:
         blocksim.load(_growth(3000.0, 1.0)).run(engine=engine)
     error = caught.value

@@ -260,7 +260,7 @@ def test_a_sweep_batches_the_robot_and_equals_single_runs():
 
 
 def test_the_fused_mode_runs_the_dynamics_blocks_as_numpy_does():
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     diagram = blocksim.load(PD)
     plain, fused = diagram.run(), diagram.run(fused=True, set={"Kp": np.array([60.0, 30.0])})
     assert fused.fused

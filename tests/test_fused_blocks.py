@@ -73,7 +73,7 @@ def test_pose_error_fused_at_theta_0_and_pi(form):
 def assert_fused_as_numpy(diagram, **options):
     """The diagram runs in the fused engine (no fallback) as in the numpy one, every signal
     to 1e-12 relative to its largest value."""
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     fused, numpy = diagram.run(engine="fused", **options), diagram.run(engine="numpy", **options)
     assert fused.engine == "fused" and numpy.engine == "numpy"
     assert fused.names == numpy.names

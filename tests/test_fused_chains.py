@@ -25,7 +25,7 @@ from blocksim.robotics.rotations import (
     transform,
 )
 
-pytest.importorskip("numba")
+pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
 
 FOLDER = ROOT / "diagrams" / "dynamics"
 RNG = np.random.default_rng(57)

@@ -15,7 +15,7 @@ from blocksim.robotics.serial import DH
 from blocksim.robotics.entries import make_robot
 from blocksim.robotics.rotations import transform
 
-pytest.importorskip("numba")
+pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
 
 CASES = np.random.default_rng(38)
 BASE = {"xyz": [0.1, -0.2, 0.3], "rpy": [0.2, -0.1, 0.7]}

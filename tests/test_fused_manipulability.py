@@ -47,7 +47,7 @@ def test_the_redundant_3r_diagram_runs_fused_as_numpy():
 @pytest.mark.parametrize("grid", [{"k0.gain": np.linspace(0.0, 4.0, 3)},
                                   {"arm.links": np.array([[0.8, 0.6, 0.4], [0.9, 0.5, 0.5]])}])
 def test_a_sweep_runs_fused_and_each_variant_is_its_single_run(grid):
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     diagram = blocksim.load(DIAGRAM)
     swept = assert_fused_as_numpy(diagram, set=grid, t_final=0.5)
     (key, values), = grid.items()
@@ -74,7 +74,7 @@ wires: [rate -> q, q -> manip]
 
 def test_a_singular_start_stops_the_fused_run_as_numpy(write_diagram):
     """The fused check fails at t = 0, and the numpy loop reruns the run to say why."""
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     diagram = blocksim.load(write_diagram(SINGULAR))
     errors = []
     for engine in ("fused", "numpy"):

@@ -65,7 +65,7 @@ def test_the_pose_and_via_profiles_have_no_fused_form():
 @pytest.mark.parametrize("sweep", [{"planner.radius": np.linspace(0.1, 0.4, 7)},
                                    {"period": np.linspace(3.0, 8.0, 5)}])
 def test_a_swept_planner_is_computed_in_the_stage_each_variant_as_its_single_run(sweep):
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     diagram = blocksim.load(TASK)
     swept = diagram.run(set=sweep, engine="fused", t_final=0.5)
     program, = swept.diagram._programs.values()
@@ -80,7 +80,7 @@ def test_a_swept_planner_is_computed_in_the_stage_each_variant_as_its_single_run
 
 
 def test_a_planner_not_swept_or_without_a_fused_form_stays_in_the_tables(write_diagram):
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     gains = {"gamma.gain": np.linspace(1.0, 20.0, 5)}
     program, = blocksim.load(TASK).run(set=gains, engine="fused", t_final=0.2) \
         .diagram._programs.values()

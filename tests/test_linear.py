@@ -175,7 +175,7 @@ FUSED_BLOCKS = [{"type": "TransferFunction", "num": [1.0, 2.0, 3.0], "den": [1.0
 
 @pytest.mark.parametrize("block", FUSED_BLOCKS, ids=["proper", "strictly-proper", "state-space"])
 def test_fused_equals_numpy(block):
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     diagram = one_block(block, "ramp")
     fused, numpy = diagram.run(fused=True), diagram.run()
     assert fused.fused
@@ -183,7 +183,7 @@ def test_fused_equals_numpy(block):
 
 
 def test_a_fused_sweep_equals_numpy():
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     diagram = one_block(FUSED_BLOCKS[1], "ramp")
     nums = np.array([[1.0, 0.5], [2.0, -1.0], [0.0, 3.0]])
     fused, numpy = diagram.run(set={"g.num": nums}, fused=True), diagram.run(set={"g.num": nums})
@@ -269,7 +269,7 @@ def test_a_swept_discrete_coefficient_equals_each_single_run():
 
 
 def test_a_discrete_block_runs_fused_as_numpy():
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     blocks = {"u": {"type": "Sine", "omega": 3.0},
               "g": {"type": "DiscreteStateSpace", "A": [[0.5, 0.1], [0.0, 0.8]], "B": [1.0, 0.5],
                     "C": [1.0, 1.0], "D": 0.2, "sample_time": 0.01},
@@ -339,7 +339,8 @@ def test_a_product_equals_numpys(ops, matrix, values):
 @pytest.mark.parametrize("ops, matrix, values", PRODUCTS,
                          ids=["elementwise", "reciprocal", "matvec", "vecmat", "chain", "dot"])
 def test_a_product_runs_fused_as_numpy(ops, matrix, values):
-    pytest.importorskip("numba")
+    # a division's code reads math.nan, outside the native compiler's subset: numba compiles it
+    pytest.importorskip("numba" if "/" in ops else "llvmlite")
     diagram = product_diagram(ops, matrix, values)
     fused, numpy = diagram.run(fused=True), diagram.run()
     assert fused.fused

@@ -119,7 +119,7 @@ def digests(out):
 def test_the_same_file_gives_the_same_bytes_every_time(write_diagram, tmp_path, solver, engine):
     # the same file and engine: the engines agree to 1e-12, not to the bit (run.json says which)
     if engine == "fused":
-        pytest.importorskip("numba")
+        pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     path = write_diagram(ARM)
     outs = []
     for seed in ("1", "2"):                    # two processes, two orders of Python's sets

@@ -134,7 +134,7 @@ def test_swept_gains_equal_each_single_run(extra):
 
 @pytest.mark.parametrize("extra", [{}, {"sample_time": 0.01}], ids=["continuous", "discrete"])
 def test_fused_equals_numpy(extra):
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     diagram = around_plant({"type": "PID", "Kp": 2.0, "Ki": 4.0, "Kd": 0.2, "N": 50.0,
                             "upper": 1.5, **extra})
     fused, numpy = diagram.run(fused=True), diagram.run()

@@ -86,7 +86,7 @@ def test_a_swept_sine_equals_each_single_run():
 
 
 def test_a_sine_runs_fused():
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     diagram = sine_diagram()
     fused, numpy = diagram.run(fused=True), diagram.run()
     assert fused.fused

@@ -169,8 +169,7 @@ def _construct_mapping(loader, node):
     data = Marked(line=node.start_mark.line + 1)
     for key_node, value_node in node.value:
         key = loader.construct_object(key_node, deep=True)
-        if isinstance(key, bool):  # YAML 1.1 reads a plain on, off, yes or no as a bool: a
-            key = key_node.value   # key is a name (a Relay's on: and off:), so keep its text
+        key = key_node.value if isinstance(key, bool) else key  # a plain on: is a name (Relay)
         line = key_node.start_mark.line + 1
         if not isinstance(key, (str, int, float, bool)) or key is None:
             raise DiagramError("a key must be a name, not a list or mapping", line=line)
