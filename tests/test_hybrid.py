@@ -299,18 +299,23 @@ def test_a_link_driven_into_its_stop_bounces_geometrically_then_rests_then_leave
     np.testing.assert_allclose(q[after], 0.5 - (t[after] - 4) ** 2 / 2, rtol=0, atol=1e-9)
 
 
-def test_a_sweep_with_a_stop_ends_each_variant_at_its_own_crossing():
+def test_a_sweep_with_a_stop_ends_each_variant_at_its_own_crossing_in_one_pass(monkeypatch):
+    from blocksim.backends import engine
     diagram = blocksim.load(HYBRID / "task_space_stop.yaml")
     gammas = np.array([4.0, 5.0, 8.0])
+    ones = [diagram.run(set={"Gamma": gamma}) for gamma in gammas]
+    monkeypatch.setattr(engine, "_one_by_one", None)  # one batched pass, or this fails
     swept = diagram.run(set={"Gamma": gammas})
     stops = [e for e in swept.events if e["kind"] == "stop"]
-    assert [e["variant"] for e in stops] == [0, 1, 2]
-    for j, gamma in enumerate(gammas):
-        one = diagram.run(set={"Gamma": gamma})
-        assert stops[j]["t"] == one.stopped
+    assert [e["variant"] for e in stops] == [2, 1, 0]  # in time: the highest gain first
+    stops.reverse()
+    for j, one in enumerate(ones):
+        assert stops[j]["t"] == pytest.approx(one.stopped, abs=1e-12)
         kept = len(one.t) - 1  # its last sample, at the crossing, is off the grid
-        np.testing.assert_array_equal(swept["error.out"][:kept, j], one["error.out"][:kept])
+        np.testing.assert_allclose(swept["error.out"][:kept, j], one["error.out"][:kept],
+                                   rtol=0, atol=1e-12)
         assert np.isnan(swept["error.out"][kept:, j]).all()
+    assert len(swept.t) == max(len(one.t) for one in ones) - 1  # the grid's samples
     assert swept.status == "stopped" and swept.stopped == max(e["t"] for e in stops)
 
 
@@ -330,3 +335,39 @@ def test_the_report_lists_the_events_and_the_plots_mark_them():
     marks = [line for line in ax.get_lines() if line.get_label() == "events (5)"]
     assert len(marks) == 1 and list(marks[0].get_xdata()) == [0.5, 1.5, 2.5, 3.5, 4.5]
     plt.close(fig)
+
+
+def _impacts(e0: float, stop: float, w: float, restitution: float, count: int):
+    """The impact times and speeds of e'' + 2 w e' + w^2 e = 0 from (e0, 0) on a stop at
+    e = stop: e(s) = (e0 + (e0' + w e0) s) e^(-w s) from each impact, each root by brentq."""
+    from scipy.optimize import brentq
+    t, start, slope, found = 0.0, e0, 0.0, []
+    for _ in range(count):
+        def error(s, e0=start, d0=slope):
+            return (e0 + (d0 + w * e0) * s) * np.exp(-w * s) - stop
+        s = np.linspace(1e-9, 1.0, 100001)
+        k = np.flatnonzero(np.diff(np.sign(error(s))))[0]
+        s = brentq(error, s[k], s[k + 1], xtol=1e-15)
+        t += s
+        speed = -((slope + w * start) - w * (start + (slope + w * start) * s)) * np.exp(-w * s)
+        found.append((t, speed))
+        start, slope = stop, restitution * speed  # qdot -> -e qdot, and e' = -qdot
+    return found
+
+
+def test_a_computed_torque_arm_bounces_on_its_stop_by_the_exact_law_then_rests():
+    result = blocksim.load(HYBRID / "computed_torque_stop.yaml").run()
+    w, q_d = 5.0, (1.2, 0.2)  # w = sqrt(Kp), Kd = 2 w
+    exact = _impacts(q_d[0] - 0.0, q_d[0] - 0.8, w, 0.5, 12)
+    impacts = [e["t"] for e in result.events if e["block"] == "robot" and e["kind"] == "upper"]
+    np.testing.assert_allclose(impacts[:12], [t for t, _ in exact], rtol=0, atol=1e-9)
+    t, q, qdot = result.t, result["robot.q"], result["robot.qdot"]
+    first = t <= exact[0][0]  # both joints by e(s) = e0 (1 + w s) e^(-w s) up to the impact
+    for j, q0 in enumerate((0.0, 0.8)):
+        e = (q_d[j] - q0) * (1 + w * t[first]) * np.exp(-w * t[first])
+        np.testing.assert_allclose(q[first, j], q_d[j] - e, rtol=0, atol=1e-9)
+    resting = t > impacts[-1]
+    assert resting.sum() > 300 and np.all(q[resting, 0] == 0.8) and np.all(qdot[resting, 0] == 0)
+    # the stop's reaction couples into joint 2: it leaves its own law while joint 1 rests
+    free = q_d[1] - (q_d[1] - 0.8) * (1 + w * t) * np.exp(-w * t)
+    assert np.max(np.abs(q[resting, 1] - free[resting])) > 1e-3

@@ -57,7 +57,7 @@ def run(diagram, settings, kept, engine: str = "auto", progress=None) -> Result:
         raise DiagramError(f"unknown engine {engine!r}", file=diagram.file,
                            hint=f"engines: {', '.join(ENGINES)}")
     fixed = settings.solver in FIXED_STEP
-    if diagram.batch and (not fixed or diagram.plan.terminal):  # a Stop ends each at its time
+    if diagram.batch and not fixed:  # adaptive: each variant its own steps
         return _one_by_one(diagram, settings, kept, engine, progress)
     if diagram.batch and diagram._rates_differ:
         return _by_rates(diagram, settings, kept, engine, progress)

@@ -93,7 +93,13 @@ def run(diagram, settings, traces: Traces, progress=None) -> Result:
                                          breaks, crossings or None)
                 except solvers.Stopped as stop:  # a terminal event: the last sample there
                     stopped = stop.t
-                    if not kept[0] or traces.times[kept[0] - 1] < stop.t:
+                    if plan.batch:  # every variant has stopped: the samples stay the grid's
+                        if kept[0] < len(traces.times) and traces.times[kept[0]] == stop.t:
+                            states[kept[0]] = stop.x
+                            if holding:
+                                held[kept[0]] = memory.held
+                            kept[0] += 1
+                    elif not kept[0] or traces.times[kept[0] - 1] < stop.t:
                         traces.times = np.append(traces.times[:kept[0]], stop.t)
                         kept[0] += 1
                     states[kept[0] - 1] = stop.x
@@ -101,6 +107,8 @@ def run(diagram, settings, traces: Traces, progress=None) -> Result:
                         held[kept[0] - 1] = memory.held
             looped = True
             record(plan, states, held, kept[0], traces, True, taken)
+            if crossings is not None and plan.batch:
+                _blank_after(traces, crossings.halted)
         except SimulationError as exc:
             error = plan.blame_state(exc)
         except KeyboardInterrupt:
@@ -251,6 +259,16 @@ def record(plan, states, held, count: int, traces: Traces, check: bool, taken=No
             for j in range(start, stop):
                 traces.extend(chunk(plan, times[j:j + 1], states[j:j + 1], traces.signals,
                                     None, held[j:j + 1]), check)
+
+
+def _blank_after(traces, halted) -> None:
+    """NaN in each variant's traces after the time a terminal event ended it (as its own run
+    would end there: a sweep's traces stay on the grid)."""
+    after = traces.times[:traces.count, None] > np.reshape(halted, (1, -1))
+    if after.any():
+        for array in traces.arrays:
+            shaped = array[:traces.count].reshape(after.shape + (-1,))
+            shaped[after] = np.nan
 
 
 def _still(t, x):

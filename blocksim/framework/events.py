@@ -48,6 +48,9 @@ class Crossings:
         self.records: list[dict] = []
         self.count = 0
         self.last = np.full(plan.batch + (len(events),), -np.inf)  # each one's last firing
+        # a batch's variants that a terminal event ended: their state and functions held
+        self.halted = np.full(plan.batch, np.inf)  # when, for each variant (inf: running)
+        self._held_x = self._held_g = None
 
     def __bool__(self) -> bool:
         return bool(self.steps)
@@ -74,7 +77,16 @@ class Crossings:
         parts = [part if every else part[..., chosen]
                  for part, (chosen, count), every in zip(parts, self.chosen, self.every)]
         g = parts[0] if len(parts) == 1 else joined(parts)
-        return g if np.shape(g) == self.shape else np.broadcast_to(g, self.shape)
+        g = g if np.shape(g) == self.shape else np.broadcast_to(g, self.shape)
+        return g if self._held_g is None else np.where(self._stopped[..., None], self._held_g, g)
+
+    @property
+    def _stopped(self):
+        return self.halted < np.inf
+
+    def hold(self, x):
+        """x with the halted variants' states as they were when they stopped."""
+        return x if self._held_x is None else np.where(self._stopped[..., None], self._held_x, x)
 
     def start(self, t: float, x):
         """The state at the start (rule 15's `start`) and the side of each event function."""
@@ -88,7 +100,8 @@ class Crossings:
 
     def fire(self, t, x, fired, side):
         """The state after the events `fired` (*batch, m) at t (a float, or one per variant),
-        their functions now on `side`; Stopped when a terminal one fired."""
+        their functions now on `side`; Stopped when a terminal one fired (in a batch, once
+        every variant has: one that stops before the rest is held, `halted` says when)."""
         crossing = np.where(fired, side, 0).astype(np.int8)  # +1 rising, -1 falling, 0
         close = fired & (np.asarray(t)[..., None] - self.last <= self.tol)
         if close.any():  # it fires again before the solver can tell the two apart
@@ -107,8 +120,20 @@ class Crossings:
                 whole = np.zeros(np.shape(mask)[:-1] + (count,), dtype=np.int8)
                 whole[..., chosen] = crossing[..., columns]
                 x[..., step.state] = self._call(action, step, t, x, values, whole)
-        if (fired & self.terminal).any():
-            raise Stopped(float(np.min(np.where(fired.any(axis=-1), t, np.inf))), x)
+        ending = (fired & self.terminal).any(axis=-1)
+        if not ending.any():
+            return x
+        if not self.plan.batch:
+            raise Stopped(float(t), x)
+        # a variant that stops keeps its state, and its functions their sides: no more events
+        self.halted = np.where(ending & ~self._stopped, t, self.halted)
+        stopped = self._stopped[..., None]
+        self._held_x = np.where(stopped, x, 0.0) if self._held_x is None else np.where(
+            ending[..., None], x, self._held_x)
+        self._held_g = np.where(stopped, side, 0.0) if self._held_g is None else np.where(
+            ending[..., None], side, self._held_g)
+        if self._stopped.all():
+            raise Stopped(float(np.max(self.halted)), x)
         return x
 
     def at(self, t, x, ref, just=None, rate=None):

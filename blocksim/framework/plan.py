@@ -97,7 +97,6 @@ class Plan:
                 guard_path.append(step)
                 read.update(k for _, k in step.inputs)
         self.guard_path = tuple(reversed(guard_path))  # what the event functions read
-        self.terminal = any(e.terminal for s in self.event_steps for e in self.events_of[s.name])
         self.held_read = tuple(k for k in self.hits.columns if k in need)
         self.looked_up = tuple(k for s in self.timed for _, k in s.outputs if k in need)
         self.timed_slots = {k for s in self.timed for _, k in s.outputs}

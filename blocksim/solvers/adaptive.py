@@ -209,7 +209,7 @@ def _crossing(solver, shape, crossings, ref, end, left):
     x0 = np.reshape(dense(t0), shape)
     theta, x, fired, side = locate(
         lambda theta: np.reshape(dense(t0 + float(theta) * h), shape),
-        crossings.g, lambda theta: t0 + float(theta) * h, h, x_end, g_end,
-        crossings.g(t0, x0), ref, crossings.directions, crossings.tol)
+        crossings.g, lambda theta: t0 + float(theta) * h, h, x0, x_end, crossings.g(t0, x0),
+        g_end, ref, crossings.directions, crossings.tol)
     t = float(solver.t) if theta == 1.0 else t0 + float(theta) * h
     return (t, x, fired), side

@@ -9,8 +9,9 @@ at grid times in order, `jump(event, t, x)` comes first: f and observe see what 
 (sorted times where f jumps or kinks): one off the grid splits its step in two, and a step
 ending at one evaluates its last stage at the left limit. With `crossings`
 (blocksim.solvers.events) a step that an event function crosses ends at the crossing, the
-events fire, and the step goes on from there. `x` may carry leading batch axes,
-`(*batch, n)`; nothing here writes into an array it was given.
+events fire, and the step goes on from there; in a batch, a variant that a terminal event
+ended keeps its state (`crossings.hold`) while the rest go on. `x` may carry leading batch
+axes, `(*batch, n)`; nothing here writes into an array it was given.
 """
 
 from __future__ import annotations
@@ -86,12 +87,14 @@ def fixed_step(method: str, f, x0, grid, observe, f_checked=None, hits=(), jump=
             x, ref = _span(tableau, f, t, x, after, k1, True, crossings, ref)
             t, after = after, next(cuts, math.inf)
             if crossings is not None:
-                x, ref = crossings.at(t, x, ref)
+                x, ref = crossings.at(t, crossings.hold(x), ref)
             k1 = f(t, x)
         fresh = after == end
         if fresh:
             after = next(cuts, math.inf)
         x_next, ref = _span(tableau, f, t, x, end, k1, fresh, crossings, ref)
+        if crossings is not None:
+            x_next = crossings.hold(x_next)
         if not _finite(x_next):
             if f_checked is not None:
                 t0 = float(grid[k])
@@ -109,8 +112,8 @@ def fixed_step(method: str, f, x0, grid, observe, f_checked=None, hits=(), jump=
 
 def _span(tableau, f, t, x, end: float, k1, left: bool, crossings, ref):
     """x at `end` from (t, x), k1 = f(t, x), and the event functions' sides there: one step,
-    cut where an event function crosses (located by re-integrating from the step's start),
-    the events fired there, and on to `end`."""
+    cut where an event function crosses (guessed on the method's dense output, confirmed by
+    re-integrating from the step's start), the events fired there, and on to `end`."""
     stage_end = float(np.nextafter(end, -np.inf)) if left else None
     if crossings is None:
         return tableau.step(f, t, x, end - t, k1, stage_end), ref
@@ -122,15 +125,18 @@ def _span(tableau, f, t, x, end: float, k1, left: bool, crossings, ref):
         if not fired.any():
             return x_end, side
         t0, x0, k0 = t, x, k1
+        guess = tableau.dense(x0, k0, x_end, lambda: f(end if stage_end is None else stage_end,
+                                                         x_end), h)
         theta, x, fired, ref = locate(
             lambda theta: tableau.step(f, t0, x0, _time(theta * h), k0),
-            crossings.g, lambda theta: _time(t0 + theta * h), h, x_end, g_end,
-            crossings.g(t0, x0), ref, crossings.directions, crossings.tol)
+            crossings.g, lambda theta: _time(t0 + theta * h), h, x0, x_end,
+            crossings.g(t0, x0), g_end, ref, crossings.directions, crossings.tol, guess)
         t = _time(np.where(theta == 1.0, end, t0 + theta * h))
-        x = crossings.fire(t, x, fired, ref)
-        k1 = f(t, x)
-        x, ref = crossings.at(t, x, ref, fired, k1)
+        fresh = crossings.fire(t, x, fired, ref)
+        k1 = f(t, fresh)
+        x, ref = crossings.at(t, fresh, ref, fired, k1)
         if np.all(theta == 1.0):
             return x, ref
-        k1 = f(t, x)
+        if x is not fresh:  # more events fired at t
+            k1 = f(t, x)
     raise zeno(f"{MAX_PER_STEP} events without time moving on", t, crossings.culprit(fired))

@@ -69,6 +69,21 @@ class Tableau:
             total = total + (ks[i] if b == 1 else b * ks[i])
         return x + (hx if self.scale == 1 else hx / self.scale) * total
 
+    def dense(self, x0, k0, x1, f1, h):
+        """The step's dense output, x at theta (a share of h, one per variant or one): the
+        line for a one-stage method (Euler's step is one), else the cubic Hermite
+        interpolant through both ends and their slopes (f1() gives the end's)."""
+        hx = h if np.ndim(h) == 0 else np.asarray(h)[..., None]
+        if len(self.c) == 1:
+            return lambda theta: x0 + (np.asarray(theta)[..., None] * hx) * k0
+        k1 = f1()
+
+        def at(theta):
+            s = np.asarray(theta)[..., None]
+            return ((1 + 2 * s) * (1 - s) ** 2 * x0 + s * s * (3 - 2 * s) * x1
+                    + s * (1 - s) * hx * ((1 - s) * k0 - s * k1))
+        return at
+
 
 TABLEAUX = {
     "euler": Tableau(c=(0.0,), a=((),), b=(1.0,)),
