@@ -178,5 +178,8 @@ class Plan:
 
 def joined(parts) -> np.ndarray:
     """The blocks' derivatives side by side on the last axis, their batch axes broadcast."""
-    batch = np.broadcast_shapes(*(np.shape(p)[:-1] for p in parts))
+    leading = [np.shape(p)[:-1] for p in parts]
+    if all(shape == leading[0] for shape in leading):  # most steps: nothing to broadcast
+        return np.concatenate(parts, axis=-1)
+    batch = np.broadcast_shapes(*leading)
     return np.concatenate([np.broadcast_to(p, batch + np.shape(p)[-1:]) for p in parts], axis=-1)

@@ -102,6 +102,10 @@ class Constant(Block):
         return {"out": self.shape}
 
     def output(self, t, x, u):
+        if np.ndim(t) == 0:  # one instant: the value itself, read-only (every step asks)
+            view = self.value.view()
+            view.flags.writeable = False
+            return {"out": view}
         spread = np.shape(t) + (1,) * len(self.shape)
         return {"out": np.broadcast_to(self.value, np.broadcast_shapes(spread, self.value.shape))}
 
