@@ -371,3 +371,30 @@ def test_a_computed_torque_arm_bounces_on_its_stop_by_the_exact_law_then_rests()
     # the stop's reaction couples into joint 2: it leaves its own law while joint 1 rests
     free = q_d[1] - (q_d[1] - 0.8) * (1 + w * t) * np.exp(-w * t)
     assert np.max(np.abs(q[resting, 1] - free[resting])) > 1e-3
+
+
+def test_the_explorer_is_sent_the_event_times_to_mark():
+    from blocksim.serve.messages import result_message
+    result = blocksim.load(HYBRID / "bouncing_ball.yaml").run(engine="numpy")
+    message = result_message(result, seq=1, status="done")
+    assert message["events"] == pytest.approx(bounce_times(11), abs=1e-9)
+    assert json.loads(json.dumps(message))["events"] == message["events"]
+
+
+@pytest.mark.skipif(__import__("chromium").CHROMIUM is None, reason=__import__("chromium").SKIP)
+def test_the_explorers_plots_mark_each_bounce_on_the_time_axis(tmp_path):
+    from chromium import DevTools
+    from serve_helpers import Server, served_copy
+    server = Server(served_copy(tmp_path, HYBRID / "bouncing_ball.yaml"))
+    chrome = DevTools(tmp_path / "profile")
+    try:
+        chrome.open(server.url, 1200, 900)
+        chrome.wait("window.blocksim && window.blocksim.ready === true")
+        chrome.evaluate("document.getElementById('wires').open = true")  # every wire's plot
+        plot = "document.querySelector('div.plot[data-group=\"wire\"]')"
+        chrome.wait(f"{plot} !== null && {plot}.layout !== undefined")
+        ticks = json.loads(chrome.evaluate(f"JSON.stringify({plot}.layout.shapes.map(s => s.x0))"))
+    finally:
+        chrome.close()
+        server.stop()
+    assert ticks == pytest.approx(bounce_times(11), abs=1e-9)

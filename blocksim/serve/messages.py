@@ -20,6 +20,7 @@ from ..solvers import SOLVERS
 from .edits import param_texts
 
 MAX_POINTS = 1000  # samples per trace on the page (about its width in pixels); export gives all
+MAX_EVENTS = 1000  # event times marked on the page's time axes (run.json keeps 10,000)
 DIGITS = 6
 STEPS = 200        # positions of a slider between its ends
 
@@ -107,7 +108,8 @@ def errors_message(error: DiagramError, seq: int) -> dict:
 
 
 def result_message(result, seq: int, status: str, message: str = "") -> dict:
-    """A run's plots, all over one thinned time axis."""
+    """A run's plots, all over one thinned time axis, and the times of its first MAX_EVENTS
+    events (marked on the time axes)."""
     step = stride(result, MAX_POINTS)
     shown = [{"id": p.id, "group": p.group, "title": p.title, "log": p.log, "signal": p.signal,
               "traces": [{"name": t.name, "y": _numbers(t.y, p.log), "color": t.color, "dash": t.dash}
@@ -116,4 +118,5 @@ def result_message(result, seq: int, status: str, message: str = "") -> dict:
     return {"type": "result", "seq": seq, "status": status, "message": message,
             "engine": result.engine, "wall_time": result.wall_time, "samples": len(result.t),
             "t_end": float(result.t[-1]) if len(result.t) else None,
-            "t": _numbers(result.t[::step]), "plots": shown}
+            "t": _numbers(result.t[::step]), "plots": shown,
+            "events": [e["t"] for e in result.events[:MAX_EVENTS]]}

@@ -987,7 +987,7 @@
       if (plot && groups[plot.group]) groups[plot.group].push(plot);
     }
     const t = Array.isArray(result.t) ? result.t : [];
-    await drawGroup("error", groups.error, t);
+    await drawGroup("error", groups.error, t, result.events);
     const t0 = bs.sent[result.seq];
     if (t0 !== undefined && !recorded.has(result.seq)) {
       recorded.add(result.seq);
@@ -1001,11 +1001,11 @@
     if (preempt()) return;
     await breathe();
     if (preempt()) return;
-    await drawGroup("scope", groups.scope, t);
+    await drawGroup("scope", groups.scope, t, result.events);
     if (ui.wires.open) {
       await breathe();
       if (preempt()) return;
-      await drawGroup("wire", groups.wire, t);
+      await drawGroup("wire", groups.wire, t, result.events);
       wiresDrawnFor = result;
     }
     lastFullDraw = performance.now();
@@ -1026,9 +1026,15 @@
     });
   }
 
-  function layout(plot) {
+  function layout(plot, events) {
     const grid = "#EBF0F8";
+    // each event a red tick on the time axis, as the PNG plots mark them
+    const shapes = (Array.isArray(events) ? events : []).map((at) => ({
+      type: "line", xref: "x", yref: "paper", x0: at, x1: at, y0: 0, y1: 0.05,
+      line: {color: "#dc2626", width: 1},
+    }));
     return {
+      shapes,
       height: 260, autosize: true,
       margin: {l: 62, r: 14, t: 28, b: 40},
       paper_bgcolor: "#ffffff", plot_bgcolor: "#ffffff",
@@ -1046,7 +1052,7 @@
     };
   }
 
-  async function drawGroup(group, plots, t) {
+  async function drawGroup(group, plots, t, events) {
     const container = ui.containers[group];
     const entries = plotEntries[group];
     const keep = new Set(plots.map((plot) => String(plot.id)));
@@ -1081,7 +1087,7 @@
       entry.heading.textContent = plot.title || id;
       entry.heading.title = plot.signal ? `signal ${plot.signal}` : (plot.title || id);
       entry.div.dataset.log = plot.log ? "true" : "false";
-      drawn.push(Plotly.react(entry.div, traces(plot, t), layout(plot), PLOT_CONFIG));
+      drawn.push(Plotly.react(entry.div, traces(plot, t), layout(plot, events), PLOT_CONFIG));
       previous = entry.card;
     }
     await Promise.all(drawn);
