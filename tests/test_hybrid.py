@@ -398,3 +398,18 @@ def test_the_explorers_plots_mark_each_bounce_on_the_time_axis(tmp_path):
         chrome.close()
         server.stop()
     assert ticks == pytest.approx(bounce_times(11), abs=1e-9)
+
+
+def test_a_reset_integrator_is_labelled_by_its_name_and_a_gain_of_minus_one_as_a_minus():
+    from blocksim.present.notation import Notation
+
+    def labels(file):
+        diagram = blocksim.load(HYBRID / file)
+        notation = Notation(diagram)
+        return {(w.source_signal, w.target_signal): notation.wire(w) for w in diagram.wires}
+    ball = labels("bouncing_ball.yaml")  # no longer the integral of gravity: it bounces
+    assert ball[("velocity.out", "position.in")] == "$\\mathrm{velocity}$"
+    assert ball[("rebound.out", "velocity.reset_value")] == "$-0.9\\,\\mathrm{velocity}$"
+    assert ball[("position.out", "velocity.reset")] == "$\\int\\mathrm{velocity}\\,dt$"
+    relay = labels("relay_oscillator.yaml")
+    assert relay[("negate.out", "x.in")] == "$-\\mathrm{relay}$"

@@ -144,10 +144,13 @@ class Notation:
         if "hold" in roles:  # a held copy of the signal is that signal, sampled
             return self._input(name, "in")
         if "gain" in roles:
-            gain = self.box(name).strip("$")
-            return f"{gain}{_group(self._input(name, 'in'))}"
-        if "integrator" in roles:
-            return f"\\int{_group(self._input(name, 'in'))}\\,dt"
+            gain, factor = self.box(name).strip("$"), _group(self._input(name, "in"))
+            gain = {"1": "", "-1": "-"}.get(gain, gain)  # 1 x is x, -1 x is -x
+            spaced = factor.startswith("\\mathrm") and gain not in ("", "-")
+            return f"{gain}\\,{factor}" if spaced else f"{gain}{factor}"
+        if "integrator" in roles and not (getattr(block, "reset", None) or
+                                          getattr(block, "bounds", None)):
+            return f"\\int{_group(self._input(name, 'in'))}\\,dt"  # a reset or bound: its name
         if "sum" in roles:
             terms = [self._input(name, p.name) for p in block.inputs]
             if block.signs == "+-" and terms[0] == f"{terms[1]}_d":
