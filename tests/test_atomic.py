@@ -10,6 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from blocksim import atomic as files
+from blocksim.simulation import result as result_module
 from blocksim.cli import main
 from conftest import LECTURE
 
@@ -78,12 +79,12 @@ def test_an_interrupt_while_writing_leaves_the_old_files(tmp_path, monkeypatch):
     out = tmp_path / "out"
     assert run(out, "--no-plots").exit_code == 0
     before = digest(out)
-    savetxt = np.savetxt
+    write_csv = result_module.write_csv
 
-    def interrupted(handle, rows, **kwargs):
-        savetxt(handle, rows[:len(rows) // 2], **kwargs)
+    def interrupted(handle, names, table, count):
+        write_csv(handle, names, table, count // 2)
         raise KeyboardInterrupt
-    monkeypatch.setattr(np, "savetxt", interrupted)
+    monkeypatch.setattr(result_module, "write_csv", interrupted)
     result = run(out, "--no-plots", "--set", "Gamma=7")
     assert result.exit_code == 130 and result.stderr == "error: interrupted\n"
     assert digest(out) == before

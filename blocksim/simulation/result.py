@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import os
@@ -15,9 +14,7 @@ import numpy as np
 
 from ..atomic import atomic_paths
 from ..errors import Interrupted, suggest
-from .traces import column_names
-
-CSV_ROWS = 10_000          # rows of traces.csv formatted at a time
+from .traces import column_names, write_csv
 
 
 def _jsonable(value):
@@ -173,10 +170,8 @@ class Result:
             files = dict(zip(names, paths))
             if "traces.csv" in files:
                 with open(files["traces.csv"], "w", newline="") as handle:
-                    csv.writer(handle).writerow(self.table(slice(0))[0])
-                    for start in range(0, len(self.t), CSV_ROWS):  # a copy of CSV_ROWS at a time
-                        rows = self.table(slice(start, start + CSV_ROWS))[1]
-                        np.savetxt(handle, rows, fmt="%.17g", delimiter=",")
+                    write_csv(handle, self.table(slice(0))[0], lambda rows: self.table(rows)[1],
+                              len(self.t))
             with open(files["traces.npz"], "wb") as handle:
                 np.savez(handle, t=self.t, **self.traces)
             files["run.json"].write_text(info, encoding="utf-8")
