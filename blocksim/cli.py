@@ -140,6 +140,30 @@ def main():
     """Block-diagram simulator for robot kinematic control."""
 
 
+def _simulate(model, t_final, dt, solver, log_every, force, engine):
+    """The run's Result and its SimulationError (None if it did not fail), said on stderr."""
+    steps = (t_final or model.settings.t_final) / (dt or model.settings.dt)
+    progress, bar = _progress(round(steps) if 0 < steps < 2 ** 52 else None)
+    failure = None
+    try:
+        with _interruptible(), _warnings(lambda: [bar]):
+            result = model.run(t_final=t_final, dt=dt, solver=solver, log_every=log_every,
+                               progress=progress, force=force, engine=engine)
+    except SimulationError as error:
+        failure, result = error, error.partial
+    finally:
+        if bar is not None:
+            bar.close()
+    if result is None:
+        raise failure
+    if failure is not None:
+        _report(failure)
+    if result.stopped is not None:  # SPEC 7.2: a Stop ended it, exit 0
+        click.echo(f"stopped at t = {result.stopped:.10g} s by block "
+                   f"'{result.events[-1]['block']}'", err=True)
+    return result, failure
+
+
 @main.command()
 @click.argument("diagram")
 @click.option("-o", "--out", type=click.Path(file_okay=False), help="output folder "
@@ -170,32 +194,19 @@ def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, rep
         from .present.animate import arms
         arms(model)  # a DiagramError (exit 2) before simulating when there is no planar arm
     out = Path(out) if out else Path("runs") / Path(diagram).stem
-    steps = (t_final or model.settings.t_final) / (dt or model.settings.dt)
-    progress, bar = _progress(round(steps) if 0 < steps < 2 ** 52 else None)
-    failure = None
+    painter = None
+    if not no_plots:
+        from .present.plotting import Painter
+        painter = Painter(model)  # forked now: it imports matplotlib while the run goes on
     try:
-        with _interruptible(), _warnings(lambda: [bar]):
-            result = model.run(t_final=t_final, dt=dt, solver=solver, log_every=log_every,
-                               progress=progress, force=force, engine=engine)
-    except SimulationError as error:
-        failure, result = error, error.partial
+        result, failure = _simulate(model, t_final, dt, solver, log_every, force, engine)
+        drawing = painter.draw(result, out / "plots") if painter and len(result.t) else None
+        result.save(out)  # while the PNGs are drawn
+        if drawing is not None:
+            drawing.wait()
     finally:
-        if bar is not None:
-            bar.close()
-    if result is None:
-        raise failure
-    if failure is not None:
-        _report(failure)
-    if result.stopped is not None:  # SPEC 7.2: a Stop ended it, exit 0
-        click.echo(f"stopped at t = {result.stopped:.10g} s by block "
-                   f"'{result.events[-1]['block']}'", err=True)
-    drawing = None
-    if not no_plots and len(result.t):
-        from .present.plotting import start
-        drawing = start(result, out / "plots")  # in a process of its own, while the traces
-    result.save(out)                            # are written here
-    if drawing is not None:
-        drawing.wait()
+        if painter is not None:
+            painter.cancel()
     if animate and len(result.t):
         from .present.animate import animate as write_gifs
         write_gifs(result, out / "plots")

@@ -96,16 +96,16 @@ def test_a_failed_plot_leaves_the_old_picture(write_diagram, tmp_path, monkeypat
     assert run(out, diagram=arm).exit_code == 0
     picture = out / "plots" / "overview.png"
     before = picture.read_bytes()
-    from matplotlib.figure import Figure
-    savefig = Figure.savefig
+    from blocksim.present import plotting
+    png = plotting._png
 
-    def failing(self, target, **kwargs):
-        savefig(self, target, **kwargs)
+    def failing(fig, target):
+        png(fig, target)
         if os.path.basename(os.fspath(target)).startswith(".overview.png."):
             with open(target, "r+b") as handle:
                 handle.truncate(100)
             raise OSError(5, "Input/output error")
-    monkeypatch.setattr(Figure, "savefig", failing)
+    monkeypatch.setattr(plotting, "_png", failing)
     assert run(out, "--set", "robot.q0=[0, 1]", diagram=arm).exit_code == 1
     assert picture.read_bytes() == before
     assert not [p for p in out.rglob(".*") if p.is_file()]

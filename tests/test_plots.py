@@ -154,6 +154,58 @@ def png_rms(first, second) -> float:
     return calculate_rms(a, b)
 
 
+class Plain(plotting.Canvas):
+    """The PNGs drawn the plain way, as before any of the speed work: a new figure for each,
+    written by matplotlib's savefig."""
+
+    def reused(self, figsize):
+        fig, axes = self.figure(figsize)
+        plotting._fit(fig)
+        return fig, axes
+
+    def save(self, fig, path):
+        fig.savefig(path, format="png", dpi=plotting.DPI)
+
+
+def test_every_png_is_the_plain_drawing_of_every_sample(tmp_path, monkeypatch):
+    result = blocksim.load(LECTURE / "task_space_control.yaml").run()  # 10,001 samples
+    result.plot(out=tmp_path / "fast")  # warmed, forked where it can be, one figure reused
+    monkeypatch.setattr(plotting, "_thinned", lambda t, y, columns: (t, y))
+    (tmp_path / "plain").mkdir()
+    with plotting._style():
+        for draw, args in plotting._work(result, None, tmp_path / "plain"):
+            draw(Plain(), *args)
+    names = sorted(p.name for p in (tmp_path / "plain").iterdir())
+    assert len(names) == 13 and names == sorted(p.name for p in (tmp_path / "fast").iterdir())
+    differences = {name: png_rms(tmp_path / "plain" / name, tmp_path / "fast" / name)
+                   for name in names}
+    assert max(differences.values()) < 1.0, differences  # the thinned lines' antialiasing
+    assert differences["fk.xy.png"] == 0.0  # not thinned: the same pixels
+    assert Image.open(tmp_path / "fast" / "overview.png").mode == "RGB"  # no alpha to encode
+
+
+def legend_boxes(result, monkeypatch=None) -> list:
+    """Where each signal's legend stands, drawn at the size of a signal's PNG and of an
+    overview's panel."""
+    boxes = []
+    with plotting._style():
+        for name in result.names:
+            for size in ((7, 3.2), (4.5, 2.6)):
+                fig, axes = plotting.Canvas().figure(size)
+                plotting._fit(fig)
+                plotting._draw(axes, result, name)
+                fig.canvas.draw()
+                boxes.append(axes.get_legend().get_window_extent().bounds)
+    return boxes
+
+
+def test_the_legend_stands_where_every_sample_s_line_puts_it(monkeypatch):
+    result = blocksim.load(LECTURE / "task_space_control.yaml").run()
+    thinned = legend_boxes(result)
+    monkeypatch.setattr(plotting, "_thinned", lambda t, y, columns: (t, y))
+    assert thinned == legend_boxes(result)
+
+
 def test_a_trace_is_thinned_to_each_column_s_extremes_in_order():
     t = np.linspace(0.0, 1.0, 10_001)
     y = np.sin(40 * t) + np.where(np.arange(t.size) == 4321, 5.0, 0.0)  # one spike
@@ -167,16 +219,6 @@ def test_a_trace_is_thinned_to_each_column_s_extremes_in_order():
         assert kept_y[inside].min() == y[run].min() and kept_y[inside].max() == y[run].max()
     short = t[:400]
     assert plotting._thinned(short, y[:400], 100)[0] is short  # short: every sample
-
-
-def test_the_thinned_line_draws_the_picture_of_every_sample(tmp_path, monkeypatch):
-    result = short_run("task_space_control.yaml", t_final=10.0)
-    canvas = plotting.Canvas()
-    notation = Notation(result.diagram)
-    plotting._signal(canvas, result, notation, "robot.q", tmp_path / "thinned.png")
-    monkeypatch.setattr(plotting, "_thinned", lambda t, y, columns: (t, y))
-    plotting._signal(canvas, result, notation, "robot.q", tmp_path / "every.png")
-    assert 0 < png_rms(tmp_path / "thinned.png", tmp_path / "every.png") < 1.0
 
 
 def test_the_reused_figure_draws_what_a_new_one_draws(tmp_path):
@@ -211,3 +253,33 @@ def test_a_failure_in_the_drawing_process_is_raised_by_wait(tmp_path, monkeypatc
     assert (drawing.process is not None) == forked  # drawn apart: the error crosses from there
     with pytest.raises(OSError, match="No space left on device"):
         drawing.wait()
+
+
+def test_the_painter_forked_before_the_run_draws_what_one_process_draws(tmp_path, monkeypatch):
+    diagram = blocksim.load(LECTURE / "task_space_control.yaml")
+    painter = plotting.Painter(diagram)  # forked here, before the run, as `blocksim run` does
+    result = diagram.run(t_final=1.0, dt=2e-3)
+    painter.draw(result, tmp_path / "early").wait()
+    monkeypatch.setattr(plotting.os, "cpu_count", lambda: 1)
+    result.plot(out=tmp_path / "here")
+    names = sorted(p.name for p in (tmp_path / "here").iterdir())
+    assert names == sorted(p.name for p in (tmp_path / "early").iterdir())
+    for name in names:
+        assert png_rms(tmp_path / "here" / name, tmp_path / "early" / name) == 0.0, name
+
+
+def test_a_painter_handed_nothing_ends_when_cancelled():
+    painter = plotting.Painter(blocksim.load(LECTURE / "task_space_control.yaml"))
+    process = painter.process
+    painter.cancel()
+    assert painter.process is None and (process is None or process.exitcode is not None)
+    painter.cancel()  # twice is once
+
+
+def test_a_run_refused_after_the_painter_forked_leaves_no_process(tmp_path):
+    import multiprocessing
+    result = CliRunner().invoke(main, ["run", str(LECTURE / "task_space_control.yaml"), "-o",
+                                       str(tmp_path), "--solver", "rk5"])
+    assert result.exit_code == 2 and "rk5" in result.output
+    assert not (tmp_path / "plots").exists()
+    assert multiprocessing.active_children() == []

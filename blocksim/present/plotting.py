@@ -1,14 +1,17 @@
 """Plots of a run: one PNG per signal, desired against actual for each Scope, the x-y path of
 planar arms in task space, the error norm against its law, and an overview grid.
 
-The PNGs are drawn in a process of their own, forked once the run is done (`start`), while
-`blocksim run` writes the traces; it imports matplotlib (the command itself does not), then
-forks two processes that share the figures out. Making a figure, its axes and their ticks
-costs more than drawing into them, so the signals' PNGs are drawn in one figure, cleared for
-each; a long trace is drawn as the smallest and largest sample of each pixel column."""
+The PNGs are drawn in a process of their own (`Painter`), forked before the run: it imports
+matplotlib and warms it up (fonts, mathtext's grammar) while the run goes on (the command
+itself never imports matplotlib), receives the traces, then forks two processes that share
+the figures out, while `blocksim run` writes the traces. Making a figure, its axes and their
+ticks costs more than drawing into them, so the signals' PNGs are drawn in one figure,
+cleared for each; a long trace is drawn as the smallest and largest sample of each pixel
+column."""
 
 from __future__ import annotations
 
+import io
 import math
 import multiprocessing
 import os
@@ -20,7 +23,9 @@ import numpy as np
 
 from ..analysis.laws import comparisons, recognise
 from ..atomic import atomic_path
+from ..simulation.result import Result
 from ..simulation.traces import column_names
+from .notation import Notation
 
 STYLE = {"axes.spines.top": False, "axes.spines.right": False, "axes.grid": True,
          "grid.alpha": 0.3, "axes.titlesize": 10, "axes.labelsize": 9, "legend.fontsize": 7.5,
@@ -32,7 +37,6 @@ EVENT_INK = "#dc2626"  # the ticks of events on the time axis
 MARGINS = dict(left=0.8, right=0.2, bottom=0.55, top=0.4)  # inches around the axes: room
                                                         # for tick labels, axis labels, a title
 DPI = 110
-PATH_POINTS = 4000  # the x-y path: every few samples, at most about this many
 PNG = {"compress_level": 1}  # zlib's fastest: the same pixels, a third of the encoding time
 _JOBS: list = []  # the figures of one drawing, for the forked processes to draw
 
@@ -47,7 +51,7 @@ def _style():
 def _thinned(t, y, columns: int):
     """(t, y) down to the first and last sample and the smallest and largest of each of
     `columns` runs of samples, in order: where a run spans at most a pixel column, the same
-    line as every sample's, no peak lost, and legend placement ("best") costs far less."""
+    line as every sample's, no peak lost, and far fewer points to draw."""
     if len(t) <= 4 * columns:
         return t, y
     size = math.ceil(len(t) / columns)
@@ -75,8 +79,14 @@ def _columns(axes) -> int:
 
 
 def _line(axes, t, y, **style):
-    """A trace over time, drawn as its extremes per pixel column (see _thinned)."""
-    return axes.plot(*_thinned(t, y, _columns(axes)), **style)
+    """A trace over time, drawn through the extremes of each pixel column (see _thinned); its
+    path, which the axes' limits and the legend's "best" place are reckoned from, keeps every
+    sample, so that the legend stands where every sample's line would put it."""
+    line, = axes.plot(t, y, **style)
+    every = line.get_path()
+    line.set_data(*_thinned(t, y, _columns(axes)))
+    line.get_path = lambda: every
+    return line
 
 
 def _draw(axes, result, name, label_prefix=""):
@@ -101,6 +111,18 @@ def _fit(fig, top=MARGINS["top"], hspace=0.0, wspace=0.0):
 def _matplotlib() -> None:
     """matplotlib, imported where it is not yet (forked processes share what is)."""
     import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.figure  # noqa: F401
+
+
+def _warm() -> None:
+    """What the first figure of a process costs, paid once before the drawing processes fork
+    (they share it): the fonts loaded, mathtext's grammar built, PIL's PNG encoder imported."""
+    with _style():
+        fig, axes = Canvas().figure((2, 1))
+        axes.plot([0, 1], [0, 1], label="$\\dot{q}$")
+        axes.legend()
+        axes.set_title("$\\tilde{\\mu}_d$")
+        _png(fig, io.BytesIO())
 
 
 class Canvas:
@@ -135,7 +157,16 @@ class Canvas:
 
     def save(self, fig, path):
         with atomic_path(path) as temporary:
-            fig.savefig(temporary, format="png", dpi=DPI, pil_kwargs=PNG)
+            _png(fig, temporary)
+
+
+def _png(fig, file) -> None:
+    """`fig` into `file` as the PNG savefig writes, its pixels without the alpha channel (the
+    figure is opaque): two fifths less to filter and compress."""
+    from PIL import Image
+    fig.canvas.draw()
+    pixels = np.asarray(fig.canvas.buffer_rgba())[..., :3]
+    Image.fromarray(pixels).save(file, format="png", dpi=(DPI, DPI), **PNG)
 
 
 def _title(notation, name) -> str:
@@ -150,7 +181,6 @@ def plot(result, names=None, out=None):
     if out is not None:
         _matplotlib()  # here, once: forked, the drawing processes share it
         return start(result, out, names).wait()
-    from .notation import Notation
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -213,23 +243,62 @@ class Drawing:
 def start(result, out, names=None) -> Drawing:
     """Begin drawing every PNG of `result` into `out` (see plot): in a forked process where
     the machine can fork, while the caller goes on (writing the traces); else here, now."""
-    from .notation import Notation
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    work = [(draw, (result, Notation(result.diagram), *args))
+    return Painter(result.diagram).draw(result, out, names)
+
+
+class Painter:
+    """Where the PNGs of a run of `diagram` will be drawn: a process forked now, before the
+    run, that imports and warms matplotlib while the run goes on and draws once `draw` hands
+    it the traces; here, at `draw`, where the machine cannot fork or has one core."""
+
+    def __init__(self, diagram):
+        self.diagram, self.process = diagram, None
+        if (os.cpu_count() or 1) < 2 or not _can_fork():  # nothing to draw beside
+            return
+        context = multiprocessing.get_context("fork")
+        orders, self.orders = context.Pipe(duplex=False)
+        self.outcome, sender = context.Pipe(duplex=False)
+        self.process = context.Process(target=_paint, args=(diagram, orders, self.orders, sender))
+        self.process.start()
+        orders.close()
+        sender.close()
+
+    def draw(self, result, out, names=None) -> Drawing:
+        """Begin drawing every PNG of `result` (a run of the diagram) into `out`."""
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        if self.process is None:
+            try:
+                _render(_work(result, names, out), 1)
+            except Exception as failure:  # noqa: BLE001: wait() raises it
+                return Drawing(out, failure=failure)
+            return Drawing(out)
+        state = {k: v for k, v in vars(result).items() if k not in ("diagram", "error")}
+        threading.Thread(target=_hand, args=(self.orders, (state, out, names))).start()
+        process, self.process = self.process, None  # the drawing's now: cancel() leaves it
+        return Drawing(out, process, self.outcome)
+
+    def cancel(self) -> None:
+        """End the process if it was handed nothing (the run failed or kept no sample)."""
+        if self.process is not None:
+            self.process.terminate()
+            self.process.join()
+            self.orders.close()
+            self.process = None
+
+
+def _hand(orders, message) -> None:
+    """Send `message` down `orders`, then close it: in a thread, as the process at the other
+    end may still be importing matplotlib."""
+    try:
+        orders.send(message)
+    finally:
+        orders.close()
+
+
+def _work(result, names, out: Path) -> list:
+    return [(draw, (result, Notation(result.diagram), *args))
             for draw, args in jobs(result, names, out)]
-    if (os.cpu_count() or 1) < 2 or not _can_fork():  # nothing to draw beside
-        try:
-            _render(work, 1)
-        except Exception as failure:  # noqa: BLE001: wait() raises it
-            return Drawing(out, failure=failure)
-        return Drawing(out)
-    context = multiprocessing.get_context("fork")
-    outcome, sender = context.Pipe(duplex=False)
-    process = context.Process(target=_draw_apart, args=(work, sender), daemon=False)
-    process.start()
-    sender.close()
-    return Drawing(out, process, outcome)
 
 
 def _can_fork() -> bool:
@@ -237,9 +306,20 @@ def _can_fork() -> bool:
             and threading.active_count() == 1)  # forking a process with threads may deadlock
 
 
-def _draw_apart(work, sender) -> None:
-    """The forked process: every PNG, then None (or the exception) down the pipe."""
+def _paint(diagram, orders, ours, sender) -> None:
+    """The forked process: matplotlib warmed up, then every PNG of the traces handed over,
+    then None (or the exception) down the pipe."""
+    ours.close()  # the sending end is the caller's: its end (or exit) is our end of file
     try:
+        _matplotlib()
+        _warm()
+        try:
+            state, out, names = orders.recv()
+        except EOFError:  # cancelled
+            return
+        result = Result.__new__(Result)
+        vars(result).update(state, diagram=diagram, error=None)
+        work = _work(result, names, out)
         _render(work, min(len(work), os.cpu_count() or 1, 2))
         sender.send(None)
     except BaseException as failure:  # noqa: BLE001: the caller raises it
@@ -338,9 +418,8 @@ def _path(canvas, result, notation, desired, actual, path):
     q = result[feeds[(actual.rsplit(".", 1)[0], "q")]]
     fig, ax = canvas.figure((5.6, 5.2))
     _fit(fig)
-    every = max(1, len(result.t) // PATH_POINTS)  # a smooth path: every few samples, and the last
-    d, a = (np.concatenate([result[s][::every], result[s][-1:]]) for s in (desired, actual))
-    for name, values, kind, style in ((desired, d, "desired", DESIRED), (actual, a, "actual", ACTUAL)):
+    for name, kind, style in ((desired, "desired", DESIRED), (actual, "actual", ACTUAL)):
+        values = result[name]
         ax.plot(values[:, 0], values[:, 1], **style,
                 label=f"{kind} {name}  ${notation.signal(*name.rsplit('.', 1))}$")
     for index, alpha, when in ((0, 0.35, "start"), (-1, 0.9, "end")):
