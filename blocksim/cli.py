@@ -72,16 +72,32 @@ def _warnings(bars):
         yield
 
 
-def _progress(total_hint: int):
-    """A tqdm bar for runs longer than about 2 s (see _bar)."""
-    bar = _bar(total_hint, "sample")
-    if bar is None:
-        return None, None
+class _Progress:
+    """A run's progress: a tqdm bar with the time left (see _bar), made once the run has gone
+    on for DELAY s, so that a short run never imports tqdm. Called with (step, steps)."""
 
-    def update(k, total):
-        if k % 1000 == 0 or k == total:
-            bar.update(k - bar.n)
-    return update, bar
+    def __init__(self, total_hint: int | None):
+        self.total, self.bar, self.started = total_hint, None, time.perf_counter()
+        self.postfix = ""
+
+    def __call__(self, k, total):
+        if k % 1000 and k != total:
+            return
+        if self.bar is None and time.perf_counter() - self.started >= DELAY:
+            self.bar = _bar(self.total, "sample", delay=0.0, initial=k)
+            self.bar.set_postfix_str(self.postfix, refresh=False)
+        if self.bar is not None:
+            self.bar.update(k - self.bar.n)
+
+    def set_postfix_str(self, text: str, refresh: bool = False) -> None:
+        """`text` after the rate, in the bar shown now or later (a warning's short form)."""
+        self.postfix = text
+        if self.bar is not None:
+            self.bar.set_postfix_str(text, refresh=refresh)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def _interrupt(signum, frame):
@@ -143,17 +159,16 @@ def main():
 def _simulate(model, t_final, dt, solver, log_every, force, engine):
     """The run's Result and its SimulationError (None if it did not fail), said on stderr."""
     steps = (t_final or model.settings.t_final) / (dt or model.settings.dt)
-    progress, bar = _progress(round(steps) if 0 < steps < 2 ** 52 else None)
+    progress = _Progress(round(steps) if 0 < steps < 2 ** 52 else None)
     failure = None
     try:
-        with _interruptible(), _warnings(lambda: [bar]):
+        with _interruptible(), _warnings(lambda: [progress]):
             result = model.run(t_final=t_final, dt=dt, solver=solver, log_every=log_every,
                                progress=progress, force=force, engine=engine)
     except SimulationError as error:
         failure, result = error, error.partial
     finally:
-        if bar is not None:
-            bar.close()
+        progress.close()
     if result is None:
         raise failure
     if failure is not None:
@@ -467,14 +482,17 @@ class _Lines:
         self.stream.flush()
 
 
-def _bar(total: int, unit: str):
-    """A tqdm bar with the time left, shown once the work has run for DELAY s: redrawn on a
-    terminal, else one line every LOG_INTERVAL s."""
+def _bar(total: int, unit: str, delay: float | None = None, initial: int = 0):
+    """A tqdm bar with the time left, shown once the work has run for `delay` s: redrawn on a
+    terminal, else one line every LOG_INTERVAL s; `initial` of `total` done."""
     from tqdm import tqdm
+    delay = DELAY if delay is None else delay
     tqdm.monitor_interval = 0  # no monitor thread: the bars are updated often, and plots fork
     tqdm.set_lock(threading.RLock())  # one process's bars: no multiprocessing lock to import
     if sys.stderr.isatty():
-        return tqdm(total=total, delay=DELAY, unit=unit, unit_scale=True, leave=False)
-    return tqdm(total=total, delay=DELAY, unit=unit, unit_scale=True, leave=False, ascii=True,
+        return tqdm(total=total, initial=initial, delay=delay, unit=unit, unit_scale=True,
+                    leave=False)
+    return tqdm(total=total, initial=initial, delay=delay, unit=unit, unit_scale=True,
+                leave=False, ascii=True,
                 file=_Lines(sys.stderr), mininterval=LOG_INTERVAL, maxinterval=LOG_INTERVAL,
                 ncols=100)  # room for a warning after the rate

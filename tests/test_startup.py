@@ -1,5 +1,6 @@
 """What a command imports: `blocksim --help` needs click alone, and a run without plots
-neither networkx nor matplotlib (each costs more than a short run's simulation)."""
+neither networkx nor matplotlib nor, when it is short, tqdm (each costs more than a short
+run's simulation)."""
 
 import subprocess
 import sys
@@ -36,8 +37,25 @@ def test_a_run_without_plots_needs_neither_networkx_nor_matplotlib(tmp_path):
                         f"'--no-plots', '--t-final', '0.1', '-o', {str(tmp_path)!r}])\n"
                         "except SystemExit:\n    pass")
     assert "numpy" in found and "yaml" in found
-    assert not found & {"networkx", "matplotlib"}
+    assert not found & {"networkx", "matplotlib", "tqdm"}  # tqdm: once a run lasts 2 s
     assert (tmp_path / "run.json").exists()
+
+
+def test_the_progress_bar_is_made_once_the_run_has_lasted_and_shows_an_earlier_warning(
+        monkeypatch):
+    from blocksim import cli
+    monkeypatch.setattr(cli, "DELAY", 1e9)  # not yet
+    progress = cli._Progress(5000)
+    progress(0, 5000)
+    progress.set_postfix_str("stiff: ~2,000 steps/sample, try radau")
+    assert progress.bar is None
+    monkeypatch.setattr(cli, "DELAY", 0.0)  # the run has lasted DELAY s
+    progress(1000, 5000)
+    assert (progress.bar.n, progress.bar.total) == (1000, 5000)
+    assert progress.bar.postfix == "stiff: ~2,000 steps/sample, try radau"
+    progress(5000, 5000)
+    assert progress.bar.n == 5000
+    progress.close()
 
 
 def test_an_unknown_name_is_an_attribute_error():
