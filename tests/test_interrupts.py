@@ -37,12 +37,14 @@ def cpu_time(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def start(out: Path) -> subprocess.Popen:
+def start(out: Path, *options: str, new_group: bool = False) -> subprocess.Popen:
     """`blocksim run` of the task-space diagram for 100 s by the numpy engine (about 15 s of
-    work), after half a second of CPU spent simulating."""
+    work; `options`: others, plots instead of none), after half a second of CPU spent
+    simulating; in a process group of its own, as a terminal's job, with `new_group`."""
     process = subprocess.Popen(
-        [BLOCKSIM, "run", TASK, "-o", out, "--t-final", "100", "--no-plots", "--engine", "numpy"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        [BLOCKSIM, "run", TASK, "-o", out, "--engine", "numpy",
+         *(options or ("--t-final", "100", "--no-plots"))],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=new_group,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # not ignored, as in a shell
     deadline = time.monotonic() + 60
     while not handles_sigterm(process.pid):
@@ -99,3 +101,19 @@ def test_run_restores_the_sigterm_handler(tmp_path):
                                        "--no-plots"])
     assert result.exit_code == 0, result.output
     assert signal.getsignal(signal.SIGTERM) is before
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="needs Linux /proc")
+def test_ctrl_c_during_a_run_with_plots_draws_the_traces_up_to_that_instant(tmp_path):
+    """Ctrl-C reaches every process of the terminal's group, the plots' one (forked before
+    the run) too: it draws what the run kept, and nothing but the two lines is said."""
+    out = tmp_path / "out"
+    process = start(out, "--t-final", "20", new_group=True)
+    os.killpg(process.pid, signal.SIGINT)
+    stdout, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130, stderr
+    t = np.load(out / "traces.npz")["t"]
+    assert 0 < len(t) < 20_001
+    assert stderr.splitlines() == [f"error: interrupted at t = {t[-1]:.6g} s",
+                                   f"the traces up to t = {t[-1]:g} s are in {out}/"]
+    assert len(list((out / "plots").glob("*.png"))) == 13

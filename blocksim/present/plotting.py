@@ -15,6 +15,7 @@ import io
 import math
 import multiprocessing
 import os
+import signal
 import threading
 from contextlib import contextmanager
 from pathlib import Path
@@ -289,9 +290,11 @@ class Painter:
 
 def _hand(orders, message) -> None:
     """Send `message` down `orders`, then close it: in a thread, as the process at the other
-    end may still be importing matplotlib."""
+    end may still be importing matplotlib (if it has ended, wait() says how)."""
     try:
         orders.send(message)
+    except OSError:
+        pass
     finally:
         orders.close()
 
@@ -310,6 +313,7 @@ def _paint(diagram, orders, ours, sender) -> None:
     """The forked process: matplotlib warmed up, then every PNG of the traces handed over,
     then None (or the exception) down the pipe."""
     ours.close()  # the sending end is the caller's: its end (or exit) is our end of file
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the run, whose traces we draw
     try:
         _matplotlib()
         _warm()
@@ -317,6 +321,7 @@ def _paint(diagram, orders, ours, sender) -> None:
             state, out, names = orders.recv()
         except EOFError:  # cancelled
             return
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # now it stops the drawing
         result = Result.__new__(Result)
         vars(result).update(state, diagram=diagram, error=None)
         work = _work(result, names, out)
