@@ -1,6 +1,6 @@
 """What a new user waits for at the command line, as wall times of fresh processes.
 
-    .venv/bin/python benchmarks/startup.py [--rounds 5]
+    .venv/bin/python benchmarks/startup.py [--rounds 5] [--before FOLDER]
 
 Each round runs, in turn: `blocksim run` of the task-space diagram with every plot and with
 `--no-plots` (the default engine, its machine code from the cache after the first round, as
@@ -8,6 +8,8 @@ a user's second run finds it: case A's cached start), the Python-float hand loop
 diagram in a process of its own (Python, numpy, the loop), `blocksim --help`, and
 `python -c pass`. The figures are medians over the rounds, so a busy machine slows every
 case alike; the load average is printed beside them. benchmarks/run.py takes these too.
+`--before FOLDER` (a checkout of other code: `git archive REV | tar -x -C FOLDER`) measures
+its blocksim too, case by case in the same rounds, so that both meet the same load.
 """
 
 from __future__ import annotations
@@ -44,9 +46,10 @@ def blocksim_command() -> list[str]:
     return [str(Path(sys.executable).with_name("blocksim"))]
 
 
-def measure(rounds: int) -> dict:
+def measure(rounds: int, before: Path | None = None) -> dict:
     """Medians over `rounds` interleaved rounds of the wall times, in seconds, and of the
-    processor times ("cpu": what a busy machine distorts least), and the load average."""
+    processor times ("cpu": what a busy machine distorts least), and the load average; with
+    `before`, a folder of other code, its figures too (under "before"), measured in turn."""
     blocksim = blocksim_command()
     cases = {
         "plots": lambda out: blocksim + ["run", str(TASK), "-o", out],
@@ -55,20 +58,28 @@ def measure(rounds: int) -> dict:
         "help": lambda out: blocksim + ["--help"],
         "python": lambda out: [sys.executable, "-c", "pass"],
     }
-    times, cpu = {name: [] for name in cases}, {name: [] for name in cases}
+    codes = {"after": None, **({"before": str(Path(before).resolve())} if before else {})}
+    times = {(code, name): [] for code in codes for name in cases}
+    cpu = {key: [] for key in times}
     load = [os.getloadavg()[0]]
     with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
-        env = {**os.environ, "BLOCKSIM_CACHE": cache}
-        wall(cases["no plots"](out), env)  # fills the cache of machine code: a cached start
+        environments = {code: {**os.environ, "BLOCKSIM_CACHE": cache,
+                               **({"PYTHONPATH": folder} if folder else {})}
+                        for code, folder in codes.items()}
+        for env in environments.values():  # fills the cache of machine code: a cached start
+            wall(cases["no plots"](out), env)
         for _ in range(rounds):
             for name, command in cases.items():
-                elapsed, used = wall(command(out), env)
-                times[name].append(elapsed)
-                cpu[name].append(used)
+                for code, env in environments.items():
+                    elapsed, used = wall(command(out), env)
+                    times[code, name].append(elapsed)
+                    cpu[code, name].append(used)
             load.append(os.getloadavg()[0])
-    median = {name: statistics.median(values) for name, values in times.items()}
-    return {**median, "cpu": {name: statistics.median(values) for name, values in cpu.items()},
-            "rounds": rounds, "load": max(load), "cores": os.cpu_count()}
+    figures = {code: {**{name: statistics.median(times[code, name]) for name in cases},
+                      "cpu": {name: statistics.median(cpu[code, name]) for name in cases},
+                      "rounds": rounds, "load": max(load), "cores": os.cpu_count()}
+               for code in codes}
+    return {**figures["after"], **({"before": figures["before"]} if before else {})}
 
 
 def report(figures: dict) -> list[str]:
@@ -92,8 +103,17 @@ def report(figures: dict) -> list[str]:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds (default 5)")
-    for line in report(measure(parser.parse_args(argv).rounds)):
-        print(line)
+    parser.add_argument("--before", type=Path, metavar="FOLDER",
+                        help="also measure the blocksim package in FOLDER, in the same rounds")
+    arguments = parser.parse_args(argv)
+    figures = measure(arguments.rounds, arguments.before)
+    if "before" in figures:
+        print(f"before ({arguments.before}):")
+        for line in report(figures["before"]):
+            print(f"  {line}")
+        print("after (this install):")
+    for line in report(figures):
+        print(f"  {line}" if "before" in figures else line)
 
 
 if __name__ == "__main__":

@@ -63,3 +63,13 @@ def test_an_unknown_name_is_an_attribute_error():
     with pytest.raises(AttributeError, match="^module 'blocksim' has no attribute 'Simulate'$"):
         blocksim.Simulate  # noqa: B018
     assert "Simulate" not in dir(blocksim) and "load" in dir(blocksim)
+
+
+def test_a_run_of_blocksim_s_own_block_types_reads_no_plugin_metadata(tmp_path):
+    done = subprocess.run([sys.executable, "-c", "import sys\nfrom blocksim.cli import main\ntry:\n"
+                           f"    main(['run', {str(LECTURE / 'task_space_control.yaml')!r}, "
+                           f"'--no-plots', '--t-final', '0.1', '-o', {str(tmp_path)!r}])\n"
+                           "except SystemExit:\n    pass\n"
+                           "print('importlib.metadata' in sys.modules)"],
+                          check=True, capture_output=True, text=True)
+    assert done.stdout.splitlines()[-1] == "False"  # it is read for a type not built in

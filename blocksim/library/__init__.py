@@ -2,7 +2,6 @@
 `register`, and from installed packages' entry points in the group `blocksim.blocks`."""
 
 from collections.abc import Mapping
-from importlib import metadata
 
 from ..errors import DiagramError
 from ..framework.block import Block
@@ -84,6 +83,7 @@ class Registry(Mapping):
     def _entry_points(self) -> dict:
         """The installed plugins' entry points by type name, listed once (none imported)."""
         if self._plugins is None:
+            from importlib import metadata  # 20 ms of imports a run of built-in types needs not
             self._plugins = {}
             for entry in metadata.entry_points(group=GROUP):
                 if entry.name in self._types or entry.name in self._plugins:
