@@ -24,7 +24,6 @@ import numpy as np
 
 from ..analysis.laws import comparisons, recognise
 from ..atomic import atomic_path
-from ..simulation.result import Result
 from ..simulation.traces import column_names
 from .notation import Notation
 
@@ -253,7 +252,7 @@ class Painter:
     it the traces; here, at `draw`, where the machine cannot fork or has one core."""
 
     def __init__(self, diagram):
-        self.diagram, self.process = diagram, None
+        self.process = None
         if (os.cpu_count() or 1) < 2 or not _can_fork():  # nothing to draw beside
             return
         context = multiprocessing.get_context("fork")
@@ -275,7 +274,8 @@ class Painter:
                 return Drawing(out, failure=failure)
             return Drawing(out)
         state = {k: v for k, v in vars(result).items() if k not in ("diagram", "error")}
-        threading.Thread(target=_hand, args=(self.orders, (state, out, names))).start()
+        message = (type(result), state, out, names)  # the diagram is the process's own copy
+        threading.Thread(target=_hand, args=(self.orders, message)).start()
         process, self.process = self.process, None  # the drawing's now: cancel() leaves it
         return Drawing(out, process, self.outcome)
 
@@ -318,11 +318,11 @@ def _paint(diagram, orders, ours, sender) -> None:
         _matplotlib()
         _warm()
         try:
-            state, out, names = orders.recv()
+            kind, state, out, names = orders.recv()
         except EOFError:  # cancelled
             return
         signal.signal(signal.SIGINT, signal.default_int_handler)  # now it stops the drawing
-        result = Result.__new__(Result)
+        result = kind.__new__(kind)
         vars(result).update(state, diagram=diagram, error=None)
         work = _work(result, names, out)
         _render(work, min(len(work), os.cpu_count() or 1, 2))
