@@ -10,6 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from blocksim import atomic as files
+from blocksim.simulation import result as result_module
 from blocksim.cli import main
 from conftest import LECTURE
 
@@ -78,12 +79,12 @@ def test_an_interrupt_while_writing_leaves_the_old_files(tmp_path, monkeypatch):
     out = tmp_path / "out"
     assert run(out, "--no-plots").exit_code == 0
     before = digest(out)
-    savetxt = np.savetxt
+    write_csv = result_module.write_csv
 
-    def interrupted(handle, rows, **kwargs):
-        savetxt(handle, rows[:len(rows) // 2], **kwargs)
+    def interrupted(handle, names, table, count):
+        write_csv(handle, names, table, count // 2)
         raise KeyboardInterrupt
-    monkeypatch.setattr(np, "savetxt", interrupted)
+    monkeypatch.setattr(result_module, "write_csv", interrupted)
     result = run(out, "--no-plots", "--set", "Gamma=7")
     assert result.exit_code == 130 and result.stderr == "error: interrupted\n"
     assert digest(out) == before
@@ -95,16 +96,16 @@ def test_a_failed_plot_leaves_the_old_picture(write_diagram, tmp_path, monkeypat
     assert run(out, diagram=arm).exit_code == 0
     picture = out / "plots" / "overview.png"
     before = picture.read_bytes()
-    from matplotlib.figure import Figure
-    savefig = Figure.savefig
+    from blocksim.present import plotting
+    png = plotting._png
 
-    def failing(self, target, **kwargs):
-        savefig(self, target, **kwargs)
+    def failing(fig, target):
+        png(fig, target)
         if os.path.basename(os.fspath(target)).startswith(".overview.png."):
             with open(target, "r+b") as handle:
                 handle.truncate(100)
             raise OSError(5, "Input/output error")
-    monkeypatch.setattr(Figure, "savefig", failing)
+    monkeypatch.setattr(plotting, "_png", failing)
     assert run(out, "--set", "robot.q0=[0, 1]", diagram=arm).exit_code == 1
     assert picture.read_bytes() == before
     assert not [p for p in out.rglob(".*") if p.is_file()]
