@@ -130,7 +130,9 @@ def _beyond_fused(diagram, settings) -> DiagramError | None:
                                 "the fused engine does not locate", file=diagram.file,
                                 line=diagram._lines.get(step.name), block=step.name, hint="run it with --engine numpy (engine="
                                 "\"numpy\"), which locates every event")
-    off = np.setdiff1d(plan.breakpoints(grid), grid)
+    breaks = plan.breakpoints(grid)  # sorted, as the grid is (np.setdiff1d imports numpy.ma)
+    at = np.minimum(np.searchsorted(grid, breaks), len(grid) - 1)
+    off = breaks[grid[at] != breaks]
     if len(off):
         step = next(s for s in plan.computed if off[0] in np.ravel(s.block.breakpoints(
             float(grid[-1]))))

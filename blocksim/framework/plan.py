@@ -110,7 +110,8 @@ class Plan:
         exactly where the block switches."""
         t_final = float(grid[-1])
         times = [float(b) for s in self.computed for b in np.ravel(s.block.breakpoints(t_final))]
-        return np.unique([b for b in times if 0.0 < b < t_final])
+        return np.array(sorted({b for b in times if 0.0 < b < t_final}), dtype=float)  # (np.unique
+        # imports numpy.ma: 18 ms of a start)
 
     def evaluate(self, t, x, values, checked=False, steps=None) -> None:
         """The outputs at (t, x) into `values`, in order, of `steps` (by default every block

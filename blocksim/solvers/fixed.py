@@ -42,14 +42,20 @@ def stage_times(method: str, grid, breaks=()) -> np.ndarray:
     """Every time at which `fixed_step` evaluates f on `grid` cut at `breaks` (events aside),
     sorted, each once."""
     steps, left = cut(grid, breaks)
-    return np.unique(TABLEAUX[method].stage_times(steps, left))
+    return _unique(TABLEAUX[method].stage_times(steps, left))
+
+
+def _unique(values) -> np.ndarray:
+    """np.unique of floats, without its import of numpy.ma (18 ms of a start)."""
+    values = np.sort(values, axis=None)
+    return values[np.concatenate(([True], values[1:] != values[:-1]))]
 
 
 def cut(grid, breaks=()):
     """The solver's steps: `grid` with the `breaks` inside it put in, and for each step
     whether it ends at a break (its last stage then sees the left limit)."""
     inside = np.asarray([b for b in breaks if grid[0] < b < grid[-1]], dtype=float)
-    steps = np.union1d(grid, inside) if len(inside) else np.asarray(grid, dtype=float)
+    steps = _unique(np.concatenate((grid, inside))) if len(inside) else np.asarray(grid, dtype=float)
     return steps, np.isin(steps[1:], inside)
 
 
