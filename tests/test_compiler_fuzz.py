@@ -5,8 +5,8 @@ the subset refused as Unsupported before anything is compiled.
 A program is a function of floats, ints and a bool, two arrays and three output arrays:
 assignments, if/else, for over range() with break, every operator (floor division and
 modulo of negative numbers, ~, & | ^, powers), comparisons with NaN, and/or, a if c else b,
-min, max, abs, int, float and math's functions, arrays read and written at literal, negative
-and computed indices. Each is run on several sets of arguments (NaN, infinities, -0.0 among
+min, max, abs, int, float, math's functions, math's and numpy's constants (nan among them),
+arrays read and written at literal, negative and computed indices. Each is run on several sets of arguments (NaN, infinities, -0.0 among
 them); where CPython raises IndexError so must the compiled code; where it raises an
 ArithmeticError or a ValueError (x / 0, math.log(-1)) the compiled code follows numpy's error
 model instead (numba's), which the numba test compares where numba is installed.
@@ -35,6 +35,8 @@ SIZE = 5                                     # floats) k (5 ints), outputs F I B
 MATH1 = ["sin", "cos", "tan", "atan", "sinh", "tanh", "exp", "expm1", "log1p", "fabs",
          "sqrt", "log", "log10", "asin", "acos", "cosh"]
 MATH2 = ["atan2", "hypot", "copysign"]
+CONSTANTS = ["math.pi", "math.e", "math.tau", "math.inf", "math.nan", "np.pi", "np.e",
+             "np.inf", "np.nan"]
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                        HealthCheck.filter_too_much])
@@ -68,9 +70,10 @@ class Writer:
             return self.element("x", depth)
         if kind == 1:
             value = self.pick(*FLOATS)
-            return ("(math.inf - math.inf)" if math.isnan(value) else
-                    repr(value).replace("inf", "math.inf"))
-        return self.pick("a", "c", "f0", "f1", "x[0]", "x[-1]", "math.pi")
+            return (self.pick("math.nan", "np.nan", "(math.inf - math.inf)")
+                    if math.isnan(value) else
+                    repr(value).replace("inf", self.pick("math.inf", "np.inf")))
+        return self.pick("a", "c", "f0", "f1", "x[0]", "x[-1]", *CONSTANTS)
 
     def f_node(self, depth):
         e = lambda t="f": self.expression(t, depth)  # noqa: E731
@@ -326,6 +329,24 @@ def test_the_reviews_defects_compute_what_cpython_computes(function, _):
     sets = [(0.5, 1.0, n, m, True, np.arange(5.0), np.arange(5, dtype=np.int64))
             for n, m in ((-1, -5), (3, -2), (0, 4), (2, 7), (-6, 1))]
     assert compare([function], sets) == len(sets)
+
+
+def test_the_constants_are_pythons_bit_for_bit():
+    """math.nan is the one quiet NaN, never equal to itself; the others the floats they
+    name."""
+    names = CONSTANTS + ["-math.inf", "-np.nan"]
+    lines = [f"    F[{n}] = {name}" for n, name in enumerate(names)]
+    lines += ["    B[0] = math.nan == math.nan", "    B[1] = np.nan != np.nan",
+              "    B[2] = math.isnan(math.nan + 1.0)", "    B[3] = math.inf > 1e308"]
+    text = "import math\nimport numpy as np\n\ndef p(F, B):\n" + "\n".join(lines) + "\n"
+    F, B = np.zeros(len(names)), np.zeros(4, dtype=bool)
+    Module(text).p(F, B)
+    namespace = {}
+    exec(text, namespace)
+    expected_F, expected_B = np.zeros(len(names)), np.zeros(4, dtype=bool)
+    namespace["p"](expected_F, expected_B)
+    assert F.tobytes() == expected_F.tobytes()
+    assert B.tolist() == [False, True, True, True] == expected_B.tolist()
 
 
 OUTSIDE = [

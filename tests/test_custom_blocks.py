@@ -177,7 +177,7 @@ def test_a_swept_time_constant_and_initial_state_of_an_ode(write_diagram):
 
 @pytest.mark.parametrize("text", [LAW, FEEDBACK, EVERYTHING], ids=["law", "feedback", "everything"])
 def test_fused_gives_the_numpy_traces(write_diagram, text):
-    pytest.importorskip("numba")  # EVERYTHING's code reads math.nan, outside the native subset
+    pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     diagram = blocksim.load(write_diagram(text))
     result = diagram.run(fused=True)
     assert result.fused is True

@@ -2,6 +2,8 @@
 scipy.signal.lsim, DiscreteStateSpace and DiscreteTransferFunction against dlsim, their
 sweeps against their single runs, the fused mode against numpy, and their errors."""
 
+import importlib.util
+
 import numpy as np
 import pytest
 import scipy.signal as sg
@@ -339,8 +341,7 @@ def test_a_product_equals_numpys(ops, matrix, values):
 @pytest.mark.parametrize("ops, matrix, values", PRODUCTS,
                          ids=["elementwise", "reciprocal", "matvec", "vecmat", "chain", "dot"])
 def test_a_product_runs_fused_as_numpy(ops, matrix, values):
-    # a division's code reads math.nan, outside the native compiler's subset: numba compiles it
-    pytest.importorskip("numba" if "/" in ops else "llvmlite")
+    pytest.importorskip("llvmlite")  # the fused engine: the native compiler, numba or not
     diagram = product_diagram(ops, matrix, values)
     fused, numpy = diagram.run(fused=True), diagram.run()
     assert fused.fused
@@ -351,19 +352,11 @@ def test_a_division_by_zero_stops_the_run_fused_or_not():
     """in2 = [1, -0.25] + 0.5 t is 0 at t = 0.5 s, exactly in binary at dt = 0.125."""
     diagram = product_diagram("*/", False, ((1.0, 2.0), (1.0, -0.25)),
                               {"t_final": 1.0, "dt": 0.125}, slope=0.5)
-    for fused in (False, True) if _has_numba() else (False,):
+    for fused in (False, True) if importlib.util.find_spec("llvmlite") else (False,):
         with pytest.raises(SimulationError) as info:
             diagram.run(fused=fused)
         assert str(info.value).startswith("block 'p' (Product): signal 'p.out' is not finite "
                                           "at t = 0.5 s")
-
-
-def _has_numba():
-    try:
-        import numba  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 @pytest.mark.parametrize("ops, matrix, inputs, message", [

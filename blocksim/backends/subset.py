@@ -4,8 +4,8 @@ The subset is what blocksim.backends.fused writes: scalars of three types (float
 bool; a variable assigned two takes the wider, as in numba), arrays of them (the arguments,
 the module's np.array constants, and np.empty/np.zeros in a function), `for ... in
 range(...)` with a literal step, if/else, break, continue, return, Python's operators, and,
-or and a if c else b, min, max, abs, float, int, len, math's functions, a.any() and lanes'
-sin4/cos4. blocksim.backends.lowering translates it to LLVM IR. What is outside it is
+or and a if c else b, min, max, abs, float, int, len, math's functions, math's and numpy's
+constants (pi, e, inf, nan), a.any() and lanes' sin4/cos4. blocksim.backends.lowering translates it to LLVM IR. What is outside it is
 Unsupported here, before any code is made: by its form (Source, _Check), or by its types
 (Typing), where Python's result would not be what the machine code computes (~ of a bool,
 int ** a computed int, and/or of values that are not bools, a float index).
@@ -23,8 +23,9 @@ import numpy as np
 F8, I8, B1 = "f8", "i8", "b1"
 DTYPES = {np.dtype(np.float64): F8, np.dtype(np.int64): I8, np.dtype(np.bool_): B1}
 NAMES = {"float64": F8, "int64": I8, "bool_": B1}
-CONSTANTS = {"math.pi": math.pi, "math.e": math.e, "math.inf": math.inf, "np.pi": math.pi,
-             "np.inf": math.inf}
+CONSTANTS = {"math.pi": math.pi, "math.e": math.e, "math.tau": math.tau, "math.inf": math.inf,
+             "math.nan": math.nan, "np.pi": math.pi, "np.e": math.e, "np.inf": math.inf,
+             "np.nan": math.nan}
 INTRINSICS = {"sin": 1, "cos": 1, "sqrt": 1, "exp": 1, "log": 1, "fabs": 1, "copysign": 2}
 LIBM = {"tan": 1, "asin": 1, "acos": 1, "atan": 1, "sinh": 1, "cosh": 1, "tanh": 1,
         "log10": 1, "log1p": 1, "expm1": 1, "atan2": 2, "hypot": 2}
