@@ -1,7 +1,9 @@
 """The resident memory of one process over 1000 edits, as a long `blocksim serve` session
 makes them: each edit a diagram with another Function block's expression, so another
 generated module, compiled by the fused engine (BLOCKSIM_COMPILER, native by
-default) and run. Prints the RSS every 100 edits, and its growth per edit over the last 500.
+default) and run. Prints the RSS every 100 edits, and its growth per edit over the last 500;
+and the most the native compiler's worker process took (blocksim.backends.optimizer, which is
+replaced after 100 modules), read after each edit.
 
     PYTHONPATH=. python benchmarks/compile_rss.py [EDITS]
 
@@ -17,10 +19,23 @@ import tempfile
 import time
 
 
-def rss_mb() -> float:
-    """This process's resident set, from /proc (Linux)."""
-    with open("/proc/self/statm") as statm:
-        return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2 ** 20
+def rss_mb(process: str = "self") -> float:
+    """A process's resident set, from /proc (Linux); 0 for one that has ended."""
+    try:
+        with open(f"/proc/{process}/statm") as statm:
+            return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2 ** 20
+    except FileNotFoundError:
+        return 0.0
+
+
+def worker_mb() -> float:
+    """The native compiler's worker's resident set (0 where none runs)."""
+    from blocksim.backends import modules
+    if not modules.native():
+        return 0.0
+    from blocksim.backends.native import machine
+    process = machine().worker.process
+    return rss_mb(str(process.pid)) if process else 0.0
 
 
 def diagram(edit: int) -> dict:
@@ -39,17 +54,18 @@ def main(edits: int = 1000) -> None:
         os.environ["BLOCKSIM_CACHE"] = cache
         import blocksim
         from blocksim.backends import modules
-        samples, started = {}, time.perf_counter()
+        samples, worker, started = {}, 0.0, time.perf_counter()
         for edit in range(edits + 1):
             model = blocksim.load(diagram(edit))
             result = model.run(engine="fused")
             assert result.engine == "fused"
+            worker = max(worker, worker_mb())
             if edit % 100 == 0:
                 reference = model.run(engine="numpy")["x.out"]
                 assert abs(result["x.out"] - reference).max() < 1e-12
                 samples[edit] = rss_mb()
-                print(f"edit {edit:5d}: RSS {samples[edit]:7.1f} MB "
-                      f"({time.perf_counter() - started:6.1f} s)", flush=True)
+                print(f"edit {edit:5d}: RSS {samples[edit]:7.1f} MB, the worker at most "
+                      f"{worker:6.1f} MB ({time.perf_counter() - started:6.1f} s)", flush=True)
         half = edits // 2 // 100 * 100
         growth = (samples[edits // 100 * 100] - samples[half]) / (edits // 100 * 100 - half)
         print(f"{modules.used()} compiler: {samples[0]:.1f} MB after the first edit, "

@@ -3,8 +3,9 @@
 Numba's start-up, type inference and lowering take most of a sweep's compile time (the
 Gamma sweep's module: 0.5 s to import numba and compile its first function, 1.5 s more for
 the module). The module is a small typed subset of Python (blocksim.backends.subset), so
-it is translated straight to LLVM IR here, optimized by LLVM's O3 with its vectorizers, and
-called through ctypes, which releases the GIL: the fused engine's threads run it at once.
+it is translated straight to LLVM IR here, optimized by LLVM's O3 with its vectorizers (in a
+worker process: blocksim.backends.optimizer), and called through ctypes, which releases the
+GIL: the fused engine's threads run it at once.
 What the subset has not raises Unsupported before any code is made, and numba compiles the
 module instead, or the numpy engine runs the diagram (blocksim.backends.modules). The
 arithmetic is IEEE, without fast-math, as numba's is.
@@ -12,12 +13,15 @@ arithmetic is IEEE, without fast-math, as numba's is.
 Each function's machine code is linked by LLVM's ORC JIT into a library of its own, whose
 outside symbols (libm's, libc's allocator, libmvec's) are bound by name here (RUNTIME): a
 symbol found nowhere is a LinkError, never a jump to nowhere. The library is freed with the
-last Function that calls it (blocksim.backends.modules keeps the modules in use), and the
-object code is kept in the cache folder, whose size and age cache.prune bounds.
+last Function that calls it (blocksim.backends.modules keeps the modules in use), and the JIT
+itself, which keeps a little of every library it has linked, is replaced after LINKS (freed
+with the last library it linked). The object code is kept in the cache folder, whose size and
+age cache.prune bounds.
 """
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import ctypes.util
 import functools
@@ -34,9 +38,11 @@ from ..atomic import atomic_path
 from . import lanes
 from .cache import prune
 from .lowering import BIT, DOUBLE, FAULTS, INT, STORAGE, Lowering
+from .optimizer import CompileError, Worker, target_machine
 from .subset import F8, I8, INTRINSICS, LIBM, Array, Source, Unsupported, kind
 
 _LOCK = threading.Lock()  # one compile at a time: the JIT is shared
+LINKS = 64                # libraries a JIT links before another replaces it
 RUNTIME = {"m": [*INTRINSICS, *LIBM, "floor", "ceil", "pow", "fmod", "sincos", "exp2",
                  "ldexp", "exp10", "log2"],
            "c": ["malloc", "calloc", "free", "memset", "memcpy", "memmove"]}
@@ -94,6 +100,7 @@ class Function:
         code = checked(path.read_bytes()) if path is not None and path.exists() else None
         try:
             if code is None:
+                machine().worker.start()  # while the module is lowered
                 code = machine().compile(machine().bound(self._lower(signature, entry)))
                 if path is not None:
                     with atomic_path(path) as temporary:
@@ -102,7 +109,7 @@ class Function:
             elif path is not None:
                 os.utime(path)  # used: the cache is pruned least recently used first
             return Entry(machine().link(code, entry), entry, signature)
-        except (Unsupported, LinkError) as error:
+        except (Unsupported, LinkError, CompileError) as error:
             if self.module.fallback is None:
                 raise
             return getattr(self.module.fallback(f"{type(error).__name__}: {error}"), self.name)
@@ -163,36 +170,31 @@ class Entry:
 
 
 class Machine:
-    """This processor as LLVM's target, and the ORC JIT each function's library joins."""
+    """This processor as LLVM's target, the worker that optimizes modules for it, and the
+    ORC JIT each function's library joins."""
 
     def __init__(self):
         import llvmlite.binding as llvm
-        llvm.initialize_native_target()
-        llvm.initialize_native_asmprinter()
         self.llvm, self.names = llvm, itertools.count()
-        self.target = llvm.Target.from_default_triple().create_target_machine(
-            cpu=llvm.get_host_cpu_name(), features=llvm.get_host_cpu_features().flatten(),
-            opt=3, jit=True)
-        self.jit = llvm.create_lljit_compiler(self.target, suppress_errors=True)
+        self.target = target_machine(llvm)
+        self.jit = None
         self.symbols = runtime()
-        options = llvm.create_pipeline_tuning_options(speed_level=3)
-        options.loop_vectorization = options.slp_vectorization = True
-        self.passes = llvm.create_pass_builder(self.target, options)  # one for every module
+        self.worker = Worker()
+        atexit.register(self.worker.stop)
 
-    def optimized(self, module: ir.Module):
-        """`module` parsed and optimized: LLVM's O3 with its loop and SLP vectorizers."""
+    def text(self, module: ir.Module) -> str:
+        """`module`'s IR for this target."""
         module.triple = self.target.triple
         module.data_layout = str(self.target.target_data)
-        parsed = self.llvm.parse_assembly(str(module))
-        self.passes.getModulePassManager().run(parsed, self.passes)
-        return parsed
+        return str(module)
 
     def compile(self, module: ir.Module) -> bytes:
-        """`module`'s object code."""
-        return self.target.emit_object(self.optimized(module))
+        """`module`'s object code, optimized by LLVM's O3 with its loop and SLP vectorizers
+        (in the worker); CompileError where LLVM fails."""
+        return self.worker.object(self.text(module))
 
     def assembly(self, module: ir.Module) -> str:
-        return self.target.emit_assembly(self.optimized(module))
+        return self.worker.assembly(self.text(module))
 
     def bound(self, module: ir.Module) -> ir.Module:
         """`module`, whose outside functions are all bound (RUNTIME); else LinkError."""
@@ -206,11 +208,14 @@ class Machine:
     def link(self, code: bytes, entry: str):
         """The object code `code` linked into a library of its own, with the runtime's
         symbols; its `entry` exported. LinkError for a symbol bound nowhere."""
+        number = next(self.names)
+        if number % LINKS == 0:  # the JIT before lives while a library it linked does
+            self.jit = self.llvm.create_lljit_compiler(self.target, suppress_errors=True)
         builder = self.llvm.JITLibraryBuilder().add_object_img(code).export_symbol(entry)
         for name, address in self.symbols.items():
             builder.import_symbol(name, address)
         try:
-            return builder.link(self.jit, f"{entry}_{next(self.names)}")
+            return builder.link(self.jit, f"{entry}_{number}")
         except RuntimeError as error:
             raise LinkError(f"the machine code of {entry.split('_')[0]}() does not link "
                             f"({' '.join(str(error).split())})") from None
@@ -249,7 +254,7 @@ def compiler() -> str:
     import llvmlite.binding as llvm
     here = Path(__file__).parent
     code = "".join((here / f).read_text() for f in ("native.py", "lowering.py", "operators.py",
-                                                    "subset.py", "lanes.py"))
+                                                    "subset.py", "lanes.py", "optimizer.py"))
     return "\n".join([code, llvmlite.__version__, llvm.get_host_cpu_name(),
                       llvm.get_host_cpu_features().flatten()])
 
