@@ -69,7 +69,7 @@ def test_the_worker_is_replaced_after_modules(monkeypatch):
         Module(gain(value)).run(np.ones(1))
         processes.append(worker.process)
     first, stopped, third = processes
-    assert stopped is None and first.returncode == 0  # ended after its second module
+    assert stopped is None and first.poll() is not None  # ended after its second module
     assert third is not first and third.poll() is None
 
 

@@ -92,18 +92,16 @@ class Worker:
         return data
 
     def stop(self) -> None:
-        """The worker ended: its input closed, it exits at once (killed if it does not)."""
+        """The worker ended (it is idle between modules, and keeps nothing) and its pipes
+        closed; in this process only, not in a forked one."""
         process, self.process = self.process, None
         if process is None or self.owner != os.getpid():
             return
-        with contextlib.suppress(OSError):  # a pipe already broken
-            process.stdin.close()
-        try:
-            process.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-        process.stdout.close()
+        process.kill()
+        process.wait()
+        for pipe in (process.stdin, process.stdout):
+            with contextlib.suppress(OSError):  # a pipe already broken
+                pipe.close()
 
 
 def _send(stream, kind: bytes, data: bytes) -> None:
