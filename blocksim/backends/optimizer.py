@@ -2,11 +2,11 @@
 
 LLVM's O3 pipeline, as llvmlite runs it, keeps memory of every module it optimizes for the
 life of the process (about 0.4 MB a module of a small diagram; benchmarks/compile_rss.py),
-and runs slower with each. A long `blocksim serve` session compiles a module for each edit,
-so the pipeline runs in a worker: a child process running this file, which reads a module's
-LLVM IR on its standard input and writes its object code (or assembly) on its standard
-output, and which is replaced after MODULES modules. The process that runs the code only
-links object code, and frees what it links (blocksim.backends.native).
+and a long `blocksim serve` session compiles a module for each edit. So the pipeline runs in
+a worker: a child process running this file, which reads a module's LLVM IR on its standard
+input and writes its object code (or assembly) on its standard output, and which is replaced
+after MODULES modules. The process that runs the code only links object code, and frees what
+it links (blocksim.backends.native). A crash of LLVM ends the worker, not that process.
 
 This file imports only llvmlite and the standard library, so that the worker starts in a
 tenth of a second; both processes make their target machine with target_machine().
