@@ -56,16 +56,34 @@ def _style():
 
 
 class _Measure:
-    """Text sizes in inches, from an Agg renderer at 72 dpi (1 px = 1 pt)."""
+    """Text sizes in inches, from an Agg renderer at 72 dpi (1 px = 1 pt); each text measured
+    once a process under one style (mathtext parses a label in milliseconds, and a diagram
+    redrawn after a gesture has the labels it had)."""
+
+    _sizes: dict = {}
+    FONT_KEYS = ("font.family", "font.serif", "mathtext.fontset")
+    KEPT = 20_000  # texts remembered, at most: a server's labels are those its users type
 
     def __init__(self):
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-        self.figure = Figure(dpi=72)
-        FigureCanvasAgg(self.figure)
-        self.renderer = self.figure.canvas.get_renderer()
+        from matplotlib import rcParams
+        self.style = tuple(str(rcParams[key]) for key in self.FONT_KEYS)
+        self.renderer = None
 
     def __call__(self, text: str, size: float) -> tuple[float, float]:
+        key = (text, size, self.style)
+        if key not in self._sizes:
+            if len(self._sizes) >= self.KEPT:
+                self._sizes.clear()
+            self._sizes[key] = self._measure(text, size)
+        return self._sizes[key]
+
+    def _measure(self, text: str, size: float) -> tuple[float, float]:
+        if self.renderer is None:
+            from matplotlib.backends.backend_agg import FigureCanvasAgg
+            from matplotlib.figure import Figure
+            self.figure = Figure(dpi=72)
+            FigureCanvasAgg(self.figure)
+            self.renderer = self.figure.canvas.get_renderer()
         artist = self.figure.text(0, 0, text, fontsize=size)
         box = artist.get_window_extent(self.renderer)
         artist.remove()

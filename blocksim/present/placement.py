@@ -1,8 +1,17 @@
-"""Where the labels of a laid-out diagram go: beside their wire, over no box or other label."""
+"""Where the labels of a laid-out diagram go: beside their wire, over no box or other label.
+
+Each candidate place is scored by what it overlaps; the boxes, labels and wires are kept in
+a grid of square cells (`Grid`), so a candidate is checked against those near it, not
+against all of them: placing a label costs the same in a diagram of 20 blocks or 2000.
+"""
 
 from __future__ import annotations
 
+import math
+
 from .layout import Layout, Link
+
+CELL = 1.0  # inches, the side of a grid cell: about a box and its gap
 
 
 def overlap(a, b, pad=0.0) -> bool:
@@ -10,29 +19,59 @@ def overlap(a, b, pad=0.0) -> bool:
     return a[0] < b[2] + pad and b[0] < a[2] + pad and a[1] < b[3] + pad and b[1] < a[3] + pad
 
 
+class Grid:
+    """Rectangles filed under the grid cells they cover, to count those a rectangle overlaps."""
+
+    def __init__(self, rects=()):
+        self.rects, self.cells = [], {}
+        for rect in rects:
+            self.add(rect)
+
+    @staticmethod
+    def _span(rect, pad: float):
+        return (range(math.floor((rect[0] - pad) / CELL), math.floor((rect[2] + pad) / CELL) + 1),
+                range(math.floor((rect[1] - pad) / CELL), math.floor((rect[3] + pad) / CELL) + 1))
+
+    def add(self, rect) -> None:
+        index = len(self.rects)
+        self.rects.append(rect)
+        columns, rows = self._span(rect, 0.0)
+        for i in columns:
+            for j in rows:
+                self.cells.setdefault((i, j), []).append(index)
+
+    def count(self, box, pad: float) -> int:
+        """How many of the rectangles overlap `box`, or come nearer than `pad`."""
+        columns, rows = self._span(box, pad)
+        near = {k for i in columns for j in rows for k in self.cells.get((i, j), ())}
+        return sum(overlap(box, self.rects[k], pad) for k in near)
+
+
 def place_labels(layout: Layout, first: list, extra: list, lines=()) -> dict:
     """A centre for each of `first` (key, w, h, candidates), each wire's label, then each of
     `extra`: the first candidate that overlaps no box or placed label, and as few wires (and
     other `lines`, (x0, y0, x1, y1) each) as can be."""
-    hard = [n.rect() for n in layout.nodes.values()]
-    wires = [seg for _, seg in layout.segments()] + list(lines)
-    placed, result = [], {}
+    taken = Grid(n.rect() for n in layout.nodes.values())
+    wires = Grid([seg for _, seg in layout.segments()] + list(lines))
+    result = {}
 
     def best(candidates, w, h):
         def score(item):
             rank, (cx, cy, short) = item
             box = (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)
-            bad = sum(overlap(box, r, 0.03) for r in hard + placed)
-            touch = sum(overlap(box, s, 0.02) for s in wires)
-            return 1000 * bad + 10 * touch + 5 * short + 0.01 * rank
+            return (1000 * taken.count(box, 0.03) + 10 * wires.count(box, 0.02) + 5 * short
+                    + 0.01 * rank)
         cx, cy, _ = min(enumerate(candidates), key=score)[1]
-        placed.append((cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2))
+        taken.add((cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2))
         return cx, cy
 
+    by_signal = {}
+    for link in layout.links:
+        by_signal.setdefault(link.signal, []).append(link)
     for key, w, h, candidates in first:
         result[key] = best([(x, y, 0) for x, y in candidates], w, h)
     for link in layout.links:
-        siblings = [l for l in layout.links if l.signal == link.signal and l is not link]
+        siblings = [l for l in by_signal[link.signal] if l is not link]
         result[link.index] = best(_along(link, siblings), link.label_w, link.label_h)
     for key, w, h, candidates in extra:
         result[key] = best([(x, y, 0) for x, y in candidates], w, h)
