@@ -32,14 +32,12 @@ from ..atomic import atomic_path
 from ..errors import DiagramError
 from ..framework.block import Block, Port
 from .layout import Layout, Link, Node
+from .marks import ARROW, INK, SIZES, scene  # noqa: F401 (INK: the palette draws with it)
 from .notation import Notation
 from .placement import overlap, place_labels
 
 STYLE = {"font.family": "serif", "font.serif": ["DejaVu Serif"], "mathtext.fontset": "cm",
          "svg.fonttype": "path", "svg.hashsalt": "blocksim", "path.simplify": False}
-SIZES = {"box": 12.5, "label": 12.5, "name": 7.5, "port": 7.5, "sign": 11, "title": 11}
-INK, NAME_INK = "#1b2437", "#6b7280"
-FILL = {"source": "#eaf4ea", "sink": "#f1f1f1", "feedback": "#fbefe2", "forward": "#e9f0fb"}
 SUM_DIAMETER = 0.36
 FRAME_PAD = 0.26    # from a subsystem's blocks (and the frames inside it) to its frame
 OUTLINE_PAD = 0.05  # from a block and its name to its own frame, where one would take in others
@@ -181,10 +179,6 @@ def _hints(diagram) -> dict[str, dict]:
                                    hint="give each block a cell of its own")
             cells[cell] = name
     return hints
-
-
-def _kind(block) -> str:
-    return "source" if not block.inputs else "sink" if not block.outputs else "forward"
 
 
 class Picture:
@@ -329,116 +323,42 @@ class Picture:
                               [(px + dx, py + dy) for dx, dy in around]))
         return signs
 
-    def render(self):
-        """The matplotlib Figure (1 data unit = 1 inch) and the metadata of each element id."""
+    def render(self, measured: bool = True):
+        """The matplotlib Figure (1 data unit = 1 inch) and the metadata of each element id;
+        the texts' `data-bbox` only when `measured` (laying out every text takes the time)."""
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
         from matplotlib.patches import ArrowStyle, Circle, FancyArrowPatch, Rectangle
         from matplotlib.path import Path as MplPath
 
-        layout, diagram = self.layout, self.diagram
-        boxes = [n.rect() for n in layout.nodes.values()] + [s[3] for s in self.signs]
-        boxes += [rect for *_, rects, _ in self.frames for rect in rects]
-        for link in layout.links:
-            cx, cy = self.places[link.index]
-            boxes.append((cx - link.label_w / 2, cy - link.label_h / 2,
-                          cx + link.label_w / 2, cy + link.label_h / 2))
-            boxes += [(x, y, x, y) for x, y in link.points]
-        for key, (w, h) in self.sizes.items():
-            cx, cy = self.places[key]
-            boxes.append((cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2))
-        x0, y0 = min(b[0] for b in boxes) - 0.2, min(b[1] for b in boxes) - 0.2
-        x1, y1 = max(b[2] for b in boxes) + 0.2, max(b[3] for b in boxes) + 0.2
-        title = diagram.title or Path(diagram.file).stem
-        y1 += 0.45
+        (x0, y0, x1, y1), marks, meta = scene(self)
         figure = Figure(figsize=(x1 - x0, y1 - y0), dpi=72)
         FigureCanvasAgg(figure)
         ax = figure.add_axes((0, 0, 1, 1))
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
         ax.set_axis_off()
-        meta, texts = {}, []
-
-        def tag(artist, gid, cls, tooltip, **data):
-            artist.set_gid(gid)
-            meta[gid] = {"class": cls, "title": tooltip, **{f"data-{k}": str(v) for k, v in data.items()}}
-            return artist
-
-        def bbox(gid, rect):
-            meta[gid]["data-bbox"] = " ".join(f"{v:.2f}" for v in (
-                (rect[0] - x0) * 72, (y1 - rect[3]) * 72, (rect[2] - x0) * 72, (y1 - rect[1]) * 72))
-
-        for name, node in layout.nodes.items():
-            block = diagram.blocks[name]
-            fill = FILL["feedback" if node.feedback else _kind(block)]
-            shape = (Circle((node.x, node.y), node.w / 2) if node.circle else
-                     Rectangle((node.x - node.w / 2, node.y - node.h / 2), node.w, node.h))
-            shape.set(facecolor=fill, edgecolor=INK, linewidth=1.3, zorder=2)
-            ax.add_patch(tag(shape, f"block-{name}", "block", f"{name} ({block.type_name}): "
-                             f"{block.equation}", block=name, type=block.type_name))
-            bbox(f"block-{name}", node.rect())
-            for line in block.glyph() or ():  # a textbook symbol, in the box's inner part
-                xs, ys = np.transpose(line)
-                ax.plot(node.x + xs * (node.w / 2 - 0.14), node.y + ys * (node.h / 2 - 0.1),
-                        color=INK, linewidth=1.2, zorder=3, solid_capstyle="butt")
-            if self.texts[name]:
-                text = ax.text(node.x, node.y, self.texts[name], ha="center", va="center",
-                               fontsize=SIZES["box"], color=INK, zorder=3, linespacing=1.25)
-                texts.append(tag(text, f"block-text-{name}", "block-text", self.texts[name],
-                                 block=name, text=self.texts[name]))
-            cx, cy = self.places[("name", name)]
-            text = ax.text(cx, cy, name, ha="center", va="center", fontsize=SIZES["name"],
-                           color=NAME_INK, style="italic", zorder=3)
-            texts.append(tag(text, f"name-{name}", "name", f"block '{name}'", block=name, text=name))
-        for name, port, rect in self.ports:
-            text = ax.text((rect[0] + rect[2]) / 2, (rect[1] + rect[3]) / 2, port, ha="center",
-                           va="center", fontsize=SIZES["port"], color=INK, zorder=3)
-            texts.append(tag(text, f"port-{name}-{port}", "port", f"{name}.{port}", block=name,
-                             port=port, text=port))
-        for name, sub, rects, grouped in self.frames:
-            where = sub.spec.params.get("file") or "written inline"
-            for k, rect in enumerate(rects):
-                gid = f"subsystem-{name}" + (f"-{k}" if k else "")
-                frame = Rectangle(rect[:2], rect[2] - rect[0], rect[3] - rect[1], facecolor="none",
-                                  edgecolor=NAME_INK, linewidth=0.9, linestyle=(0, (4, 3)),
-                                  zorder=0.5)
-                ax.add_patch(tag(frame, gid, "subsystem", f"subsystem {name} ({where})",
-                                 subsystem=name, grouped=grouped))
-                bbox(gid, rect)
-            if grouped:
-                cx, cy = self.places[("frame", name)]
-                text = ax.text(cx, cy, name, ha="center", va="center", fontsize=SIZES["name"],
-                               color=NAME_INK, style="italic", zorder=3)
-                texts.append(tag(text, f"subsystem-name-{name}", "subsystem-name",
-                                 f"subsystem {name} ({where})", subsystem=name, text=name))
-        style = ArrowStyle("-|>", head_length=0.55, head_width=0.22)
-        for link, wire, label in zip(layout.links, diagram.wires, self.labels):
-            arrow = FancyArrowPatch(path=MplPath(link.points), arrowstyle=style, mutation_scale=13,
-                                    color=INK, linewidth=1.15, shrinkA=0, shrinkB=0, zorder=1,
-                                    joinstyle="miter", capstyle="butt")
-            ax.add_patch(tag(arrow, f"wire-{link.index}", "wire", str(wire),
-                             source=wire.source_signal, target=wire.target_signal, kind=link.kind))
-            xs, ys = [p[0] for p in link.points], [p[1] for p in link.points]
-            bbox(f"wire-{link.index}", (min(xs), min(ys), max(xs), max(ys)))
-            cx, cy = self.places[link.index]
-            text = ax.text(cx, cy, label, ha="center", va="center", fontsize=SIZES["label"],
-                           color=INK, zorder=3)
-            texts.append(tag(text, f"label-{link.index}", "label", f"{wire.source_signal}",
-                             wire=link.index, signal=wire.source_signal, text=label))
-        for name, port, sign, rect in self.signs:
-            text = ax.text((rect[0] + rect[2]) / 2, (rect[1] + rect[3]) / 2, sign, ha="center",
-                           va="center", fontsize=SIZES["sign"], color=INK, zorder=3)
-            texts.append(tag(text, f"sign-{name}-{port}", "sign", f"{name}.{port}: {sign[1]}",
-                             block=name, port=port, text=sign[1]))
-        for k, (x, y) in enumerate(layout.junctions()):
-            dot = Circle((x, y), 0.035, facecolor=INK, edgecolor=INK, zorder=2)
-            ax.add_patch(tag(dot, f"junction-{k}", "junction", "branch point"))
-            bbox(f"junction-{k}", (x - 0.035, y - 0.035, x + 0.035, y + 0.035))
-        text = ax.text(x0 + 0.2, y1 - 0.25, title, ha="left", va="center", fontsize=SIZES["title"],
-                       color=INK, weight="bold")
-        texts.append(tag(text, "title", "title", title, text=title))
+        head = ArrowStyle("-|>", head_length=ARROW["head_length"], head_width=ARROW["head_width"])
+        texts = []
+        for mark in marks:
+            if mark.kind == "text":
+                artist = ax.text(*mark.at, mark.text, **mark.style)
+                texts.append(artist)
+            elif mark.kind == "line":
+                xs, ys = np.transpose(mark.at)
+                artist, = ax.plot(xs, ys, **mark.style)
+            elif mark.kind == "arrow":
+                artist = ax.add_patch(FancyArrowPatch(
+                    path=MplPath(mark.at), arrowstyle=head, mutation_scale=ARROW["mutation_scale"],
+                    shrinkA=0, shrinkB=0, joinstyle="miter", capstyle="butt", **mark.style))
+            elif mark.kind == "circle":
+                artist = ax.add_patch(Circle(mark.at[:2], mark.at[2], **mark.style))
+            else:
+                artist = ax.add_patch(Rectangle(mark.at[:2], *mark.at[2:], **mark.style))
+            if mark.gid:
+                artist.set_gid(mark.gid)
         renderer = figure.canvas.get_renderer()
-        for text in texts:
+        for text in texts if measured else ():
             box = text.get_window_extent(renderer)
             meta[text.get_gid()]["data-bbox"] = " ".join(f"{v:.2f}" for v in (
                 box.x0, (y1 - y0) * 72 - box.y1, box.x1, (y1 - y0) * 72 - box.y0))

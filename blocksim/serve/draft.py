@@ -11,7 +11,6 @@ into one input, an algebraic loop, a shape mismatch, each with validate's messag
 
 from __future__ import annotations
 
-import io
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,7 +24,8 @@ from ..files.spec import SUBSYSTEM
 from ..framework.block import Block, Port
 from ..library import CATALOGUE
 from ..present.catalogue import _names, _ports
-from ..present.draw import Picture, _annotate, _style
+from ..present import vector
+from ..present.draw import Picture, _style
 
 TO_DO = re.compile(r"input '[\w.]+' is not connected|block '\w+' \(\w+\) needs parameter '\w+'")
 
@@ -140,10 +140,8 @@ def drawing(examined: Examined) -> tuple[str, dict]:
         return "", {"blocks": {}, "columns": {}, "rows": {}}
     with _style():
         picture = Picture(diagram)
-        figure, meta = picture.render()
-        buffer = io.StringIO()
-        figure.savefig(buffer, format="svg", metadata={"Date": None})
-    return _annotate(buffer.getvalue(), meta), _geometry(picture, meta)
+        svg, meta = vector.svg(picture)
+    return svg, _geometry(picture, meta)
 
 
 def _geometry(picture, meta) -> dict:
