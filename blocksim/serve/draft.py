@@ -6,7 +6,9 @@ A diagram being drawn has inputs not wired yet and blocks whose parameters are s
 needs parameter 'robot'"), and nothing else is wrong with it. Such a draft is drawn (a block
 still to set as a box with the ports its type lists) but not run or saved. A gesture is
 refused when it brings an error the text did not have, other than these two: a second wire
-into one input, an algebraic loop, a shape mismatch, each with validate's message.
+into one input, an algebraic loop, a shape mismatch, each with validate's message. A loop
+or a shape mismatch among the wires drawn so far is such an error at once, though other
+inputs are still unwired: validate would say so as soon as they are.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from ..files.build import resolve_wires
 from ..files.parts import Collector, evaluate_parameters, make_block, make_robots
 from ..files.spec import SUBSYSTEM
 from ..framework.block import Block, Port
+from ..framework.graph import block_order, signal_shapes
 from ..library import CATALOGUE
 from ..present.catalogue import _names, _ports
 from ..present import vector
@@ -62,7 +65,8 @@ class Examined:
 
 
 def examine(text: str, file: str) -> Examined:
-    """The text checked as `blocksim validate` checks it."""
+    """The text checked as `blocksim validate` checks it; a draft's wires drawn so far
+    checked too, for algebraic loops and shapes (see `drawn_so_far`)."""
     found = Examined(text)
     try:
         if len(text.encode("utf-8")) > spec_module.MAX_BYTES:
@@ -74,7 +78,36 @@ def examine(text: str, file: str) -> Examined:
         found.diagram = single_run(found.spec, {})
     except DiagramError as error:
         found.errors = each(error)
+    if found.draft:
+        found.errors += drawn_so_far(found.spec)
     return found
+
+
+def drawn_so_far(spec) -> list[DiagramError]:
+    """What validate will say of the draft's wires once it is wired, known already: an
+    algebraic loop among the blocks made (a block still to set is left out: its
+    feedthrough is not known), and a shape mismatch at a block whose inputs are all wired;
+    each with validate's message."""
+    parts = _parts(spec)
+    if parts is None:
+        return []
+    blocks, wires = parts
+    made = {name: block for name, block in blocks.items() if not isinstance(block, _Unset)}
+    among = [w for w in wires if w.source in made and w.target in made]
+    try:
+        order = block_order(made, among, spec.file)
+    except DiagramError as error:
+        return [error]
+    fed = {w.target_signal for w in wires}
+    whole = {name: block for name, block in made.items()
+             if all(f"{name}.{port.name}" in fed for port in block.inputs)}
+    lines = {name: b.line for name, b in spec.blocks.items()}
+    try:
+        signal_shapes(whole, [w for w in wires if w.target in whole],
+                      [name for name in order if name in whole], spec.file, lines)
+    except DiagramErrors as errors:
+        return list(errors.errors)
+    return []
 
 
 def _listed(ports: str) -> list[str]:
@@ -111,9 +144,9 @@ class _Sketch:
     wires: list
 
 
-def _sketch(spec) -> _Sketch | None:
-    """The draft's blocks, built one by one, and its wires; None where a block cannot be
-    built or a subsystem would need its inside (the draft is then not drawn)."""
+def _parts(spec) -> tuple[dict, list] | None:
+    """The draft's blocks, built one by one (a block still to set as an _Unset), and its
+    wires; None where a block cannot be built or a subsystem would need its inside."""
     errors = Collector(spec.file)
     parameters = evaluate_parameters(spec, {}, errors)
     robots = make_robots(spec, parameters, {}, errors)
@@ -126,7 +159,13 @@ def _sketch(spec) -> _Sketch | None:
     wires = resolve_wires(spec, blocks, errors)
     if any(not TO_DO.fullmatch(e.message) for e in errors.errors):
         return None
-    return _Sketch(spec, spec.file, spec.title, blocks, wires)
+    return blocks, wires
+
+
+def _sketch(spec) -> _Sketch | None:
+    """The draft as Picture draws it; None where it cannot be (see `_parts`)."""
+    parts = _parts(spec)
+    return None if parts is None else _Sketch(spec, spec.file, spec.title, *parts)
 
 
 def drawing(examined: Examined) -> tuple[str, dict]:
