@@ -11,6 +11,7 @@ re-indent the wires and undo the alignment of the block names.
 
 from __future__ import annotations
 
+import functools
 import inspect
 import re
 
@@ -27,7 +28,10 @@ class Refused(ValueError):
     """A gesture that cannot be made on this text (an unknown block, a name taken)."""
 
 
+@functools.lru_cache(maxsize=8)
 def _compose(text: str):
+    """The text's node tree (read only), composed once a text: ruamel.yaml takes 0.2 s for a
+    200-block file, and the next gesture edits the text the last one made (see `prepare`)."""
     try:
         return YAML().compose(text)
     except YAMLError as error:
@@ -137,6 +141,14 @@ class Document:
         at = _line_end(self.text, _end(value) - 1)
         head = self.text[:at] if self.text[:at].endswith("\n") else self.text[:at] + "\n"
         return head + f"{indent}{entry}\n" + self.text[at:]
+
+
+def prepare(text: str) -> None:
+    """Compose the text now (the server does so when idle) so the next gesture need not."""
+    try:
+        _compose(text)
+    except Refused:
+        pass
 
 
 def param_texts(text: str) -> dict:
