@@ -274,3 +274,41 @@ def test_the_robot_and_its_kinematics_grouped_on_the_canvas_run_as_the_flat_diag
     for inner, outer in [("plant.fk.mu", "fk.mu"), ("plant.robot.q", "robot.q"), ("jinv.qdot", "jinv.qdot")]:
         assert np.array_equal(grouped[inner], flat[outer])
     assert console_errors(chrome) == []
+
+
+def double_click(chrome, point) -> None:
+    for count in (1, 2):
+        for kind, buttons in (("mousePressed", 1), ("mouseReleased", 0)):
+            chrome.call("Input.dispatchMouseEvent", type=kind, x=point[0], y=point[1],
+                        button="left", buttons=buttons, clickCount=count)
+
+
+def test_the_subsystem_opened_on_the_canvas_is_edited_inside_and_runs_as_the_flat_diagram(editor):
+    server, chrome = editor
+    flat = blocksim.load(str(LECTURE / "task_space_control.yaml")).run(engine="numpy")
+    double_click(chrome, chrome.center('#diagram g.block[data-block="plant"]'))
+    chrome.wait("!document.querySelector('#breadcrumb').hidden && "
+                "!!document.querySelector('#diagram g.block[data-block=\"fk\"]')")
+    assert chrome.evaluate("document.querySelector('#breadcrumb').textContent") == "top / plant"
+    assert chrome.evaluate("document.querySelectorAll('#diagram g.block[data-block=\"jinv\"]').length") == 0
+    outer = text(chrome)
+    select(chrome, "fk")
+    before = edited(chrome)
+    type_into(chrome, '#block-info input[data-key="(name)"]', "kin", enter=True)
+    made(chrome, before)
+    renamed = text(chrome)
+    changed = [(a, b) for a, b in zip(outer.splitlines(), renamed.splitlines()) if a != b]
+    assert len(renamed.splitlines()) == len(outer.splitlines())
+    assert len(changed) == 3 and all(" ".join(b.split()) == " ".join(a.replace("fk", "kin").split())
+                                     for a, b in changed)  # its line and its two wires
+    chrome.wait("!!document.querySelector('#diagram g.block[data-block=\"kin\"]')")
+    chrome.click(chrome.center("#breadcrumb button.crumb"))
+    chrome.wait("document.querySelector('#breadcrumb').hidden && "
+                "!!document.querySelector('#diagram g.block[data-block=\"jinv\"]')")
+    chrome.wait("document.querySelector('#status').dataset.state === 'ok'", timeout=120)
+    chrome.click(chrome.center("#save"))
+    saved = written(server, text(chrome))
+    grouped = blocksim.load(str(server.diagram)).run(engine="numpy")
+    for inner, outer_name in [("plant.kin.mu", "fk.mu"), ("plant.robot.q", "robot.q")]:
+        assert np.array_equal(grouped[inner], flat[outer_name])
+    assert "kin" in saved and console_errors(chrome) == []

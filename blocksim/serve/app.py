@@ -21,6 +21,7 @@ from starlette.routing import Route, WebSocketRoute
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from .folder import Folder, OutsideFolder
+from .nested import checked
 from .session import OPS, SETTINGS, Session, Worker
 
 STATIC = {"explorer.js": "text/javascript", "explorer.css": "text/css",
@@ -201,6 +202,11 @@ def _fields(message: dict):
         return {"seq": seq, "text": message["text"]}
     if kind == "save":
         return {"seq": seq, "save": seq}
+    if kind == "open":
+        try:
+            return {"seq": seq, "scope": checked(message.get("scope"))}
+        except ValueError as error:
+            return str(error)
     if kind == "gesture":
         op, args = message.get("op"), message.get("args", {})
         if op not in OPS or not isinstance(args, dict) or len(args) > 10 or "diagram" in args or any(
@@ -223,4 +229,4 @@ def _fields(message: dict):
             return f"settings are {', '.join(SETTINGS)}"
         return {"seq": seq, "values": {k: str(v) for k, v in values.items()},
                 "settings": {k: str(v) for k, v in settings.items()}}
-    return f"unknown message type {kind!r}: set, edit, gesture or save"
+    return f"unknown message type {kind!r}: set, edit, gesture, open or save"

@@ -29,6 +29,8 @@ from ..library import CATALOGUE
 from ..present.catalogue import _names, _ports
 from ..present import vector
 from ..present.draw import Picture, _style
+from . import nested
+from .messages import blocks
 
 TO_DO = re.compile(r"input '[\w.]+' is not connected|block '\w+' \(\w+\) needs parameter '\w+'")
 
@@ -168,19 +170,26 @@ def _sketch(spec) -> _Sketch | None:
     return None if parts is None else _Sketch(spec, spec.file, spec.title, *parts)
 
 
-def drawing(examined: Examined) -> tuple[str, dict]:
-    """The SVG of a complete diagram or a draft, and its geometry in SVG units: each block's
+def drawing(examined: Examined, scope=()) -> tuple[str, dict, dict]:
+    """The SVG of a complete diagram or a draft, its geometry in SVG units (each block's
     box, cell and ports, and the x of each column and y of each row of the grid that
-    `layout:` hints name. ("", {}) when there is nothing to draw."""
-    diagram = examined.diagram
+    `layout:` hints name), and what the page shows of the scope: the scope drawn (as far
+    into `scope`'s subsystems as the diagram has them) and, inside one, its blocks for the
+    side panel. An empty SVG when there is nothing to draw."""
+    diagram, shown = examined.diagram, ()
     if diagram is None and examined.draft:
         diagram = _sketch(examined.spec)
+    elif diagram is not None and scope:
+        diagram, shown = nested.view(diagram, scope)
+    extra = {"scope": list(shown)}
+    if shown:
+        extra["blocks"] = blocks(diagram.spec, diagram, nested.inner_text(examined.text, shown))
     if diagram is None or not diagram.blocks:
-        return "", {"blocks": {}, "columns": {}, "rows": {}}
+        return "", {"blocks": {}, "columns": {}, "rows": {}}, extra
     with _style():
         picture = Picture(diagram)
         svg, meta = vector.svg(picture)
-    return svg, _geometry(picture, meta)
+    return svg, _geometry(picture, meta), extra
 
 
 def _geometry(picture, meta) -> dict:

@@ -61,10 +61,10 @@ def parameters(spec, diagram) -> list[dict]:
     return rows
 
 
-def blocks(spec, diagram) -> dict:
+def blocks(spec, diagram, text: str | None = None) -> dict:
     """Each block as the page shows it when clicked: type, equation, line, parameters (the
-    text of each, as the file writes it)."""
-    shown, written = {}, param_texts(spec.text or "")
+    text of each, as the file writes it; `text`: a subsystem's diagram, as its own file)."""
+    shown, written = {}, param_texts(spec.text or "" if text is None else text)
     for name, block in spec.blocks.items():
         built = diagram.blocks.get(name) if diagram is not None else None
         texts = written.get(name, {})

@@ -27,6 +27,7 @@ from ..files.parts import number
 from ..present.report import write_report
 from .draft import drawing, examine
 from .edits import GESTURES, Refused, arguments, free_name
+from . import nested
 from .group import group
 from .messages import diagram_message, draft_message, errors_message, result_message
 
@@ -127,13 +128,14 @@ class Session:
         self.folder, self.file, self.client = folder, file, client
         self.worker, self.send, self.max_seconds = worker, send, max_seconds
         self._wanted = {"seq": 0, "text": folder.diagram.read_text(encoding="utf-8"),
-                        "values": {}, "settings": {}}
+                        "values": {}, "settings": {}, "scope": ()}
         self._save_asked = self._save_done = -1  # the seqs of save requests: the loop's, ours
         self._gestures = deque()  # (seq, op, args) of the page's gestures not yet made
         self._lock = threading.Lock()  # _wanted is replaced by the loop and by gestures
         self._examined = None  # the Examined of the last text checked
-        self._drawn = None     # (text, svg, geometry) of the last text drawn
+        self._drawn = None     # (text, scope, svg, geometry, scope shown) of the last drawn
         self._checked = None   # the last text checked
+        self._scope = ()       # the subsystem the page has open, as of the last drawing
         self._good = None      # (text, spec, diagram) of the last valid text
         self._ran = None       # the request of the last run
         self._shown = None     # the last result message
@@ -172,8 +174,8 @@ class Session:
             self._gesture(*self._gestures.popleft())
         wanted, save = self._wanted, self._save_asked
         seq = wanted["seq"]
-        if wanted["text"] != self._checked:
-            self._checked = wanted["text"]
+        if wanted["text"] != self._checked or wanted["scope"] != self._scope:
+            self._checked, self._scope = wanted["text"], wanted["scope"]
             examined = self._examine(wanted["text"])
             spec, diagram = examined.spec, examined.diagram
             try:
@@ -187,9 +189,10 @@ class Session:
             elif diagram is not None:
                 self._good = (wanted["text"], spec, diagram)
                 self._named |= set(spec.parameters)
-                self.send(diagram_message(spec, diagram, *drawn, wanted["text"], self.client, seq))
+                self.send({**diagram_message(spec, diagram, *drawn[:2], wanted["text"],
+                                             self.client, seq), **drawn[2]})
             else:
-                self.send(draft_message(examined, *drawn, self.client, seq))
+                self.send({**draft_message(examined, *drawn[:2], self.client, seq), **drawn[2]})
         if save > self._save_done:
             self._save_done = save
             self._save(wanted["text"], save)
@@ -209,22 +212,28 @@ class Session:
             self._examined = examine(text, self.file)
         return self._examined
 
-    def _draw(self, examined) -> tuple[str, dict]:
-        """The drawing of a complete or draft text and its geometry, drawn once a text."""
-        if self._drawn is None or self._drawn[0] != examined.text:
-            self._drawn = (examined.text, *drawing(examined))
-        return self._drawn[1:]
+    def _draw(self, examined) -> tuple[str, dict, dict]:
+        """The drawing of a complete or draft text (of the page's scope), its geometry and
+        the scope shown, drawn once a text and scope."""
+        scope = self._wanted["scope"]
+        if self._drawn is None or self._drawn[:2] != (examined.text, scope):
+            self._drawn = (examined.text, scope, *drawing(examined, scope))
+        return self._drawn[2:]
 
     def _gesture(self, seq: int, op: str, args: dict) -> None:
         """Make the gesture `op` on the newest text, or refuse it: when it cannot be made, or
         brings an error (other than an input to wire) the text did not have."""
         text = self._wanted["text"]
         try:
+            scope = tuple(self._drawn[4]["scope"]) if self._drawn else ()  # as the page sees it
             if op == "add_block" and not args.get("name"):
-                args = {**args, "name": free_name(text, str(args.get("type_name", "")))}
+                args = {**args, "name": free_name(nested.inner_text(text, scope),
+                                                  str(args.get("type_name", "")))}
             if op == "group":
+                if scope:
+                    raise Refused("blocks are grouped at the top of the diagram")
                 args = {**args, "diagram": self._examine(text).diagram}
-            new = OPS[op](text, **args)
+            new = nested.inside(text, scope, lambda inner: OPS[op](inner, **args))
         except Refused as why:
             self.send({"type": "refused", "seq": seq, "op": op,
                        "errors": [{"line": None, "message": str(why), "block": None}]})

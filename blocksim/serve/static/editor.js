@@ -19,14 +19,14 @@
   const $ = (id) => document.getElementById(id);
   const ed = window.blocksimEditor = {
     palette: [], types: new Map(), geometry: null, selected: null, selectedWire: null,
-    chosen: new Set(),
+    chosen: new Set(), scope: [],
     undo: [], redo: [], pending: new Map(), timings: [], refusals: [], hooks: null,
   };
   const ui = {
     list: $("palette-list"), search: $("palette-search"), refusal: $("refusal"),
     diagram: $("diagram"), undo: $("undo"), redo: $("redo"), arrange: $("arrange"),
     group: $("group"), groupName: $("group-name"),
-    editor: $("editor"),
+    editor: $("editor"), breadcrumb: $("breadcrumb"),
   };
   const bs = () => window.blocksim;
   const make = (tag, attrs, ...children) => {
@@ -213,6 +213,40 @@
       }
     }
   }
+
+  // ---------------------------------------------------------------- inside a subsystem
+  // the scope is the path of subsystems open, from the top; the server draws the one it names
+  // and makes every gesture in its diagram's lines
+  function open(scope) {
+    bs().send({type: "open", scope});
+  }
+
+  function showScope(scope) {
+    const changed = scope.join("/") !== ed.scope.join("/");
+    ed.scope = scope;
+    if (changed) {
+      ed.chosen.clear();
+      ed.selectedWire = null;
+    }
+    ui.breadcrumb.hidden = !scope.length;
+    const crumbs = [["top", []], ...scope.map((name, i) => [name, scope.slice(0, i + 1)])];
+    ui.breadcrumb.replaceChildren(...crumbs.flatMap(([name, path], i) => {
+      const last = i === crumbs.length - 1;
+      const crumb = last ? make("span", {class: "crumb here", text: name, "aria-current": "location"})
+        : make("button", {type: "button", class: "crumb linklike", "data-scope": path.join("/"), text: name});
+      if (!last) crumb.addEventListener("click", () => open(path));
+      return i ? [make("span", {class: "crumb-sep", text: " / "}), crumb] : [crumb];
+    }));
+  }
+
+  ui.diagram.addEventListener("dblclick", (event) => {
+    const name = blockOf(event.target);
+    const node = name && canvas().querySelector(`g.block[data-block="${CSS.escape(name)}"]`);
+    if (node && node.dataset.type === "Subsystem") {
+      event.preventDefault();
+      open([...ed.scope, name]);
+    }
+  });
 
   // ---------------------------------------------------------------- pointer gestures
   let drag = null;  // {kind: "new" | "move" | "wire", ...}
@@ -456,6 +490,7 @@
 
   ed.drawn = (svg, message) => {
     ed.geometry = message.geometry || {blocks: {}, columns: {}, rows: {}};
+    showScope(Array.isArray(message.scope) ? message.scope.map(String) : []);
     if (svg && !svg.classList.contains("empty-canvas")) {
       widen(svg);
       portHandles(svg, ed.geometry);
