@@ -30,6 +30,7 @@ from ..present.catalogue import _names, _ports
 from ..present import vector
 from ..present.draw import Picture, _style
 from . import nested
+from .edits import Refused
 from .messages import blocks
 
 TO_DO = re.compile(r"input '[\w.]+' is not connected|block '\w+' \(\w+\) needs parameter '\w+'")
@@ -183,7 +184,11 @@ def drawing(examined: Examined, scope=()) -> tuple[str, dict, dict]:
         diagram, shown = nested.view(diagram, scope)
     extra = {"scope": list(shown)}
     if shown:
-        extra["blocks"] = blocks(diagram.spec, diagram, nested.inner_text(examined.text, shown))
+        try:
+            written = nested.inner_text(examined.text, shown)
+        except Refused:  # a file subsystem: its own file's text
+            written = diagram.spec.text or ""
+        extra["blocks"] = blocks(diagram.spec, diagram, written)
     if diagram is None or not diagram.blocks:
         return "", {"blocks": {}, "columns": {}, "rows": {}}, extra
     with _style():

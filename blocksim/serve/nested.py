@@ -1,12 +1,14 @@
-"""Inside a subsystem: the editor's canvas opened on a Subsystem written inline, its gestures
-edits of the inner diagram's own lines.
+"""Inside a subsystem: the editor's canvas opened on a Subsystem, and for one written inline,
+its gestures made as edits of the inner diagram's own lines.
 
 A scope is the path of subsystem names from the top (`["plant"]`, `["plant", "arm"]`). The
 inner diagram of `plant: {type: Subsystem, diagram: ...}` is the block-style mapping under
 `diagram:`; its lines, taken out and moved left by their indent, are a diagram text of their
 own, which every gesture of blocksim/serve/edits.py edits as it edits a file; the edited
 lines go back, moved right again. So a gesture inside changes only the lines it changes
-there, in the one file, and the whole text is validated as `blocksim validate` does.
+there, in the one file, and the whole text is validated as `blocksim validate` does. The
+inside of a file subsystem (`file: arm.yaml`) is drawn, and its gestures refused with the
+command that edits that file.
 """
 
 from __future__ import annotations
@@ -89,11 +91,12 @@ class Inside:
 
 def view(diagram, scope) -> tuple[object, tuple[str, ...]]:
     """The diagram to draw for a scope, and the scope drawn: as far down the scope as the
-    diagram's subsystems go (a subsystem renamed or taken out in the text closes it)."""
+    diagram's subsystems go (a subsystem renamed or taken out in the text closes it). The
+    inside of a file subsystem is drawn too; its gestures are refused (see `_region`)."""
     drawn, shown = diagram, []
     for name in scope:
         sub = getattr(drawn, "subsystems", {}).get(name)
-        if sub is None or not sub.inline:
+        if sub is None:
             break
         drawn, shown = Inside(sub, diagram.file), [*shown, name]
     return drawn, tuple(shown)

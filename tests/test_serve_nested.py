@@ -1,0 +1,95 @@
+"""A subsystem open on the editor's canvas (blocksim/serve/nested.py): gestures inside an
+inline subsystem edit the inner diagram's lines alone; a file subsystem's inside is drawn
+and its gestures refused with the command that edits its file; a scope whose subsystem is
+gone draws the top; the page's scope is checked."""
+
+import difflib
+import json
+import shutil
+
+import pytest
+from conftest import LECTURE, ROOT
+
+pytest.importorskip("ruamel.yaml", reason="blocksim[serve] is not installed")
+import blocksim  # noqa: E402
+from blocksim.serve.app import _request  # noqa: E402
+from blocksim.serve.folder import Folder  # noqa: E402
+from blocksim.serve.session import Session, Worker  # noqa: E402
+from test_serve_edits import gestures, session_of  # noqa: E402
+
+
+def drawn(sent) -> dict:
+    return [m for m in sent if m["type"] == "diagram"][-1]
+
+
+def test_a_gesture_inside_an_inline_subsystem_edits_its_lines_alone(tmp_path):
+    path, sent, worker, session = session_of(tmp_path)
+    try:
+        gestures(session, ("group", {"blocks": ["robot", "fk"], "name": "plant"}))
+        session.want(seq=2, scope=("plant",))
+        session._catch_up()
+        inside = drawn(sent)
+        before = session._wanted["text"]
+        session._gestures.append((3, "rename_block", {"old": "fk", "new": "kin"}))
+        session._gestures.append((4, "move_block", {"block": "kin", "column": 2, "row": 1}))
+        session._catch_up()
+        after = session._wanted["text"]
+        renamed = drawn(sent)
+    finally:
+        worker.stop()
+    assert inside["scope"] == ["plant"] and set(inside["geometry"]["blocks"]) == {
+        "qdot", "robot", "fk", "mu", "q"}
+    assert set(inside["blocks"]) == {"qdot", "robot", "fk", "mu", "q"}
+    assert inside["blocks"]["robot"]["params"]["q0"] == "[0.3, 1.2]"
+    diff = [line for line in difflib.unified_diff(before.splitlines(), after.splitlines(), n=0,
+                                                  lineterm="") if line[:1] in "+-"][2:]
+    assert diff == [
+        "-        fk:      {type: ForwardKinematics, robot: arm}",
+        "+        kin:     {type: ForwardKinematics, robot: arm, layout: {column: 2, row: 1}}",
+        "-        - fk.mu -> mu", "+        - kin.mu -> mu",
+        "-        - robot -> fk", "+        - robot -> kin"]
+    assert renamed["scope"] == ["plant"] and (renamed["geometry"]["blocks"]["kin"]["column"],
+                                              renamed["geometry"]["blocks"]["kin"]["row"]) == (2, 1)
+    path.write_text(after)
+    flat = blocksim.load(str(LECTURE / "task_space_control.yaml")).run(engine="numpy")
+    assert (blocksim.load(str(path)).run(engine="numpy")["plant.kin.mu"] == flat["fk.mu"]).all()
+
+
+def test_a_file_subsystem_is_drawn_inside_and_its_gestures_refused(tmp_path):
+    folder = tmp_path / "served"
+    shutil.copytree(ROOT / "diagrams" / "subsystems", folder)
+    path, sent, worker = folder / "task_space_control.yaml", [], Worker()
+    session = Session(Folder(path), str(path), "c", worker, sent.append, 30.0)
+    try:
+        session.want(seq=1, scope=("plant",))
+        session._catch_up()
+        inside = drawn(sent)
+        gestures(session, ("move_block", {"block": "fk", "column": 3, "row": 1}))
+    finally:
+        worker.stop()
+    assert inside["scope"] == ["plant"] and set(inside["geometry"]["blocks"]) == {
+        "qdot", "robot", "fk", "mu", "q"}
+    assert sent[-1]["type"] == "refused" and [e["message"] for e in sent[-1]["errors"]] == [
+        "subsystem 'plant' is the diagram of arm_with_fk.yaml: open that file to edit it "
+        "(blocksim serve arm_with_fk.yaml)"]
+
+
+def test_a_scope_whose_subsystem_is_gone_draws_the_top(tmp_path):
+    path, sent, worker, session = session_of(tmp_path)
+    try:
+        session.want(seq=1, scope=("plant",))
+        session._catch_up()
+    finally:
+        worker.stop()
+    assert drawn(sent)["scope"] == [] and "jinv" in drawn(sent)["geometry"]["blocks"]
+
+
+@pytest.mark.parametrize("scope", ["plant", ["plant", "no such"], ["a"] * 9, [1]])
+def test_a_scope_from_the_page_is_a_short_list_of_names(scope):
+    seq, request = _request(json.dumps({"type": "open", "seq": 3, "scope": scope}))
+    assert (seq, request) == (3, "a scope is a list of at most 8 subsystem names")
+
+
+def test_a_scope_of_names_is_the_sessions_request():
+    assert _request(json.dumps({"type": "open", "seq": 3, "scope": ["plant", "arm"]})) == (
+        3, {"seq": 3, "scope": ("plant", "arm")})
