@@ -257,8 +257,10 @@ class Session:
         self._examined = after
         with self._lock:
             self._wanted = {**self._wanted, "text": new, "seq": max(seq, self._wanted["seq"])}
-        self.send({"type": "edited", "seq": seq, "op": op, "text": new,
-                   "name": args.get("name") or args.get("new")})
+        drawn = self._drawn[2:] if self._drawn and self._drawn[0] == new else None
+        self.send({"type": "edited", "seq": seq, "op": op, "text": new,  # drawn at once
+                   "name": args.get("name") or args.get("new"),
+                   **({"svg": drawn[0], "geometry": drawn[1], **drawn[2]} if drawn else {})})
 
     def _values(self, values: dict) -> dict:
         """The page's values without those of parameters an edit has taken out of the text."""

@@ -61,6 +61,7 @@
   let newestResult = -1;       // the newest result seq received (older ones are dropped)
   const sentType = {};         // seq → "set" | "edit" | "save"
   const recorded = new Set();  // seqs whose latency is already recorded
+  let drawnSvg = null;  // the SVG text on the canvas
   const userValues = new Map();  // parameter → text the user set (slider moved, array box edited)
   const userRanges = new Map();  // parameter → {min, max} the user typed
   let params = new Map();        // parameter → its description in the latest "diagram"
@@ -303,8 +304,10 @@
     ui.description.textContent = message.description || "";
     ui.description.hidden = !message.description;
 
-    drawDiagram(message.svg || "");
-    if (hooks.drawn) hooks.drawn(ui.diagram.querySelector("svg"), message);
+    if (message.svg !== drawnSvg || !ui.diagram.querySelector("svg")) {  // not drawn at its gesture
+      drawDiagram(message.svg || "");
+      if (hooks.drawn) hooks.drawn(ui.diagram.querySelector("svg"), message);
+    }
     const dropped = buildParams(Array.isArray(message.parameters) ? message.parameters : []);
     lastDiagramSeq = message.seq;
     showSettings(message.settings || {}, message.solvers);
@@ -354,6 +357,10 @@
     updateGutter();
     updateModified();
     if (hooks.edited) hooks.edited(message, before);
+    if (typeof message.svg === "string") {  // the gesture's drawing, before its "diagram"
+      drawDiagram(message.svg);
+      if (hooks.drawn) hooks.drawn(ui.diagram.querySelector("svg"), message);
+    }
   }
 
   bs.send = (message) => send(message);
@@ -377,6 +384,7 @@
 
   // ---- the diagram's SVG, parsed as XML (no script runs, nothing loads), cleaned, imported
   function drawDiagram(text) {
+    drawnSvg = text;
     const parsed = new DOMParser().parseFromString(text, "image/svg+xml");
     const root = parsed.documentElement;
     if (!text || !root || root.namespaceURI !== SVG_NS || root.localName !== "svg" ||
