@@ -56,12 +56,19 @@ def place_labels(layout: Layout, first: list, extra: list, lines=()) -> dict:
     result = {}
 
     def best(candidates, w, h):
-        def score(item):
-            rank, (cx, cy, short) = item
+        """The candidate of the lowest score, the first of them; the first one that touches
+        nothing (and is not short) is it, since each later one scores more by its rank."""
+        chosen, lowest = None, None
+        for rank, (cx, cy, short) in enumerate(candidates):
             box = (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)
-            return (1000 * taken.count(box, 0.03) + 10 * wires.count(box, 0.02) + 5 * short
-                    + 0.01 * rank)
-        cx, cy, _ = min(enumerate(candidates), key=score)[1]
+            bad = taken.count(box, 0.03)
+            touch = wires.count(box, 0.02)
+            score = 1000 * bad + 10 * touch + 5 * short + 0.01 * rank
+            if lowest is None or score < lowest:
+                chosen, lowest = (cx, cy), score
+            if not (bad or touch or short):
+                break
+        cx, cy = chosen
         taken.add((cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2))
         return cx, cy
 

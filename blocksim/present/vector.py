@@ -84,7 +84,12 @@ SNIPPETS = Snippets()
 
 
 def _text(element) -> str:
-    """An element as SVG text, without the namespace declarations the document has."""
+    """An element as SVG text, without the namespace declarations the document has, nor the
+    white space between its tags (each a text node on the page)."""
+    for node in element.iter():
+        node.tail = None
+        if node.text is not None and not node.text.strip():
+            node.text = None
     return _NAMESPACES.sub("", ET.tostring(element, encoding="unicode"))
 
 
