@@ -538,11 +538,11 @@ class Layout:
 
     def junctions(self) -> list[tuple[float, float]]:
         """Where wires of one signal part: the first point where two of them go apart."""
-        found = []
+        found, of_signal = [], {}
+        for j, link in enumerate(self.links):
+            of_signal.setdefault(link.signal, []).append(j)
         for i, a in enumerate(self.links):
-            for b in self.links[i + 1:]:
-                if a.signal != b.signal:
-                    continue
+            for b in (self.links[j] for j in of_signal[a.signal] if j > i):
                 k = 0
                 while k < min(len(a.points), len(b.points)) and a.points[k] == b.points[k]:
                     k += 1
