@@ -100,7 +100,12 @@ def _number(value: float) -> str:
 def _attributes(gid: str, meta: dict) -> str:
     info = meta.get(gid, {})
     pairs = [("id", gid)] + [(k, v) for k, v in info.items() if k != "title"]
-    return " ".join(f'{k}="{escape(str(v))}"' for k, v in pairs)
+    return " ".join(f'{k}="{_attribute(v)}"' for k, v in pairs)
+
+
+def _attribute(value) -> str:
+    """A value as an XML attribute's text; a newline kept (a parser reads a bare one as a space)."""
+    return escape(str(value)).replace("\n", "&#10;").replace("\t", "&#9;").replace("\r", "&#13;")
 
 
 def svg(picture, snippets: Snippets = SNIPPETS) -> tuple[str, dict]:
@@ -185,5 +190,5 @@ def _arrow(points: list, style: dict) -> str:
         return " ".join(f"{'M' if k == 0 else 'L'} {_number(x)} {_number(y)}"
                         for k, (x, y) in enumerate(path))
     return (f'<path d="{d(line)}" style="fill: none; stroke: {ink}; stroke-width: {width}; '
-            f'stroke-linejoin: miter"/><path d="{d([wings[0], tip, wings[1]])} z" style="fill: '
+            f'stroke-linejoin: miter"/><path d="{d([wings[1], tip, wings[0]])} z" style="fill: '
             f'{ink}; stroke: {ink}; stroke-width: {width}; stroke-linejoin: miter"/>')
