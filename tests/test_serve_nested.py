@@ -70,8 +70,8 @@ def test_a_file_subsystem_is_drawn_inside_and_its_gestures_refused(tmp_path):
     assert inside["scope"] == ["plant"] and set(inside["geometry"]["blocks"]) == {
         "qdot", "robot", "fk", "mu", "q"}
     assert sent[-1]["type"] == "refused" and [e["message"] for e in sent[-1]["errors"]] == [
-        "subsystem 'plant' is the diagram of arm_with_fk.yaml: open that file to edit it "
-        "(blocksim serve arm_with_fk.yaml)"]
+        "subsystem 'plant' is the diagram of arm_with_fk.yaml: double-click it at the top to "
+        "edit that file on a page of its own"]
 
 
 def test_a_scope_whose_subsystem_is_gone_draws_the_top(tmp_path):
@@ -93,3 +93,31 @@ def test_a_scope_from_the_page_is_a_short_list_of_names(scope):
 def test_a_scope_of_names_is_the_sessions_request():
     assert _request(json.dumps({"type": "open", "seq": 3, "scope": ["plant", "arm"]})) == (
         3, {"seq": 3, "scope": ("plant", "arm")})
+
+
+@pytest.mark.parametrize("file, reason", [
+    ("../secret.yaml", "'../secret.yaml' is outside served/"),
+    ("notes.txt", "no diagram file 'notes.txt' in served/"),
+    ("missing.yaml", "no diagram file 'missing.yaml' in served/"),
+])
+def test_a_page_on_a_file_of_the_folder_only(tmp_path, file, reason):
+    from serve_helpers import Server
+    from websockets.exceptions import ConnectionClosed
+    from websockets.sync.client import connect
+    folder = tmp_path / "served"
+    shutil.copytree(ROOT / "diagrams" / "subsystems", folder)
+    (folder / "notes.txt").write_text("blocks:\n")
+    (tmp_path / "secret.yaml").write_text("blocks: {}\n")
+    server = Server(folder / "task_space_control.yaml")
+    try:
+        with connect(f"ws://127.0.0.1:{server.port}/ws?token={server.token}&file=arm_with_fk.yaml",
+                     origin=server.origin, max_size=None) as page:
+            first = json.loads(page.recv(60))
+            assert first["type"] == "diagram" and first["file"] == "arm_with_fk.yaml"
+        with pytest.raises(ConnectionClosed) as closed, connect(
+                f"ws://127.0.0.1:{server.port}/ws?token={server.token}&file={file}",
+                origin=server.origin) as page:
+            page.recv(30)
+    finally:
+        server.stop()
+    assert (closed.value.rcvd.code, closed.value.rcvd.reason) == (1008, reason)

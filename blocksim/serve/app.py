@@ -13,6 +13,7 @@ import html
 import json
 import secrets
 from importlib.resources import files
+from pathlib import Path
 from urllib.parse import parse_qs
 
 from starlette.applications import Starlette
@@ -148,7 +149,18 @@ class Explorer:
             "Content-Disposition": f'attachment; filename="{name}"'})
 
     async def socket(self, websocket: WebSocket):
+        """A page's session on the served diagram, or on the file of a subsystem of it in the
+        same folder (`file=` in the URL: the canvas opened on a file subsystem)."""
         await websocket.accept()
+        folder, path = self.folder, self.path
+        if websocket.query_params.get("file"):  # closed with the reason, which the page shows
+            relative = websocket.query_params["file"]
+            try:
+                folder = self.folder.opened(relative)
+            except (OutsideFolder, FileNotFoundError) as error:
+                await websocket.close(code=1008, reason=str(error)[:120])
+                return
+            path = str(Path(self.path).parent / folder.diagram.relative_to(folder.root))
         loop, outbox = asyncio.get_running_loop(), asyncio.Queue()
         latest = {"result": -1}
 
@@ -165,7 +177,7 @@ class Explorer:
                     await websocket.send_text(text)
 
         client = secrets.token_hex(6)
-        session = Session(self.folder, self.path, client, self.worker, send, self.max_seconds)
+        session = Session(folder, path, client, self.worker, send, self.max_seconds)
         self.sessions[client] = session
         sender = asyncio.create_task(pump())
         session.want()

@@ -21,9 +21,17 @@ class OutsideFolder(PermissionError):
 class Folder:
     """The folder of the served diagram `path`."""
 
-    def __init__(self, path):
+    def __init__(self, path, root=None):
         self.diagram = Path(path).resolve()
-        self.root = self.diagram.parent
+        self.root = Path(root) if root is not None else self.diagram.parent
+
+    def opened(self, relative: str) -> "Folder":
+        """The folder with the diagram `relative` (a file subsystem's) served instead: read
+        and saved in the same folder (OutsideFolder, FileNotFoundError when it is not one)."""
+        path = self.inside(relative)
+        if path.suffix.lower() not in (".yaml", ".yml") or not path.is_file():
+            raise FileNotFoundError(f"no diagram file {relative!r} in {self.root.name}/")
+        return Folder(path, self.root)
 
     def inside(self, relative: str) -> Path:
         """The real path of `relative` in the folder; OutsideFolder when it is not in it."""

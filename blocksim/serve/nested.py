@@ -6,9 +6,9 @@ inner diagram of `plant: {type: Subsystem, diagram: ...}` is the block-style map
 `diagram:`; its lines, taken out and moved left by their indent, are a diagram text of their
 own, which every gesture of blocksim/serve/edits.py edits as it edits a file; the edited
 lines go back, moved right again. So a gesture inside changes only the lines it changes
-there, in the one file, and the whole text is validated as `blocksim validate` does. The
-inside of a file subsystem (`file: arm.yaml`) is drawn, and its gestures refused with the
-command that edits that file.
+there, in the one file, and the whole text is validated as `blocksim validate` does. A file
+subsystem (`file: arm.yaml`) opens on a page of its own, which edits that file (app.py); as a
+scope here, its inside is drawn and its gestures refused.
 """
 
 from __future__ import annotations
@@ -38,8 +38,8 @@ def _region(text: str, name: str) -> tuple[int, int, int]:
     inner = entries.get("diagram")
     if inner is None:
         where = entries["file"].value if "file" in entries else "its file"
-        raise Refused(f"subsystem '{name}' is the diagram of {where}: open that file to edit "
-                      f"it (blocksim serve {where})")
+        raise Refused(f"subsystem '{name}' is the diagram of {where}: double-click it at the "
+                      "top to edit that file on a page of its own")
     if not isinstance(inner, MappingNode) or inner.flow_style or not inner.value:
         raise Refused(f"subsystem '{name}': its diagram is written in flow style {{...}}; "
                       "the canvas opens a diagram written one item a line")

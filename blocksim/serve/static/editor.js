@@ -215,10 +215,34 @@
   }
 
   // ---------------------------------------------------------------- inside a subsystem
-  // the scope is the path of subsystems open, from the top; the server draws the one it names
-  // and makes every gesture in its diagram's lines
+  // A subsystem written inline opens on this page: the scope is the path of subsystems open,
+  // from the top; the server draws the one it names and makes every gesture in its lines. A
+  // file subsystem opens on a page of its own (?file=), which edits and saves that file; the
+  // trail (?trail=) is the pages above it, each {file, name}: that page's file and the block
+  // that is the next page's file.
+  const query = new URLSearchParams(location.search);
+  const FILE = query.get("file") || "";
+  const TRAIL = (() => {
+    try {
+      const trail = JSON.parse(query.get("trail") || "[]");
+      return Array.isArray(trail) && trail.every((t) => t && typeof t.file === "string" &&
+        typeof t.name === "string") ? trail : [];
+    } catch (error) { return []; }
+  })();
+
   function open(scope) {
     bs().send({type: "open", scope});
+  }
+
+  function pageOf(file, trail) {
+    return `?token=${encodeURIComponent(TOKEN)}${file ? `&file=${encodeURIComponent(file)}` : ""}` +
+      (trail.length ? `&trail=${encodeURIComponent(JSON.stringify(trail))}` : "");
+  }
+
+  function openFile(name, written) {
+    const file = written.trim().replace(/^(["'])(.*)\1$/, "$2");
+    const folder = FILE.includes("/") ? FILE.slice(0, FILE.lastIndexOf("/") + 1) : "";
+    location.href = pageOf(folder + file, [...TRAIL, {file: FILE, name}]);
   }
 
   function showScope(scope) {
@@ -228,13 +252,17 @@
       ed.chosen.clear();
       ed.selectedWire = null;
     }
-    ui.breadcrumb.hidden = !scope.length;
-    const crumbs = [["top", []], ...scope.map((name, i) => [name, scope.slice(0, i + 1)])];
-    ui.breadcrumb.replaceChildren(...crumbs.flatMap(([name, path], i) => {
-      const last = i === crumbs.length - 1;
-      const crumb = last ? make("span", {class: "crumb here", text: name, "aria-current": "location"})
-        : make("button", {type: "button", class: "crumb linklike", "data-scope": path.join("/"), text: name});
-      if (!last) crumb.addEventListener("click", () => open(path));
+    const crumbs = [];  // [name, what a click does, or null for where the canvas is]
+    TRAIL.forEach((step, i) => crumbs.push([i ? TRAIL[i - 1].name : "top",
+                                            () => { location.href = pageOf(step.file, TRAIL.slice(0, i)); }]));
+    crumbs.push([TRAIL.length ? TRAIL[TRAIL.length - 1].name : "top", () => open([])]);
+    scope.forEach((name, i) => crumbs.push([name, () => open(scope.slice(0, i + 1))]));
+    crumbs[crumbs.length - 1][1] = null;
+    ui.breadcrumb.hidden = crumbs.length < 2;
+    ui.breadcrumb.replaceChildren(...crumbs.flatMap(([name, go], i) => {
+      const crumb = go ? make("button", {type: "button", class: "crumb linklike", text: name})
+        : make("span", {class: "crumb here", text: name, "aria-current": "location"});
+      if (go) crumb.addEventListener("click", go);
       return i ? [make("span", {class: "crumb-sep", text: " / "}), crumb] : [crumb];
     }));
   }
@@ -242,10 +270,11 @@
   ui.diagram.addEventListener("dblclick", (event) => {
     const name = blockOf(event.target);
     const node = name && canvas().querySelector(`g.block[data-block="${CSS.escape(name)}"]`);
-    if (node && node.dataset.type === "Subsystem") {
-      event.preventDefault();
-      open([...ed.scope, name]);
-    }
+    if (!node || node.dataset.type !== "Subsystem") return;
+    event.preventDefault();
+    const params = ((bs().diagram.blocks || {})[name] || {}).params || {};
+    if (params.diagram === undefined && typeof params.file === "string") openFile(name, params.file);
+    else open([...ed.scope, name]);
   });
 
   // ---------------------------------------------------------------- pointer gestures

@@ -146,7 +146,8 @@
   function socketUrl() {
     const url = new URL("ws", location.href);
     url.protocol = url.protocol === "https:" ? "wss:" : "ws:";
-    url.search = "?token=" + encodeURIComponent(TOKEN);
+    const file = new URLSearchParams(location.search).get("file");  // a file subsystem's page
+    url.search = "?token=" + encodeURIComponent(TOKEN) + (file ? "&file=" + encodeURIComponent(file) : "");
     url.hash = "";
     return url.href;
   }
