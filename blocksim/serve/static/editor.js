@@ -472,7 +472,8 @@
     const entry = ed.types.get(info.type) || {params: []};
     const focused = document.activeElement;
     const keep = focused && focused.classList && focused.classList.contains("param-field")
-      ? {key: focused.dataset.key, start: focused.selectionStart, value: focused.value} : null;
+      ? {key: focused.dataset.key, start: focused.selectionStart, end: focused.selectionEnd,
+         value: focused.value} : null;
     const given = info.params || {};
     const rows = [field(name, "(name)", name, "", "rename the block: its wires follow")];
     const known = new Set(["type"]);
@@ -491,7 +492,7 @@
         if (again) {
           again.value = keep.value;
           again.focus();
-          again.setSelectionRange(keep.start, keep.start);
+          again.setSelectionRange(keep.start, keep.end);  // what was selected stays so
         }
       });
     }
