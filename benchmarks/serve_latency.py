@@ -15,7 +15,9 @@ With --gestures N: a diagram of `--chains` chains of `--length` blocks (a Consta
 Scope: 200 blocks by default), each gesture a real pointer drag of one block to another cell;
 the page measures the move of the block under the pointer (before the release) and the
 release to the server's new drawing with its port handles (the YAML edited, validated as
-`blocksim validate` does, drawn by `blocksim draw`).
+`blocksim validate` does, laid out and written as SVG as `blocksim draw` draws it, each label
+typeset once: blocksim/present/vector.py). Then the same gesture's parts on the server, in
+this process: the edit of the text, its validation, the layout and label placement, the SVG.
 """
 
 from __future__ import annotations
@@ -88,6 +90,34 @@ def gestures(args) -> None:
           f" (release -> the edited text back: median {statistics.median(server_part):.0f} ms)")
 
 
+def phases(args, repeats: int = 7) -> None:
+    """The server's parts of a gesture that moves a block, each the median of `repeats`."""
+    from blocksim.present import vector
+    from blocksim.present.draw import Picture, _style
+    from blocksim.serve import edits
+    from blocksim.serve.draft import examine
+    text, file = chains(args.chains, args.length), "chains.yaml"
+    times = {"edit (ruamel.yaml spans)": [], "validate": [], "layout and labels": [], "SVG": []}
+    examine(text, file)
+    with _style():
+        Picture(examine(text, file).diagram)  # every label typeset once, as a server has them
+        for k in range(repeats):
+            edits.prepare(text)  # the text composed, as after the gesture before
+            t0 = time.perf_counter()
+            new = edits.move_block(text, "g0_5", 3, 2 + k % 2)
+            t1 = time.perf_counter()
+            examined = examine(new, file)
+            t2 = time.perf_counter()
+            picture = Picture(examined.diagram)
+            t3 = time.perf_counter()
+            vector.svg(picture)
+            t4 = time.perf_counter()
+            for key, ms in zip(times, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
+                times[key].append(1000 * ms)
+    print(f"  on the server, in this process: " + ", ".join(
+        f"{key} {statistics.median(ms):.0f} ms" for key, ms in times.items()))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--moves", type=int, default=40)
@@ -98,6 +128,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.gestures:
         gestures(args)
+        phases(args)
         return
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)

@@ -30,10 +30,12 @@ class Refused(ValueError):
 
 @functools.lru_cache(maxsize=8)
 def _compose(text: str):
-    """The text's node tree (read only), composed once a text: ruamel.yaml takes 0.2 s for a
-    200-block file, and the next gesture edits the text the last one made (see `prepare`)."""
+    """The text's node tree (read only, each node with its span), composed once a text (the
+    next gesture edits the text the last one made, see `prepare`) by ruamel.yaml's C parser
+    (ruamel.yaml.clib: 20 ms for a 200-block file, its Python one 180 ms); the spans are all
+    a gesture needs, the text is never dumped."""
     try:
-        return YAML().compose(text)
+        return YAML(typ="safe", pure=False).compose(text)
     except YAMLError as error:
         raise Refused(f"the text is not YAML yet ({str(error).splitlines()[0]}); fix it in "
                       "the editor first") from None
