@@ -25,9 +25,9 @@ from ..errors import DiagramError, DiagramErrors, SimulationError
 from ..files.batch import single_run
 from ..files.parts import number
 from ..present.report import write_report
+from . import nested
 from .draft import drawing, examine
 from .edits import GESTURES, Refused, arguments, free_name
-from . import nested
 from .group import group
 from .messages import diagram_message, draft_message, errors_message, result_message
 
@@ -133,7 +133,7 @@ class Session:
         self._gestures = deque()  # (seq, op, args) of the page's gestures not yet made
         self._lock = threading.Lock()  # _wanted is replaced by the loop and by gestures
         self._examined = None  # the Examined of the last text checked
-        self._drawn = None     # (text, scope, svg, geometry, scope shown) of the last drawn
+        self._drawn = None     # (text, scope, svg, geometry, scope drawn) of the last drawn
         self._checked = None   # the last text checked
         self._scope = ()       # the subsystem the page has open, as of the last drawing
         self._good = None      # (text, spec, diagram) of the last valid text

@@ -305,10 +305,9 @@
     ui.description.textContent = message.description || "";
     ui.description.hidden = !message.description;
 
-    if (message.svg !== drawnSvg || !ui.diagram.querySelector("svg")) {  // not drawn at its gesture
-      drawDiagram(message.svg || "");
-      if (hooks.drawn) hooks.drawn(ui.diagram.querySelector("svg"), message);
-    }
+    const fresh = message.svg !== drawnSvg || !ui.diagram.querySelector("svg");  // not drawn at its gesture
+    if (fresh) drawDiagram(message.svg || "");
+    if (hooks.drawn) hooks.drawn(fresh ? ui.diagram.querySelector("svg") : null, message);
     const dropped = buildParams(Array.isArray(message.parameters) ? message.parameters : []);
     lastDiagramSeq = message.seq;
     showSettings(message.settings || {}, message.solvers);
