@@ -121,3 +121,45 @@ def test_a_page_on_a_file_of_the_folder_only(tmp_path, file, reason):
     finally:
         server.stop()
     assert (closed.value.rcvd.code, closed.value.rcvd.reason) == (1008, reason)
+
+
+NESTED = """\
+blocks:
+  src: {type: Constant, value: 1}
+  a:
+    type: Subsystem
+    diagram:
+      blocks:
+        u: {type: Inport}
+        b:
+          type: Subsystem
+          diagram:
+            blocks:
+              v: {type: Inport}
+              g: {type: Gain, gain: 2}   # the gain inside
+
+              y: {type: Outport}
+            wires:
+              - v -> g
+              - g -> y
+        y: {type: Outport}
+      wires:
+        - u -> b.v
+        - b.y -> y
+  s: {type: Scope, n: 1}
+wires:
+  - src -> a.u
+  - a.y -> s.in1
+"""
+
+
+def test_a_gesture_two_subsystems_down_changes_its_line_alone():
+    from blocksim.serve import edits, nested
+    moved = nested.inside(NESTED, ("a", "b"), lambda t: edits.move_block(t, "g", 1, 0))
+    assert [(a, b) for a, b in zip(NESTED.splitlines(), moved.splitlines()) if a != b] == [(
+        "              g: {type: Gain, gain: 2}   # the gain inside",
+        "              g: {type: Gain, gain: 2, layout: {column: 1, row: 0}}   # the gain inside")]
+    added = nested.inside(NESTED, ("a", "b"), lambda t: edits.add_wire(t, "v", "g2.in"))
+    assert added == NESTED.replace("              - g -> y\n",
+                                   "              - g -> y\n              - v -> g2.in\n")
+    assert nested.inner_text(NESTED, ("a", "b")).startswith("blocks:\n  v: {type: Inport}\n")

@@ -1,14 +1,13 @@
-"""A Picture written as SVG straight from its matplotlib artists, without matplotlib drawing
-the figure: the editor's canvas, redrawn after every gesture.
+"""A Picture written as SVG straight from its marks (blocksim.present.marks), without
+matplotlib building and drawing a figure: the editor's canvas, redrawn after every gesture.
 
-`blocksim draw` lays out and builds the figure in milliseconds; what takes the time is
-matplotlib typesetting every text (mathtext) as it saves the SVG. Here each text is typeset
-once a process, by matplotlib itself in a figure of the texts not seen yet, and kept as its
-SVG snippet (glyph outlines, `<use>` of shared glyph paths) with its box; a redrawn diagram
-reuses the snippets of its labels, so a gesture only typesets the labels it brings. Boxes,
-circles, glyph lines and arrows are written from the artists' own geometry and style, in
-matplotlib's drawing order (by zorder, then as added), with the same ids, classes, `data-`
-attributes and titles as `blocksim draw`'s SVG.
+What takes matplotlib the time is typesetting every text (mathtext) as it saves the SVG.
+Here each text is typeset once a process, by matplotlib itself in a figure of the texts not
+seen yet, and kept as its SVG snippet (`<use>` of shared glyph paths) with its box; a
+redrawn diagram reuses the snippets of its labels, so a gesture only typesets the texts it
+brings. Boxes, circles, glyph lines and arrows are written from the marks' geometry and
+style as matplotlib writes them, in its drawing order (by zorder, then as added), with the
+same ids, classes, `data-` attributes and titles as `blocksim draw`'s SVG.
 """
 
 from __future__ import annotations

@@ -26,8 +26,8 @@ from ..files.spec import SUBSYSTEM
 from ..framework.block import Block, Port
 from ..framework.graph import block_order, signal_shapes
 from ..library import CATALOGUE
-from ..present.catalogue import _names, _ports
 from ..present import vector
+from ..present.catalogue import _names, _ports
 from ..present.draw import Picture, _style
 from . import nested
 from .edits import Refused
