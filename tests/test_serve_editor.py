@@ -4,8 +4,8 @@ in from the palette, wired port to port, its parameters typed in the panel, and 
 file validates and runs to the lecture file's traces exactly. A second driver into error.in1
 is refused with validate's message; three gestures undone give the file back byte for byte.
 
-BLOCKSIM_SCREENSHOTS=FOLDER also writes the empty canvas, the drawn scheme and a refused
-gesture there as PNGs (docs/topics/editor-*.png are made so)."""
+BLOCKSIM_SCREENSHOTS=FOLDER also writes the empty canvas, the drawn scheme, a refused gesture
+and the grouped subsystem open there as PNGs (docs/topics/editor-*.png are made so)."""
 
 import base64
 import json
@@ -291,6 +291,7 @@ def test_the_subsystem_opened_on_the_canvas_is_edited_inside_and_runs_as_the_fla
                 "!!document.querySelector('#diagram g.block[data-block=\"fk\"]')")
     assert chrome.evaluate("document.querySelector('#breadcrumb').textContent") == "top / plant"
     assert chrome.evaluate("document.querySelectorAll('#diagram g.block[data-block=\"jinv\"]').length") == 0
+    shoot(chrome, "subsystem")
     outer = text(chrome)
     select(chrome, "fk")
     before = edited(chrome)

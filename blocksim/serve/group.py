@@ -7,13 +7,15 @@ between two of them moves with them; a wire from outside into one of them become
 the output), and the outer wire then runs to or from the subsystem's port. The inner diagram
 gets the file's robots: and parameters: sections where its blocks name one of theirs, each
 parameter passed in with `set:`, so the file's value (and a slider on it) still reaches inside.
+The blocks' `layout:` hints are taken out: the cells of the outer grid mean nothing inside.
 """
 
 from __future__ import annotations
 
 import re
 
-from .edits import NAME, Document, Refused, _check_name, _ends, _splice
+from . import nested
+from .edits import NAME, Document, Refused, _check_name, _ends, _splice, clear_layout
 
 DEEPER = 4  # the inner diagram's blocks stand this much further right: `diagram:`, `blocks:`
 
@@ -105,7 +107,7 @@ def group(text: str, blocks: list, name: str, diagram=None) -> str:
     grouped = _splice(text, changes)
     for wire in outer:
         grouped = Document(grouped).append("wires", f"- {wire}")
-    return grouped
+    return nested.inside(grouped, (name,), clear_layout)  # the outer grid's cells mean nothing inside
 
 
 def _named(document: Document, section: str, text: str, lines) -> list[str]:
