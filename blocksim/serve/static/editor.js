@@ -230,7 +230,7 @@
     } catch (error) { return []; }
   })();
 
-  function open(scope) {
+  function openScope(scope) {
     bs().send({type: "open", scope});
   }
 
@@ -255,8 +255,8 @@
     const crumbs = [];  // [name, what a click does, or null for where the canvas is]
     TRAIL.forEach((step, i) => crumbs.push([i ? TRAIL[i - 1].name : "top",
                                             () => { location.href = pageOf(step.file, TRAIL.slice(0, i)); }]));
-    crumbs.push([TRAIL.length ? TRAIL[TRAIL.length - 1].name : "top", () => open([])]);
-    scope.forEach((name, i) => crumbs.push([name, () => open(scope.slice(0, i + 1))]));
+    crumbs.push([TRAIL.length ? TRAIL[TRAIL.length - 1].name : "top", () => openScope([])]);
+    scope.forEach((name, i) => crumbs.push([name, () => openScope(scope.slice(0, i + 1))]));
     crumbs[crumbs.length - 1][1] = null;
     ui.breadcrumb.hidden = crumbs.length < 2;
     ui.breadcrumb.replaceChildren(...crumbs.flatMap(([name, go], i) => {
@@ -274,7 +274,7 @@
     event.preventDefault();
     const params = ((bs().diagram.blocks || {})[name] || {}).params || {};
     if (params.diagram === undefined && typeof params.file === "string") openFile(name, params.file);
-    else open([...ed.scope, name]);
+    else openScope([...ed.scope, name]);
   });
 
   // ---------------------------------------------------------------- pointer gestures
