@@ -146,7 +146,8 @@ class Document:
 
 
 def prepare(text: str) -> None:
-    """Compose the text now (the server does so when idle) so the next gesture need not."""
+    """Compose the text now, so that the next gesture on it need not (a diagram message does
+    it, reading each block's parameters; benchmarks/serve_latency.py, before it times one)."""
     try:
         _compose(text)
     except Refused:
