@@ -13,6 +13,7 @@ import html
 import json
 import secrets
 from importlib.resources import files
+from pathlib import Path
 from urllib.parse import parse_qs
 
 from starlette.applications import Starlette
@@ -21,6 +22,7 @@ from starlette.routing import Route, WebSocketRoute
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from .folder import Folder, OutsideFolder
+from .nested import checked
 from .session import OPS, SETTINGS, Session, Worker
 
 STATIC = {"explorer.js": "text/javascript", "explorer.css": "text/css",
@@ -147,7 +149,18 @@ class Explorer:
             "Content-Disposition": f'attachment; filename="{name}"'})
 
     async def socket(self, websocket: WebSocket):
+        """A page's session on the served diagram, or on the file of a subsystem of it in the
+        same folder (`file=` in the URL: the canvas opened on a file subsystem)."""
         await websocket.accept()
+        folder, path = self.folder, self.path
+        if websocket.query_params.get("file"):  # closed with the reason, which the page shows
+            relative = websocket.query_params["file"]
+            try:
+                folder = self.folder.opened(relative)
+            except (OutsideFolder, FileNotFoundError) as error:
+                await websocket.close(code=1008, reason=str(error)[:120])
+                return
+            path = str(Path(self.path).parent / folder.diagram.relative_to(folder.root))
         loop, outbox = asyncio.get_running_loop(), asyncio.Queue()
         latest = {"result": -1}
 
@@ -164,7 +177,7 @@ class Explorer:
                     await websocket.send_text(text)
 
         client = secrets.token_hex(6)
-        session = Session(self.folder, self.path, client, self.worker, send, self.max_seconds)
+        session = Session(folder, path, client, self.worker, send, self.max_seconds)
         self.sessions[client] = session
         sender = asyncio.create_task(pump())
         session.want()
@@ -201,6 +214,11 @@ def _fields(message: dict):
         return {"seq": seq, "text": message["text"]}
     if kind == "save":
         return {"seq": seq, "save": seq}
+    if kind == "open":
+        try:
+            return {"seq": seq, "scope": checked(message.get("scope"))}
+        except ValueError as error:
+            return str(error)
     if kind == "gesture":
         op, args = message.get("op"), message.get("args", {})
         if op not in OPS or not isinstance(args, dict) or len(args) > 10 or "diagram" in args or any(
@@ -223,4 +241,4 @@ def _fields(message: dict):
             return f"settings are {', '.join(SETTINGS)}"
         return {"seq": seq, "values": {k: str(v) for k, v in values.items()},
                 "settings": {k: str(v) for k, v in settings.items()}}
-    return f"unknown message type {kind!r}: set, edit, gesture or save"
+    return f"unknown message type {kind!r}: set, edit, gesture, open or save"

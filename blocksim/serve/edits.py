@@ -11,6 +11,7 @@ re-indent the wires and undo the alignment of the block names.
 
 from __future__ import annotations
 
+import functools
 import inspect
 import re
 
@@ -27,9 +28,14 @@ class Refused(ValueError):
     """A gesture that cannot be made on this text (an unknown block, a name taken)."""
 
 
+@functools.lru_cache(maxsize=8)
 def _compose(text: str):
+    """The text's node tree (read only, each node with its span), composed once a text (the
+    next gesture edits the text the last one made, see `prepare`) by ruamel.yaml's C parser
+    (ruamel.yaml.clib: 20 ms for a 200-block file, its Python one 180 ms); the spans are all
+    a gesture needs, the text is never dumped."""
     try:
-        return YAML().compose(text)
+        return YAML(typ="safe", pure=False).compose(text)
     except YAMLError as error:
         raise Refused(f"the text is not YAML yet ({str(error).splitlines()[0]}); fix it in "
                       "the editor first") from None
@@ -137,6 +143,15 @@ class Document:
         at = _line_end(self.text, _end(value) - 1)
         head = self.text[:at] if self.text[:at].endswith("\n") else self.text[:at] + "\n"
         return head + f"{indent}{entry}\n" + self.text[at:]
+
+
+def prepare(text: str) -> None:
+    """Compose the text now, so that the next gesture on it need not (a diagram message does
+    it, reading each block's parameters; benchmarks/serve_latency.py, before it times one)."""
+    try:
+        _compose(text)
+    except Refused:
+        pass
 
 
 def param_texts(text: str) -> dict:

@@ -19,14 +19,14 @@
   const $ = (id) => document.getElementById(id);
   const ed = window.blocksimEditor = {
     palette: [], types: new Map(), geometry: null, selected: null, selectedWire: null,
-    chosen: new Set(),
+    chosen: new Set(), scope: [],
     undo: [], redo: [], pending: new Map(), timings: [], refusals: [], hooks: null,
   };
   const ui = {
     list: $("palette-list"), search: $("palette-search"), refusal: $("refusal"),
     diagram: $("diagram"), undo: $("undo"), redo: $("redo"), arrange: $("arrange"),
     group: $("group"), groupName: $("group-name"),
-    editor: $("editor"),
+    editor: $("editor"), breadcrumb: $("breadcrumb"),
   };
   const bs = () => window.blocksim;
   const make = (tag, attrs, ...children) => {
@@ -213,6 +213,69 @@
       }
     }
   }
+
+  // ---------------------------------------------------------------- inside a subsystem
+  // A subsystem written inline opens on this page: the scope is the path of subsystems open,
+  // from the top; the server draws the one it names and makes every gesture in its lines. A
+  // file subsystem opens on a page of its own (?file=), which edits and saves that file; the
+  // trail (?trail=) is the pages above it, each {file, name}: that page's file and the block
+  // that is the next page's file.
+  const query = new URLSearchParams(location.search);
+  const FILE = query.get("file") || "";
+  const TRAIL = (() => {
+    try {
+      const trail = JSON.parse(query.get("trail") || "[]");
+      return Array.isArray(trail) && trail.every((t) => t && typeof t.file === "string" &&
+        typeof t.name === "string") ? trail : [];
+    } catch (error) { return []; }
+  })();
+
+  function openScope(scope) {
+    bs().send({type: "open", scope});
+  }
+
+  function pageOf(file, trail) {
+    return `?token=${encodeURIComponent(TOKEN)}${file ? `&file=${encodeURIComponent(file)}` : ""}` +
+      (trail.length ? `&trail=${encodeURIComponent(JSON.stringify(trail))}` : "");
+  }
+
+  function openFile(name, written) {
+    const file = written.trim().replace(/^(["'])(.*)\1$/, "$2");
+    const folder = FILE.includes("/") ? FILE.slice(0, FILE.lastIndexOf("/") + 1) : "";
+    location.href = pageOf(folder + file, [...TRAIL, {file: FILE, name}]);
+  }
+
+  function showScope(scope) {
+    const changed = scope.join("/") !== ed.scope.join("/");
+    ed.scope = scope;
+    if (changed) {
+      ed.chosen.clear();
+      ed.selectedWire = null;
+    }
+    const crumbs = [];  // [name, what a click does, or null for where the canvas is]
+    TRAIL.forEach((step, i) => crumbs.push([i ? TRAIL[i - 1].name : "top",
+                                            () => { location.href = pageOf(step.file, TRAIL.slice(0, i)); }]));
+    crumbs.push([TRAIL.length ? TRAIL[TRAIL.length - 1].name : "top", () => openScope([])]);
+    scope.forEach((name, i) => crumbs.push([name, () => openScope(scope.slice(0, i + 1))]));
+    crumbs[crumbs.length - 1][1] = null;
+    ui.breadcrumb.hidden = crumbs.length < 2;
+    ui.breadcrumb.replaceChildren(...crumbs.flatMap(([name, go], i) => {
+      const crumb = go ? make("button", {type: "button", class: "crumb linklike", text: name})
+        : make("span", {class: "crumb here", text: name, "aria-current": "location"});
+      if (go) crumb.addEventListener("click", go);
+      return i ? [make("span", {class: "crumb-sep", text: " / "}), crumb] : [crumb];
+    }));
+  }
+
+  ui.diagram.addEventListener("dblclick", (event) => {
+    const name = blockOf(event.target);
+    const node = name && canvas().querySelector(`g.block[data-block="${CSS.escape(name)}"]`);
+    if (!node || node.dataset.type !== "Subsystem") return;
+    event.preventDefault();
+    const params = ((bs().diagram.blocks || {})[name] || {}).params || {};
+    if (params.diagram === undefined && typeof params.file === "string") openFile(name, params.file);
+    else openScope([...ed.scope, name]);
+  });
 
   // ---------------------------------------------------------------- pointer gestures
   let drag = null;  // {kind: "new" | "move" | "wire", ...}
@@ -409,7 +472,8 @@
     const entry = ed.types.get(info.type) || {params: []};
     const focused = document.activeElement;
     const keep = focused && focused.classList && focused.classList.contains("param-field")
-      ? {key: focused.dataset.key, start: focused.selectionStart, value: focused.value} : null;
+      ? {key: focused.dataset.key, start: focused.selectionStart, end: focused.selectionEnd,
+         value: focused.value} : null;
     const given = info.params || {};
     const rows = [field(name, "(name)", name, "", "rename the block: its wires follow")];
     const known = new Set(["type"]);
@@ -428,7 +492,7 @@
         if (again) {
           again.value = keep.value;
           again.focus();
-          again.setSelectionRange(keep.start, keep.start);
+          again.setSelectionRange(keep.start, keep.end);  // what was selected stays so
         }
       });
     }
@@ -456,6 +520,7 @@
 
   ed.drawn = (svg, message) => {
     ed.geometry = message.geometry || {blocks: {}, columns: {}, rows: {}};
+    showScope(Array.isArray(message.scope) ? message.scope.map(String) : []);
     if (svg && !svg.classList.contains("empty-canvas")) {
       widen(svg);
       portHandles(svg, ed.geometry);
