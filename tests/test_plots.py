@@ -236,10 +236,7 @@ def test_the_forked_drawing_draws_what_one_process_draws(tmp_path, monkeypatch):
     result.plot(out=tmp_path / "forked")
     monkeypatch.setattr(plotting.os, "cpu_count", lambda: 1)
     result.plot(out=tmp_path / "here")
-    names = sorted(p.name for p in (tmp_path / "here").iterdir())
-    assert names == sorted(p.name for p in (tmp_path / "forked").iterdir())
-    for name in names:
-        assert png_rms(tmp_path / "here" / name, tmp_path / "forked" / name) == 0.0, name
+    assert_same_pictures(tmp_path / "here", tmp_path / "forked")
 
 
 def test_a_failure_in_the_drawing_process_is_raised_by_wait(tmp_path, monkeypatch):
@@ -262,10 +259,15 @@ def test_the_painter_forked_before_the_run_draws_what_one_process_draws(tmp_path
     painter.draw(result, tmp_path / "early").wait()
     monkeypatch.setattr(plotting.os, "cpu_count", lambda: 1)
     result.plot(out=tmp_path / "here")
-    names = sorted(p.name for p in (tmp_path / "here").iterdir())
-    assert names == sorted(p.name for p in (tmp_path / "early").iterdir())
+    assert_same_pictures(tmp_path / "here", tmp_path / "early")
+
+
+def assert_same_pictures(one, other) -> None:
+    """The same PNG files in both folders, pixel for pixel."""
+    names = sorted(p.name for p in one.iterdir())
+    assert names == sorted(p.name for p in other.iterdir())
     for name in names:
-        assert png_rms(tmp_path / "here" / name, tmp_path / "early" / name) == 0.0, name
+        assert png_rms(one / name, other / name) == 0.0, name
 
 
 def test_a_painter_handed_nothing_ends_when_cancelled():
