@@ -55,7 +55,8 @@ def cut(grid, breaks=()):
     """The solver's steps: `grid` with the `breaks` inside it put in, and for each step
     whether it ends at a break (its last stage then sees the left limit)."""
     inside = np.asarray([b for b in breaks if grid[0] < b < grid[-1]], dtype=float)
-    steps = _unique(np.concatenate((grid, inside))) if len(inside) else np.asarray(grid, dtype=float)
+    steps = (_unique(np.concatenate((grid, inside))) if len(inside) else
+             np.asarray(grid, dtype=float))
     return steps, np.isin(steps[1:], inside)
 
 
