@@ -413,3 +413,11 @@ def test_a_reset_integrator_is_labelled_by_its_name_and_a_gain_of_minus_one_as_a
     assert ball[("position.out", "velocity.reset")] == "$\\int\\mathrm{velocity}\\,dt$"
     relay = labels("relay_oscillator.yaml")
     assert relay[("negate.out", "x.in")] == "$-\\mathrm{relay}$"
+
+
+def test_what_only_the_events_read_is_not_computed_at_every_stage():
+    # the rebound gain feeds the velocity's reset_value and the position its reset: the
+    # solver's stages need neither; the event functions and the reset read them
+    plan = blocksim.load(HYBRID / "bouncing_ball.yaml").plan
+    assert [s.name for s in plan.path] == ["velocity"]
+    assert {"rebound", "position"} <= {s.name for s in plan.guard_path}

@@ -188,7 +188,8 @@ def loop_function(plan, solver: str, grid, values: list, keep=(), held=(), break
         names[f"state{n}"] = step.state
         state = ("None" if step.state is None else "x" if step.state == whole
                  else f"x[..., state{n}]")
-        given = step.inputs if rate or step.block.feedthrough else ()  # rule 5
+        given = (tuple((p, k) for p, k in step.inputs if p not in step.block.event_inputs)
+                 if rate else step.inputs if step.block.feedthrough else ())  # rules 15, 5
         u = "{" + ", ".join(f"{port!r}: s{k}" for port, k in given) + "}"
         code.append(f"        n = {n}")
         if rate:

@@ -59,7 +59,10 @@ Rules every block follows (the simulator relies on each):
    A mode is a continuous state whose derivative is zero, changed only by its events (a
    relay's on or off), so the derivative is smooth between events. `start(t, x, u)` gives the
    state at t = 0 from the inputs there (a relay starts on when its input is past `on`). An
-   Event that is `terminal` ends the run where it happens.
+   Event that is `terminal` ends the run where it happens. `event_inputs` names the inputs
+   that only these methods read, never `derivative` nor an output (an Integrator's `reset`
+   and `reset_value`, a relay's `in`): the solver's stages do not compute what feeds them,
+   only the event functions do.
 """
 
 from __future__ import annotations
@@ -165,6 +168,7 @@ class Block:
     params: ClassVar[tuple[Param, ...]] = ()
     equation: ClassVar[str] = ""
     roles: ClassVar[frozenset[str]] = frozenset()
+    event_inputs: frozenset[str] = frozenset()  # rule 15: inputs only its events read
     symbols: ClassVar[dict[str, str]] = {}  # output -> its mathtext symbol in pictures ("\\mu")
     origin: ClassVar[str] = "blocksim"   # where the type comes from: a plugin's name, "register"
     sample_time: float | None = None     # rule 8; set by with_rate

@@ -81,7 +81,8 @@ class Plan:
         self.timed = tuple(s for s in steps if s.name in timed)
         self.computed = tuple(s for s in steps if s.block.sample_time is None)  # the rest hold
         self.hits = Hits(self.steps, self.batch, len(signals), self.failure, file, lines)
-        need = {k for s in self.stateful for _, k in s.inputs}
+        need = {k for s in self.stateful for port, k in s.inputs
+                if port not in s.block.event_inputs}  # rule 15: those the events read alone
         path = []
         for step in reversed(self.computed):
             if step.name not in timed and any(k in need for _, k in step.outputs):
@@ -120,7 +121,8 @@ class Plan:
         for step in self.computed if steps is None else steps:
             u = step.u
             for port, k in step.inputs:
-                u[port] = values[k]
+                if port not in step.block.event_inputs:  # rule 15: the rest not computed
+                    u[port] = values[k]
             try:
                 out = step.output(t, None if step.state is None else x[..., step.state], u)
             except Exception as exc:
@@ -139,7 +141,8 @@ class Plan:
         for step in self.stateful:
             u = step.u
             for port, k in step.inputs:
-                u[port] = values[k]
+                if port not in step.block.event_inputs:  # rule 15: the rest not computed
+                    u[port] = values[k]
             try:
                 parts.append(step.derivative(t, x[..., step.state], u))
             except Exception as exc:

@@ -49,6 +49,7 @@ class Integrator(Block):
                        upper is not None else None)
         self.inputs = (Port("in"), *((Port("reset"),) if reset else ()),
                        *((Port("reset_value"),) if self.external else ()))
+        self.event_inputs = frozenset(("reset", "reset_value"))
         self.outputs = (Port("out", feedthrough=False),)
 
     def initial_state(self):

@@ -43,6 +43,7 @@ class _Crossing(Block):
     params = (Param("level", "the level crossed", 0.0),
               Param("direction", "the crossings that count: rising, falling or either",
                     "either", kind="choice", choices=DIRECTIONS))
+    event_inputs = frozenset({"in"})  # rule 15: only the crossing reads it
 
     def __init__(self, level=0.0, direction="either"):
         self.level, self.direction = _scalar(level, "level"), direction
@@ -129,6 +130,7 @@ class Relay(Block):
               Param("on_value", "the output while on", 1.0),
               Param("off_value", "the output while off", 0.0))
     equation = "out = on_value after in rises to on, off_value after it falls to off"
+    event_inputs = frozenset({"in"})  # rule 15: the mode is its output
 
     def __init__(self, on=0.0, off=0.0, on_value=1.0, off_value=0.0):
         self.on, self.off = _scalar(on, "on"), _scalar(off, "off")
@@ -243,6 +245,7 @@ class Sign(Block):
     """
 
     equation = "out = sign(in)"
+    event_inputs = frozenset({"in"})  # rule 15: the mode is its output
 
     def __init__(self):
         self.inputs = (Port("in"),)
