@@ -421,3 +421,16 @@ def test_what_only_the_events_read_is_not_computed_at_every_stage():
     plan = blocksim.load(HYBRID / "bouncing_ball.yaml").plan
     assert [s.name for s in plan.path] == ["velocity"]
     assert {"rebound", "position"} <= {s.name for s in plan.guard_path}
+
+
+def test_a_reset_integrator_is_drawn_with_its_reset_ports_marked(tmp_path):
+    # the reset port by the crossing's direction (the ball's falling position), x0 by the
+    # value it is reset to; a plain integrator's one port is not marked
+    result = CliRunner().invoke(main, ["draw", str(HYBRID / "bouncing_ball.yaml"), "-o",
+                                       str(tmp_path / "ball.svg")])
+    assert result.exit_code == 0, result.output
+    svg = (tmp_path / "ball.svg").read_text()
+    assert ('id="port-velocity-reset" class="port" data-block="velocity" data-port="reset" '
+            'data-text="$\\downarrow$"') in svg
+    assert 'data-port="reset_value" data-text="$x_0$"' in svg
+    assert 'id="port-position-in"' not in svg

@@ -42,7 +42,8 @@ Rules every block follows (the simulator relies on each):
    the block has no fused form.
 13. `roles` names what the block is, for the analysis and the pictures (laws, metrics,
    notation, drawing), which ask for a role, never for a type name: see ROLES. `symbols`
-   names outputs in the lecture's notation, for the wire labels of a drawn diagram.
+   names outputs in the lecture's notation, for the wire labels of a drawn diagram;
+   `glyph()` draws the box's textbook symbol, `port_texts()` marks ports inside it.
 14. Breakpoints: `breakpoints(t_final)` lists the times in (0, t_final) at which the block's
    outputs jump or kink, known before the run (a Step's time, a Pulse's edges); a batched
    block lists every variant's. No solver step straddles one: the step that ends at a
@@ -219,6 +220,11 @@ class Block:
 
     def derivative(self, t, x, u) -> np.ndarray:
         return np.zeros_like(x)
+
+    def port_texts(self) -> dict[str, str]:
+        """Text (mathtext) the drawing writes inside the box by some of its ports (rule 13),
+        as a textbook marks a reset port; none by default."""
+        return {}
 
     def breakpoints(self, t_final: float):
         """The times in (0, t_final) at which the outputs jump or kink (rule 14)."""

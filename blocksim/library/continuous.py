@@ -123,6 +123,12 @@ class Integrator(Block):
     def label(self):
         return "$\\int$"
 
+    def port_texts(self):
+        """The reset port marked by the crossing that resets (an arrow), x0 by reset_value."""
+        arrow = {"rising": "$\\uparrow$", "falling": "$\\downarrow$", "either": "$\\updownarrow$"}
+        return ({"reset": arrow[self.reset], **({"reset_value": "$x_0$"} if self.external else {})}
+                if self.reset else {})
+
     def glyph(self):
         """A limited integrator's bounds: a bar above and below the integral sign."""
         return [[(-0.7, 0.8), (0.7, 0.8)], [(-0.7, -0.8), (0.7, -0.8)]] if self.bounds else None

@@ -251,16 +251,21 @@ class Picture:
         self.ports = self._ports(measure)
 
     def _ports(self, measure) -> list:
-        """(block, port, rect) of each port name written inside a subsystem's box, by its port."""
+        """(block, port, text, rect) of each port's text inside its box, by the port: every
+        port's name in a subsystem's box, a block's own `port_texts()` in the others'."""
         found = []
         for name, block in self.diagram.blocks.items():
-            if not isinstance(block, _Box):
+            texts = (None if isinstance(block, _Box) else block.port_texts())
+            if texts == {}:
                 continue
             for (port, _), (px, py, side) in self.layout.nodes[name].ports.items():
-                w, h = measure(port, SIZES["port"])
+                text = port if texts is None else texts.get(port)
+                if text is None:
+                    continue
+                w, h = measure(text, SIZES["port"])
                 cx, cy = {"left": (px + 0.05 + w / 2, py), "right": (px - 0.05 - w / 2, py),
                           "top": (px, py - 0.04 - h / 2), "bottom": (px, py + 0.04 + h / 2)}[side]
-                found.append((name, port, (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)))
+                found.append((name, port, text, (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)))
         return found
 
     def _groups(self) -> dict:

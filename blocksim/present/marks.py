@@ -97,9 +97,9 @@ def scene(picture) -> tuple[tuple, list[Mark], dict]:
         cx, cy = places[("name", name)]
         text(cx, cy, name, "name", f"name-{name}", "name", f"block '{name}'", NAME_INK,
              block=name, text=name)
-    for name, port, rect in picture.ports:
-        text((rect[0] + rect[2]) / 2, (rect[1] + rect[3]) / 2, port, "port",
-             f"port-{name}-{port}", "port", f"{name}.{port}", block=name, port=port, text=port)
+    for name, port, written, rect in picture.ports:
+        text((rect[0] + rect[2]) / 2, (rect[1] + rect[3]) / 2, written, "port",
+             f"port-{name}-{port}", "port", f"{name}.{port}", block=name, port=port, text=written)
     for name, sub, rects, grouped in picture.frames:
         where = sub.spec.params.get("file") or "written inline"
         for k, rect in enumerate(rects):
