@@ -3,6 +3,7 @@ YAML alias bombs, files of several MB. Each is refused with exit 2 and a message
 second, and runs nothing. (The evaluator's own defences are tested in test_expr.py; these go
 through the loader and the command line.)"""
 
+import functools
 import time
 
 import pytest
@@ -16,14 +17,28 @@ BASE = (LECTURE / "task_space_control.yaml").read_text()
 SECOND = 1.0
 
 
+@functools.cache
+def budget() -> float:
+    """A second of work where validating the lecture's file takes 10 ms: 100 such validations
+    measured here (CPU time, the fastest of five), so a slower machine gets its own second."""
+    runner, path = CliRunner(), str(LECTURE / "task_space_control.yaml")
+    runner.invoke(main, ["validate", path])  # its imports out of the measure
+    times = []
+    for _ in range(5):
+        started = time.process_time()
+        runner.invoke(main, ["validate", path])
+        times.append(time.process_time() - started)
+    return max(SECOND, 100 * min(times))
+
+
 def refused(path, *args, command="validate"):
     """The stderr of `blocksim COMMAND path ARGS` after checking it exits 2 within a second of
-    work (CPU time: other processes on the machine do not count)."""
+    work (CPU time: other processes on the machine do not count; `budget`)."""
     started = time.process_time()
     result = CliRunner().invoke(main, [command, str(path), *map(str, args)])
     elapsed = time.process_time() - started
     assert result.exit_code == 2, result.output
-    assert elapsed < SECOND, f"{elapsed:.2f} s"
+    assert elapsed < budget(), f"{elapsed:.2f} s (the budget here: {budget():.2f} s)"
     assert result.stderr.startswith("error: ") and "internal error" not in result.stderr
     return result.stderr
 
