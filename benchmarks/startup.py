@@ -8,6 +8,9 @@ a user's second run finds it: case A's cached start), the Python-float hand loop
 diagram in a process of its own (Python, numpy, the loop), `blocksim --help`, and
 `python -c pass`. The figures are medians over the rounds, so a busy machine slows every
 case alike; the load average is printed beside them. benchmarks/run.py takes these too.
+The processes write and read Python's bytecode cache as a user's do: PYTHONDONTWRITEBYTECODE
+(which this project's machines set) is left out of their environment, or every start would
+compile blocksim's modules anew (a third of a second).
 `--before FOLDER` (a checkout of other code: `git archive REV | tar -x -C FOLDER`) measures
 its blocksim too, case by case in the same rounds, so that both meet the same load.
 """
@@ -63,7 +66,8 @@ def measure(rounds: int, before: Path | None = None) -> dict:
     cpu = {key: [] for key in times}
     load = [os.getloadavg()[0]]
     with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
-        environments = {code: {**os.environ, "BLOCKSIM_CACHE": cache,
+        user = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        environments = {code: {**user, "BLOCKSIM_CACHE": cache,
                                **({"PYTHONPATH": folder} if folder else {})}
                         for code, folder in codes.items()}
         for env in environments.values():  # fills the cache of machine code: a cached start
