@@ -7,7 +7,8 @@ import pytest
 
 pytest.importorskip("ruamel.yaml", reason="blocksim[serve] is not installed")
 from blocksim.serve import edits  # noqa: E402
-from test_serve_edits import gestures, session_of, validate_message  # noqa: E402
+from test_serve_edits import (assert_refused_as_validate, gestures, session_of,  # noqa: E402
+                              validate_message)
 
 UNWIRE_GAMMA_AND_ERROR = [("delete_wire", {"wire": "error -> gamma"}),
                           ("delete_wire", {"wire": "planner.pos -> error.in1"})]
@@ -40,11 +41,8 @@ def test_a_loop_or_a_shape_mismatch_is_refused_while_other_inputs_are_unwired(
     wired = would
     for source, target in rest:
         wired = edits.add_wire(wired, source, target)
-    message = validate_message(tmp_path, path.name, wired)
-    assert what in message
-    assert sent[-1]["type"] == "refused"
-    assert [e["message"] for e in sent[-1]["errors"]] == [message]
-    assert session._wanted["text"] == text  # nothing changed
+    assert_refused_as_validate(sent, session, text, validate_message(tmp_path, path.name, wired),
+                               what)
 
 
 def test_a_draft_whose_wires_are_right_so_far_stays_a_draft(tmp_path):

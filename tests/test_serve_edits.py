@@ -165,7 +165,13 @@ def test_a_gesture_that_would_make_the_diagram_invalid_is_refused_with_validates
         worker.stop()
     op, args = refused
     would = edits.GESTURES[op](text, **args)
-    message = validate_message(tmp_path, path.name, would)
+    assert_refused_as_validate(sent, session, text, validate_message(tmp_path, path.name, would),
+                               what)
+
+
+def assert_refused_as_validate(sent, session, text, message, what) -> None:
+    """The last gesture refused with validate's `message` (which says `what`), and the text
+    as it was."""
     assert what in message
     assert sent[-1]["type"] == "refused"
     assert [e["message"] for e in sent[-1]["errors"]] == [message]
