@@ -286,7 +286,7 @@ def test_a_diagram_too_large_for_the_compiler_runs_in_numpy_with_a_warning(cache
 
 
 def test_a_compiler_failure_runs_in_numpy_with_a_warning(cache, monkeypatch):
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite")  # the native compiler: no numba needed
 
     def failing(self, settings):
         raise RecursionError("maximum recursion depth exceeded")
@@ -300,7 +300,7 @@ def test_a_compiler_failure_runs_in_numpy_with_a_warning(cache, monkeypatch):
 
 
 def test_the_command_line_chooses_and_records_the_engine(tmp_path):
-    pytest.importorskip("numba")
+    pytest.importorskip("llvmlite")  # the native compiler: no numba needed
     runner = CliRunner()
     for flags, engine_used in ((["--engine", "numpy"], "numpy"), (["--engine", "fused"], "fused"),
                                (["--fused"], "fused")):
