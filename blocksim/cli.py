@@ -211,7 +211,7 @@ def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, rep
     out = Path(out) if out else Path("runs") / Path(diagram).stem
     painter = None
     if not no_plots:
-        from .present.plotting import Painter
+        from .present.painting import Painter
         painter = Painter(model)  # forked now: it imports matplotlib while the run goes on
     try:
         result, failure = _simulate(model, t_final, dt, solver, log_every, force, engine)

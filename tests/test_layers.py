@@ -24,6 +24,7 @@ UPWARD = {  # lazy imports of an engine, an analysis or a picture: the only ones
     ("blocksim.framework.diagram", "blocksim.analysis.sensitivity"),
     ("blocksim.framework.diagram", "blocksim.present.notebook"),
     ("blocksim.simulation.result", "blocksim.present.plotting"),
+    ("blocksim.simulation.result", "blocksim.present.painting"),
     ("blocksim.simulation.result", "blocksim.present.notebook"),
 }
 FORBIDDEN_IN_FRAMEWORK = ("numba", "matplotlib", "yaml", "blocksim.robotics", "blocksim.files",

@@ -7,7 +7,7 @@ from click.testing import CliRunner
 from PIL import Image
 
 import blocksim
-from blocksim.present import plotting
+from blocksim.present import painting, plotting
 from blocksim.present.animate import animate, arms
 from blocksim.present.notation import Notation
 from blocksim.cli import main
@@ -234,7 +234,7 @@ def test_the_reused_figure_draws_what_a_new_one_draws(tmp_path):
 def test_the_forked_drawing_draws_what_one_process_draws(tmp_path, monkeypatch):
     result = short_run("task_space_control.yaml")
     result.plot(out=tmp_path / "forked")
-    monkeypatch.setattr(plotting.os, "cpu_count", lambda: 1)
+    monkeypatch.setattr(painting.os, "cpu_count", lambda: 1)
     result.plot(out=tmp_path / "here")
     assert_same_pictures(tmp_path / "here", tmp_path / "forked")
 
@@ -245,8 +245,8 @@ def test_a_failure_in_the_drawing_process_is_raised_by_wait(tmp_path, monkeypatc
     def full(canvas, *args):
         raise OSError(28, "No space left on device")
     monkeypatch.setattr(plotting, "_norm", full)
-    forked = plotting._can_fork()  # not where the process has threads (an earlier test's)
-    drawing = plotting.start(result, tmp_path)
+    forked = painting._can_fork()  # not where the process has threads (an earlier test's)
+    drawing = painting.start(result, tmp_path)
     assert (drawing.process is not None) == forked  # drawn apart: the error crosses from there
     with pytest.raises(OSError, match="No space left on device"):
         drawing.wait()
@@ -254,10 +254,10 @@ def test_a_failure_in_the_drawing_process_is_raised_by_wait(tmp_path, monkeypatc
 
 def test_the_painter_forked_before_the_run_draws_what_one_process_draws(tmp_path, monkeypatch):
     diagram = blocksim.load(LECTURE / "task_space_control.yaml")
-    painter = plotting.Painter(diagram)  # forked here, before the run, as `blocksim run` does
+    painter = painting.Painter(diagram)  # forked here, before the run, as `blocksim run` does
     result = diagram.run(t_final=1.0, dt=2e-3)
     painter.draw(result, tmp_path / "early").wait()
-    monkeypatch.setattr(plotting.os, "cpu_count", lambda: 1)
+    monkeypatch.setattr(painting.os, "cpu_count", lambda: 1)
     result.plot(out=tmp_path / "here")
     assert_same_pictures(tmp_path / "here", tmp_path / "early")
 
@@ -271,7 +271,7 @@ def assert_same_pictures(one, other) -> None:
 
 
 def test_a_painter_handed_nothing_ends_when_cancelled():
-    painter = plotting.Painter(blocksim.load(LECTURE / "task_space_control.yaml"))
+    painter = painting.Painter(blocksim.load(LECTURE / "task_space_control.yaml"))
     process = painter.process
     painter.cancel()
     assert painter.process is None and (process is None or process.exitcode is not None)

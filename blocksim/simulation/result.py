@@ -189,5 +189,8 @@ class Result:
 
     def plot(self, names=None, out=None):
         """Plot the named signals (all by default); into `out` as PNGs, else return the figure."""
+        if out is not None:
+            from ..present import painting
+            return painting.draw(self, out, names)
         from ..present import plotting
-        return plotting.plot(self, names, out)
+        return plotting.plot(self, names)
