@@ -37,6 +37,7 @@ ROBOTS = {
     "one": {"model": "planar", "links": [1.3]},
     "arm": {"model": "planar", "links": [1.0, 0.8]},
     "arm3": {"model": "planar", "links": [1.0, 0.8, 0.5]},
+    "stopped": {"model": "planar", "links": [1.0, 0.8], "qlim": [[0.3, 0.9], [0.4, 1.0]]},
     "heavy": {"model": "planar", "links": [1.0, 0.8], "masses": [1.2, 0.7]},
     "ur5": {"model": "ur5"},
     "puma": {"model": "puma560"},
@@ -54,8 +55,25 @@ EXAMPLES = {  # type: [(parameters, {input: shape}), ...]
     "Demux": [({"sizes": [1, 2]}, {"in": (3,)})],
     "Product": [({"ops": "**/"}, {"in1": (2,), "in2": (2,), "in3": (2,)}),
                 ({"matrix": True}, {"in1": (2, 3), "in2": (3,)})],
-    "Integrator": [({"x0": [0.1, 0.2]}, {"in": (2,)})],
-    "RobotKinematics": [({"robot": "arm", "q0": [0.3, 1.2]}, {"qdot": (2,)})],
+    "Integrator": [({"x0": [0.1, 0.2]}, {"in": (2,)}),
+                   ({"x0": [0.5, 0.6], "lower": 0.3, "upper": 0.9}, {"in": (2,)}),
+                   ({"x0": 0.5, "reset": "falling", "reset_value": "external"},
+                    {"in": (), "reset": (), "reset_value": ()}),
+                   ({"x0": [0.5, 0.6], "reset": "either", "reset_value": [1.5, 0.1],
+                     "lower": 0.3, "upper": 1.0}, {"in": (2,), "reset": ()})],
+    "RobotKinematics": [({"robot": "arm", "q0": [0.3, 1.2]}, {"qdot": (2,)}),
+                        ({"robot": "stopped", "q0": [0.5, 0.6], "limits": True},
+                         {"qdot": (2,)})],
+    "Clock": [({}, {})],
+    "Constant": [({"value": [1.5, -2.0]}, {})],
+    "Step": [({"time": 1.0, "before": [0.0, 1.0], "after": 2.0}, {})],
+    "DeadZone": [({"lower": 0.4, "upper": 0.9}, {"in": (3,)})],
+    "HitCrossing": [({"level": 0.5, "direction": "rising"}, {"in": ()})],
+    "Stop": [({"level": 0.5}, {"in": ()})],
+    "Relay": [({"on": 0.7, "off": 0.4, "on_value": 2.0, "off_value": -1.0}, {"in": ()})],
+    "Sign": [({}, {"in": ()})],
+    "Switch": [({"threshold": 0.6, "criterion": criterion},
+                {"in1": (2,), "control": (), "in2": (2,)}) for criterion in (">=", ">", "!=")],
     "ForwardKinematics": [({"robot": "arm"}, Q2), ({"robot": "arm", "task": "pose"}, Q2),
                           ({"robot": "ur5"}, Q6)],
     "Jacobian": [({"robot": "arm"}, Q2), ({"robot": "arm3", "task": "pose"}, Q3),
@@ -173,17 +191,24 @@ def test_the_fused_form_is_the_numpy_form(type_name):
             state, values = named("x", x) if size else (None, {})
             for _, each in given.values():
                 values.update(each)
+            events = len(bound(block.events, sig)())
+            fired = RNG.integers(-1, 2, events).astype(float)  # +1, -1 or 0 (rule 15)
+            codes, more = named("f", fired)
+            values.update(more)
             methods = [("fused", "output")] + ([("fused_update", "update")] if discrete else
                                                [("fused_derivative", "derivative")] if size else [])
+            methods += [("fused_guards", "guards")] + ([("fused_on_event", "on_event"), (
+                "fused_start", "start")] if size else []) if events else []
             for fused_name, numpy_name in methods:
                 e = Emitter(())
                 ports = {port: names for port, (names, _) in given.items()}
                 if fused_name == "fused" and not block.feedthrough:
                     ports = {}
-                result = bound(getattr(block, fused_name), sig)(e, state, ports)
+                extra = ((codes,), (fired,)) if numpy_name == "on_event" else ((), ())
+                result = bound(getattr(block, fused_name), sig)(e, state, ports, *extra[0])
                 if result is None:  # this example is not fused (the engine runs it in numpy)
                     break
-                expected = bound(getattr(block, numpy_name), sig)(t, x, u)
+                expected = bound(getattr(block, numpy_name), sig)(t, x, u, *extra[1])
                 if fused_name == "fused":
                     for port in sig.outputs:
                         assert_close(run_lines(e, values, t, result[port]), expected[port],

@@ -223,7 +223,7 @@ def test_hit_crossing_counts_and_switch_sign_dead_zone_follow_their_input():
     np.testing.assert_allclose(result["x.out"], exact, rtol=0, atol=1e-12)
 
 
-def test_the_fused_engine_runs_a_step_on_the_grid_as_numpy_and_refuses_events():
+def test_the_fused_engine_runs_a_step_on_the_grid_as_numpy_and_refuses_one_off_it():
     diagram = blocksim.load(HYBRID / "step_in_the_loop.yaml")
     fused, numpy_ = diagram.run(engine="fused"), diagram.run(engine="numpy")
     assert fused.engine == "fused"
@@ -231,14 +231,6 @@ def test_the_fused_engine_runs_a_step_on_the_grid_as_numpy_and_refuses_events():
     with pytest.raises(DiagramError, match="switches at t = 1.0005 s, off the dt grid"):
         diagram.run(engine="fused", set={"ts": 1.0005})
     assert diagram.run(set={"ts": 1.0005}, t_final=60).engine == "numpy"
-    ball = blocksim.load(HYBRID / "bouncing_ball.yaml")
-    with pytest.raises(DiagramError) as caught:
-        ball.run(engine="fused")
-    assert str(caught.value) == (f"{HYBRID / 'bouncing_ball.yaml'}:15: block 'velocity' "
-                                 "(Integrator) has events, which the fused "
-                                 "engine does not locate; run it with --engine numpy "
-                                 "(engine=\"numpy\"), which locates every event")
-    assert ball.run(t_final=8).engine == "numpy"  # (its bounces pile up at t = 8.58 s)
 
 
 @pytest.mark.parametrize("block, message", [

@@ -120,16 +120,17 @@ def choose(diagram, settings, kept, engine: str = "auto"):
 
 
 def _beyond_fused(diagram, settings) -> DiagramError | None:
-    """Why the fused engine cannot run this (it steps on the dt grid and locates no events),
-    or None: a block whose events a fixed-step solver locates (SPEC 7.2), or a breakpoint off
-    the grid (SPEC 7.1)."""
+    """Why the fused engine cannot run this (it steps on the dt grid, and locates events with
+    fixed-step solvers only), or None: a block with events under an adaptive solver, or a
+    breakpoint off the grid (SPEC 7.1)."""
     plan, grid = diagram.plan, settings.grid()
     for step in plan.event_steps:
-        if settings.solver not in FIXED_STEP or any(e.fixed_step for e in plan.events_of[step.name]):
+        if settings.solver not in FIXED_STEP:
             return DiagramError(f"block '{step.name}' ({step.block.type_name}) has events, which "
-                                "the fused engine does not locate", file=diagram.file,
-                                line=diagram._lines.get(step.name), block=step.name, hint="run it with --engine numpy (engine="
-                                "\"numpy\"), which locates every event")
+                                "the fused engine locates with a fixed-step solver only",
+                                file=diagram.file, line=diagram._lines.get(step.name),
+                                block=step.name, hint="use solver: rk4, or run it with --engine "
+                                "numpy (engine=\"numpy\"), which locates every event")
     breaks = plan.breakpoints(grid)  # sorted, as the grid is (np.setdiff1d imports numpy.ma)
     at = np.minimum(np.searchsorted(grid, breaks), len(grid) - 1)
     off = breaks[grid[at] != breaks]
@@ -221,7 +222,7 @@ def _fused(diagram, program, settings, kept, progress, engine: str = "auto") -> 
         except Exception as error:  # the compiler's own errors, or a RecursionError
             return _fall_back(f"the fused engine cannot compile this diagram ("
                               f"{type(error).__name__}: {' '.join(str(error).split())[:120]})")
-        program.run(settings, traces, progress)
+        events, stopped = program.run(settings, traces, progress)
     except KeyboardInterrupt:  # while compiling
         error = Interrupted("interrupted")
     except Interrupted as interrupted:
@@ -234,7 +235,8 @@ def _fused(diagram, program, settings, kept, progress, engine: str = "auto") -> 
     except (IndexError, ValueError) as failed:  # the compiled code's own (native.Entry)
         return _fall_back(f"the fused engine's run failed ({type(failed).__name__}: {failed})")
     else:
-        return Result(diagram, settings, traces, time.perf_counter() - started, engine="fused")
+        return Result(diagram, settings, traces, time.perf_counter() - started, engine="fused",
+                      events=events, stopped=stopped)
     error.partial = Result(diagram, settings, traces, time.perf_counter() - started, error,
                            engine="fused")
     raise error

@@ -44,6 +44,7 @@ from ..framework.block import bound
 from ..simulation.divergence import SignalWatch
 from ..solvers import TABLEAUX
 from . import lanes
+from .crossings import Events
 from .emit import Emitter
 from .modules import load, native, status, used
 from .stage import Parts, elements, too_long
@@ -84,7 +85,8 @@ class Program:
                       steps=[*plan.timed, *self.sourced])
         swept = {k for k, value in enumerate(scratch) if value is not None
                  and any(n > 1 for n in np.shape(value)[1:1 + len(plan.batch)])}
-        self.staged = self._staged(swept)
+        self.events = Events(self)
+        self.staged = self._staged_for_events() if self.events else self._staged(swept)
         self.timed = timed = {s.name for s in plan.timed} - {s.name for s in self.staged}
         fed = {s.name for s in plan.path} | {s.name for s in plan.stateful}
         produced = {k for s in plan.steps if s.name not in timed for _, k in s.outputs}
@@ -112,7 +114,7 @@ class Program:
         self.log_width = width
         steps = [*self.staged, *plan.path, *plan.stateful, *self.late, *self.hit_steps]
         need = {k for s in steps for _, k in s.inputs}
-        self.tabled_steps = [*(s for s in plan.timed if s.name in timed), *self.sourced]
+        self.tabled_steps = [*self._tabled(), *self.sourced]
         sourced = {s.name for s in self.sourced}
         self.looked_up = [k for s in self.tabled_steps for _, k in s.outputs
                           if k in need or s.name in sourced]
@@ -145,6 +147,39 @@ class Program:
                 return kept
             staged = kept
 
+    def _staged_for_events(self) -> list:
+        """With events, every block of time alone on the way computed in the stage from its
+        time t (rule 12), since a step cut at an event has stage times no table holds; a
+        DiagramError for one without a fused form."""
+        plan, staged = self.plan, set()
+        reads = {k for s in plan.path for _, k in s.inputs} | {
+            k for s in plan.stateful for port, k in s.inputs if port not in s.block.event_inputs}
+        for step in reversed(plan.timed):
+            if any(k in reads for _, k in step.outputs):
+                staged.add(step.name)
+                reads.update(k for _, k in step.inputs)
+        probe = Emitter(plan.batch)
+        for step in plan.timed:
+            if step.name in staged and bound(step.block.fused, step.sig)(probe, None, {
+                    port: [f"u{m}" for m in range(elements(plan.signals[k].shape))]
+                    for port, k in step.inputs}) is None:
+                raise self.unfused(step)
+        return [s for s in plan.timed if s.name in staged]
+
+    def _tabled(self) -> list:
+        """The blocks of time alone that numpy evaluates ahead of the loop: those not staged,
+        and the staged ones whose outputs a block at a hit or one of those reads."""
+        staged, hit_reads = {s.name for s in self.staged}, {k for s in self.hit_steps
+                                                            for _, k in s.inputs}
+        tabled = [s for s in self.plan.timed if s.name not in staged]
+        reads = hit_reads | {k for s in tabled for _, k in s.inputs}
+        for step in reversed(self.plan.timed):
+            if step.name in staged and any(k in reads for _, k in step.outputs):
+                tabled.append(step)
+                reads.update(k for _, k in step.inputs)
+        names = {s.name for s in tabled}
+        return [s for s in self.plan.timed if s.name in names]
+
     def _generate(self, cut: bool):
         """The module's source, the lines of its stage and hit, and the parameter arrays;
         `cut`: into parts (blocksim.backends.stage)."""
@@ -161,7 +196,7 @@ class Program:
                  if self.hits.rates else [[]])
         lines = sum(map(len, stage.parts + hit.parts) if cut else map(len, (body, log, held)))
         self.width = lanes.WIDTH if (self.variants >= lanes.WIDTH and lines <= WIDE[used()]
-                                     and lanes.pays(body + log)) else 1
+                                     and not self.events and lanes.pays(body + log)) else 1
         stage.wide = self.width > 1
         code = ["import math", "import numpy as np", "from numba import njit",
                 *(["from blocksim.backends.lanes import sin4, cos4  # compiled with numba's SLP "
@@ -171,7 +206,19 @@ class Program:
                                 "always" if lines <= INLINE else "never")]
         if self.hits.rates:
             code += hit.function(held)
-        return "\n".join(code + self._run()), lines, e.arrays()
+        code += self._constants()
+        if self.events:
+            code += self.events.functions(self, lambda name, arguments: Parts(
+                e, self, name, arguments, arguments))
+        return "\n".join(code + (self._run() if not self.events else [])), lines, e.arrays()
+
+    def _constants(self) -> list[str]:
+        """The tableau's c, a, and each stage's row of stage times, as run() reads them."""
+        tableau = self.tableau
+        stages = len(tableau.c)
+        table = [[a for a in row] + [0.0] * (stages - len(row)) for row in tableau.a]
+        return [f"C = np.array({list(tableau.c)!r})", f"D = np.array({table!r})",
+                f"R = np.array({[tableau.row(q) for q in range(stages)]!r})", ""]
 
     def _run(self) -> list[str]:
         """run(): steps k0 .. k1-1 of the variants given, BLOCK at a time, their samples
@@ -190,16 +237,12 @@ class Program:
         weights = " + ".join(f"s[j, {i}, m]" if b == 1 else f"{b!r} * s[j, {i}, m]"
                              for b, i in tableau.weights())
         scale = "h" if tableau.scale == 1 else f"(h / {tableau.scale!r})"
-        table = [[a for a in row] + [0.0] * (stages - len(row)) for row in tableau.a]
 
         def each(*lines, indent=12):
             return [" " * indent + line for line in (
                 "for j in range(j0, j1):", f"    for m in range({n}):", *lines)]
 
-        return [f"C = np.array({list(tableau.c)!r})",
-                f"D = np.array({table!r})",
-                f"R = np.array({[tableau.row(q) for q in range(stages)]!r})", "", "",
-                "@njit(cache=True, nogil=True, error_model=\"numpy\")",
+        return ["", "@njit(cache=True, nogil=True, error_model=\"numpy\")",
                 "def run(X, W, Z, grid, E, k0, k1, every, i0, rows, last, failed, A, B, K, P, "
                 "Q, T, U, L, O, v0):",
                 f"    y = np.empty((X.shape[0], {n}))",
@@ -289,14 +332,16 @@ class Program:
         with lanes.vectorizing(self.width > 1 and not native()):  # numba's setting
             self._call(run, grid, 0, 0, 1, 0, 0, False,
                        np.zeros((self.variants, 0, self.log_width)),
-                       self._memory(grid, settings.dt))
+                       self._memory(grid, settings), settings.event_tol)
 
-    def run(self, settings, traces, progress=None) -> None:
-        """Fill `traces`; SimulationError (the caller then runs the numpy loop) when a variant
-        fails, Interrupted with the traces so far on Ctrl-C (between compiled calls)."""
+    def run(self, settings, traces, progress=None) -> tuple[list, float | None]:
+        """Fill `traces`: the events that fired, and the time a terminal one ended the run at
+        (None); SimulationError (the caller then runs the numpy loop) when a variant fails,
+        Interrupted with the traces so far on Ctrl-C (between compiled calls)."""
         grid = settings.grid()
         run, every, last = load(self.source).run, settings.log_every, len(grid) - 1
-        memory = self._memory(grid, settings.dt)
+        memory = self._memory(grid, settings)
+        records: list = []
         samples = len(traces.times)
         log = _mapped((samples, self.variants, self.log_width))  # the traces keep views of it
         chunk = max(1, WORK // self.variants)
@@ -309,32 +354,64 @@ class Program:
                     final = k1 == last and last % every == 0
                     rows = (k1 - 1) // every + 1 + final - count
                     failed = self._call(run, grid, k0, k1, every, count, rows, final, buffer,
-                                        memory, log, pool, parts)
+                                        memory, settings.event_tol, log, pool, parts)
                     if (failed >= 0).any():
                         raise SimulationError("a fused step failed",
                                               time=float(grid[failed.max()]))
+                    if self.events:
+                        self.events.drained(memory[6:], records, bool(self.plan.batch),
+                                            settings.max_events)
                     if watch.check(log[count:count + rows], count) is not None:
                         raise SimulationError("a fused run diverged")  # numpy names it
                     count += rows
                     if progress is not None:
                         progress(k1, last)
+                    if self.events and np.isfinite(memory[-1]).all():  # every variant stopped
+                        break
         except KeyboardInterrupt:
             self._fill(traces, log, count)
             raise Interrupted("interrupted", time=float(traces.times[count - 1])
                               if count else None) from None
+        stopped = None
+        if self.events and np.isfinite(memory[-1]).all():
+            stopped = float(memory[-1].max())
+            count = self._stopped(traces, log, memory, stopped)
         self._fill(traces, log, count)
+        if self.events and self.plan.batch:
+            from .numpy import _blank_after
+            _blank_after(traces, memory[-1].reshape(self.plan.batch))
+        return records, stopped
 
-    def _memory(self, grid, dt) -> list:
-        """Each variant's own copies of the state, held outputs and discrete states, and the
-        rates' lattice: what run() carries from one call to the next."""
+    def _stopped(self, traces, log, memory, stopped: float) -> int:
+        """The samples of a run that a terminal event ended at `stopped`: a sweep's, those up
+        to it (each variant's NaN after its own); a single run's, those before it and its last
+        one there, computed by numpy from the state and held outputs it stopped with."""
+        times = traces.times
+        if self.plan.batch:
+            return int(np.searchsorted(times, stopped, side="right"))
+        from .numpy import chunk
+        count = int(np.searchsorted(times, stopped, side="left"))
+        traces.times = np.append(times[:count], stopped)
+        x, held = memory[0], memory[1]
+        values = chunk(self.plan, traces.times[count:], x, self.logged, held=held)
+        for s, value in zip(self.logged, values):
+            start = self.logs[s.slot]
+            log[count, 0, start:start + elements(s.shape)] = np.reshape(value, -1)
+        return count + 1
+
+    def _memory(self, grid, settings) -> list:
+        """Each variant's own copies of the state, held outputs and discrete states, the
+        rates' lattice, and its events' (blocksim.backends.crossings): what run() carries
+        from one call to the next."""
         plan = self.plan
         memory = self.hits.start()
         discrete = [memory.states[s.name] for s in self.hits.discrete]
         states = np.concatenate([np.zeros(plan.batch + (0,)), *discrete], axis=-1)
-        lattice = (self.hits.lattice(dt, grid) if self.hits.rates else
+        lattice = (self.hits.lattice(settings.dt, grid) if self.hits.rates else
                    (np.zeros(0, dtype=np.int64), np.ones(0, dtype=np.int64), 0))
         return [self._per_variant(plan.x0), self._per_variant(memory.held),
-                self._per_variant(states), *lattice]
+                self._per_variant(states), *lattice,
+                *(self.events.memory(self.variants, settings.max_events) if self.events else [])]
 
     def _parts(self) -> list[tuple[int, int]]:
         """The variants v0 .. v1-1 of each thread: whole BLOCKs, as many parts as there are
@@ -346,12 +423,12 @@ class Program:
         edges = [min(self.variants, BLOCK * (blocks * t // threads)) for t in range(threads + 1)]
         return list(itertools.pairwise(edges))
 
-    def _call(self, run, grid, k0, k1, every, i0, rows, final, buffer, memory, log=None,
+    def _call(self, run, grid, k0, k1, every, i0, rows, final, buffer, memory, tol, log=None,
               pool=None, parts=None):
         """One compiled call over steps k0 .. k1-1, on the threads of `pool` for the variants'
         `parts` (or here for all); each variant's failed step, or -1."""
         failed = np.full(self.variants, -1, dtype=np.int64)
-        X, W, Z, A, B, K = memory
+        (X, W, Z, A, B, K), events = memory[:6], memory[6:]
         if self._lefts[0] is not grid:
             self._lefts = (grid, self._left(grid))
         left = self._lefts[1]
@@ -362,7 +439,8 @@ class Program:
             rows_of = slice(v0, v1)
             run(X[rows_of], W[rows_of], Z[rows_of], grid, left, k0, k1, every, i0, rows, final,
                 failed[rows_of], A, B, K, self.P, self.Q[rows_of], T, U[rows_of],
-                buffer[rows_of], log, v0)
+                buffer[rows_of], log, v0, *([a[rows_of] for a in events] + [tol] if events
+                                            else []))
         if pool is None:
             call(0, self.variants)
         else:
@@ -413,6 +491,7 @@ class Program:
         from .numpy import chunk
         plan, times = self.plan, traces.times
         shape = (len(times),) + plan.batch
+        log = log[:len(times)]
         timed = iter(chunk(plan, times, None, self.tabled) if self.tabled else [])
         arrays = []
         for s in traces.signals:

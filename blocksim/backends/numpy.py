@@ -99,12 +99,13 @@ def run(diagram, settings, traces: Traces, progress=None) -> Result:
                             if holding:
                                 held[kept[0]] = memory.held
                             kept[0] += 1
-                    elif not kept[0] or traces.times[kept[0] - 1] < stop.t:
-                        traces.times = np.append(traces.times[:kept[0]], stop.t)
-                        kept[0] += 1
-                    states[kept[0] - 1] = stop.x
-                    if holding:
-                        held[kept[0] - 1] = memory.held
+                    else:  # the last sample at the stop
+                        if not kept[0] or traces.times[kept[0] - 1] < stop.t:
+                            traces.times = np.append(traces.times[:kept[0]], stop.t)
+                            kept[0] += 1
+                        states[kept[0] - 1] = stop.x
+                        if holding:
+                            held[kept[0] - 1] = memory.held
             looped = True
             record(plan, states, held, kept[0], traces, True, taken)
             if crossings is not None and plan.batch:

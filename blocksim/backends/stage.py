@@ -40,7 +40,9 @@ class Parts:
     def write(self, sections, cut: bool) -> list[list[str]]:
         """The body of each of `sections` (lists of (kind, step or signal)): "out" a step's
         outputs, "rate" its derivative into s[j, q], "log" a signal into the log, "hit" a step
-        at a hit, "update" its discrete state. Each body is the code itself, or (`cut`) the
+        at a hit, "update" its discrete state; for events (blocksim.backends.crossings),
+        "guard" a step's event functions into g[j], "act" its state after the events F[j]
+        into xn[j], "begin" its state at the start into xn[j]. Each body is the code itself, or (`cut`) the
         calls of its parts, a new part at least for every section."""
         items = [(n, kind, item) for n, section in enumerate(sections) for kind, item in section]
         reads = [self._reads(kind, item) for _, kind, item in items]
@@ -134,7 +136,8 @@ class Parts:
             self.here[k] = list(out[port])
 
     def _rate(self, step) -> None:
-        u = {port: self.read(k) for port, k in step.inputs}
+        u = {port: self.read(k) for port, k in step.inputs
+             if port not in step.block.event_inputs}  # rule 15: the events read those
         rate = bound(step.block.fused_derivative, step.sig)(self.e, self._state(step), u)
         if rate is None:
             raise self.program.unfused(step)
@@ -177,6 +180,33 @@ class Parts:
         start = self.program.discrete[step.name]
         self.e.lines.append(f"if g{self.program.hits.group[step.name]}:")
         self.e.lines += [f"    Z[j, {start + m}] = {value}" for m, value in enumerate(new)]
+
+    def _guard(self, step) -> None:
+        u = {port: self.read(k) for port, k in step.inputs}
+        g = bound(step.block.fused_guards, step.sig)(self.e, self._state(step), u)
+        if g is None:
+            raise self.program.unfused(step)
+        self.e.lines += [f"g[j, {column}] = {g[i]}"
+                         for i, column in self.program.event_columns[step.name] if column >= 0]
+
+    def _act(self, step) -> None:
+        fired = [f"F[j, {column}]" if column >= 0 else "0.0"
+                 for _, column in self.program.event_columns[step.name]]
+        self._new_state(step, step.block.fused_on_event, fired)
+
+    def _begin(self, step) -> None:
+        self._new_state(step, step.block.fused_start)
+
+    def _new_state(self, step, method, *more) -> None:
+        """A state after an event or at the start, into xn[j] (the rest of xn is x)."""
+        if step.state is None:
+            return
+        u = {port: self.read(k) for port, k in step.inputs}
+        new = bound(method, step.sig)(self.e, self._state(step), u, *more)
+        if new is None:
+            raise self.program.unfused(step)
+        self.e.lines += [f"xn[j, {step.state.start + m}] = {value}"
+                         for m, value in enumerate(new)]
 
     def _fresh(self, expression: str) -> str:
         """A new name for `expression`, never shared (it is read after a write)."""

@@ -39,7 +39,11 @@ Rules every block follows (the simulator relies on each):
    made with `e.let`, numbers read with `e.param` and checks with `e.check`. Only names,
    `math.` functions and numbers the block's own code writes go into an expression; a block
    of time alone (no inputs, no state) may read the time as the name `t`. None (the default):
-   the block has no fused form.
+   the block has no fused form. A block with events (rule 15) gives them too:
+   `fused_guards(e, x, u)` its event functions, `fused_on_event(e, x, u, fired)` the state
+   after them (`fired`: one name per declared event, its +1, -1 or 0) and `fused_start(e, x,
+   u)`; the numpy forms work on whole batches with broadcasting, these on one variant's
+   scalars, so each is written twice, in a line or two.
 13. `roles` names what the block is, for the analysis and the pictures (laws, metrics,
    notation, drawing), which ask for a role, never for a type name: see ROLES. `symbols`
    names outputs in the lecture's notation, for the wire labels of a drawn diagram;
@@ -257,6 +261,18 @@ class Block:
     def fused_update(self, e, x, u) -> list[str] | None:
         """The next discrete state as scalar expressions (rule 12), or None."""
         return None
+
+    def fused_guards(self, e, x, u) -> list[str] | None:
+        """The event functions as scalar expressions (rules 12, 15), or None."""
+        return None
+
+    def fused_on_event(self, e, x, u, fired) -> list[str] | None:
+        """The state after the events `fired` as scalar expressions (rules 12, 15)."""
+        return x
+
+    def fused_start(self, e, x, u) -> list[str] | None:
+        """The state at t = 0 as scalar expressions (rules 12, 15)."""
+        return x
 
     def label(self) -> str:
         """What the block computes, in a few characters of matplotlib mathtext, for pictures

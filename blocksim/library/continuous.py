@@ -90,7 +90,11 @@ class Integrator(Block):
         parts = [np.asarray(u["reset"])[..., None]] if self.reset else []
         if self.bounds:
             parts.append(self.bounds.guards(x, self._flat(u["in"])))
-        return np.concatenate(np.broadcast_arrays(*parts), axis=-1) if len(parts) > 1 else parts[0]
+        if len(parts) == 1:
+            return parts[0]
+        batch = np.broadcast_shapes(*(np.shape(part)[:-1] for part in parts))  # not the last
+        return np.concatenate([np.broadcast_to(p, batch + np.shape(p)[-1:]) for p in parts],
+                              axis=-1)
 
     def on_event(self, t, x, u, fired):
         if self.reset:
@@ -105,10 +109,28 @@ class Integrator(Block):
         return self.bounds.start(x, self._flat(u["in"])) if self.bounds else x
 
     def fused(self, e, x, u):
-        return {"out": x}
+        return {"out": x[:self.bounds.size] if self.bounds else x}
 
     def fused_derivative(self, e, x, u):
-        return None if self.bounds else u["in"]
+        return self.bounds.fused_derivative(x, u["in"], e) if self.bounds else u["in"]
+
+    def fused_guards(self, e, x, u):
+        return ([u["reset"][0]] if self.reset else []) + (
+            self.bounds.fused_guards(x, u["in"], e) if self.bounds else [])
+
+    def fused_on_event(self, e, x, u, fired):
+        if self.reset:
+            value = u["reset_value"] if self.external else e.param(self.reset_value, self.shape)
+            if self.bounds:  # the reset state rests on no bound
+                lower, upper = self.bounds.fused_limits(e)
+                value = [e.let(f"min(max({v}, {lo}), {hi})")
+                         for v, lo, hi in zip(value, lower, upper)] + ["0.0"] * len(value)
+            x = [e.let(f"({v} if {fired[0]} != 0.0 else {old})") for v, old in zip(value, x)]
+            fired = fired[1:]
+        return self.bounds.fused_on_event(x, fired, e) if self.bounds else x
+
+    def fused_start(self, e, x, u):
+        return self.bounds.fused_start(x, u["in"], e) if self.bounds else x
 
     def batched(self, variants, batch):
         """The initial values (and bounds, and reset values) stacked over the batch axes."""
@@ -198,6 +220,41 @@ class Bounds:
                         np.where((x <= self.lower) & (rate < 0), -1.0, 0.0))
         return np.concatenate(np.broadcast_arrays(x, mode), axis=-1)
 
+    def fused_limits(self, e) -> tuple[list[str], list[str]]:
+        return e.param(self.lower, (self.size,)), e.param(self.upper, (self.size,))
+
+    def fused_derivative(self, state, rate, e) -> list[str]:
+        """`derivative` on one variant's scalars (rule 12)."""
+        mode = state[self.size:]
+        return [e.let(f"(0.0 if (({m} > 0.0 and {r} > 0.0) or ({m} < 0.0 and {r} < 0.0)) "
+                      f"else {r})") for m, r in zip(mode, rate)] + ["0.0"] * self.size
+
+    def fused_guards(self, state, rate, e) -> list[str]:
+        x, mode = state[:self.size], state[self.size:]
+        lower, upper = self.fused_limits(e)
+        return ([e.let(f"{v} - {hi}") for v, hi in zip(x, upper)]
+                + [e.let(f"{v} - {lo}") for v, lo in zip(x, lower)]
+                + [e.let(f"({r} if {m} > 0.0 else 1.0)") for m, r in zip(mode, rate)]
+                + [e.let(f"(-{r} if {m} < 0.0 else 1.0)") for m, r in zip(mode, rate)])
+
+    def fused_on_event(self, state, fired, e) -> list[str]:
+        n, (lower, upper) = self.size, self.fused_limits(e)
+        x, mode, new, modes = state[:n], state[n:], [], []
+        for i in range(n):
+            up, low = f"{fired[i]} != 0.0", f"{fired[n + i]} != 0.0"
+            leaves = f"({fired[2 * n + i]} != 0.0 or {fired[3 * n + i]} != 0.0)"
+            moved = f"({upper[i]} if {up} else ({lower[i]} if {low} else {x[i]}))"
+            new.append(e.let(f"min(max({moved}, {lower[i]}), {upper[i]})"))
+            modes.append(e.let(f"(1.0 if {up} else (-1.0 if {low} else (0.0 if {leaves} "
+                               f"else {mode[i]})))"))
+        return new + modes
+
+    def fused_start(self, state, rate, e) -> list[str]:
+        x, (lower, upper) = state[:self.size], self.fused_limits(e)
+        return list(x) + [e.let(f"(1.0 if ({v} >= {hi} and {r} > 0.0) else (-1.0 if ({v} <= "
+                                f"{lo} and {r} < 0.0) else 0.0))")
+                          for v, lo, hi, r in zip(x, lower, upper, rate)]
+
     def batched(self, variants: list["Bounds"], batch) -> "Bounds":
         block = copy.copy(self)
         for name in ("lower", "upper"):
@@ -272,10 +329,19 @@ class RobotKinematics(Block):
         return self.bounds.on_event(x, fired)
 
     def fused(self, e, x, u):
-        return {"q": x}
+        return {"q": x[:self.bounds.size] if self.bounds else x}
 
     def fused_derivative(self, e, x, u):
-        return None if self.bounds else u["qdot"]
+        return self.bounds.fused_derivative(x, u["qdot"], e) if self.bounds else u["qdot"]
+
+    def fused_guards(self, e, x, u):
+        return self.bounds.fused_guards(x, u["qdot"], e)
+
+    def fused_on_event(self, e, x, u, fired):
+        return self.bounds.fused_on_event(x, fired, e)
+
+    def fused_start(self, e, x, u):
+        return self.bounds.fused_start(x, u["qdot"], e)
 
     def batched(self, variants, batch):
         """The initial joint positions stacked over the batch axes, on the one model of the

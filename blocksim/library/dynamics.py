@@ -101,7 +101,7 @@ class RobotDynamics(Block):
 
     def fused(self, e, x, u):
         n = self.robot.n
-        return {"q": x[:n], "qdot": x[n:]}
+        return {"q": x[:n], "qdot": x[n:2 * n]}
 
     def fused_derivative(self, e, x, u):
         if self.stops:

@@ -3,7 +3,8 @@
 HitCrossing counts crossings and Stop ends the run at one. Relay, Switch and Sign jump: each
 holds its mode (on or off, in1 or in2, the sign) as its state, changed only by its events
 and so fixed through a step, which ends where the mode changes (block rule 15). DeadZone
-only kinks: its crossings end a step, its output is computed as it is.
+only kinks: its crossings end a step, its output is computed as it is. Each gives its fused
+forms too (rule 12), the same math on one variant's scalars.
 """
 
 from __future__ import annotations
@@ -29,6 +30,10 @@ def _scalar_input(inputs, port: str, block: str) -> None:
                          hint="pick one component with a Demux or a Function (expr: \"q[0]\")")
 
 
+def _if(condition: str, then: str, otherwise: str) -> str:
+    return f"({then} if {condition} else {otherwise})"
+
+
 def _stacked(block, variants, batch, names):
     """A copy of `block` with the scalar parameters `names` stacked over the batch axes."""
     combined = copy.copy(block)
@@ -51,6 +56,12 @@ class _Crossing(Block):
 
     def guards(self, t, x, u):
         return (u["in"] - self.level)[..., None]
+
+    def fused_guards(self, e, x, u):
+        return [e.let(f"{u['in'][0]} - {e.param(self.level, ())[0]}")]
+
+    def fused_derivative(self, e, x, u):
+        return ["0.0"] * len(x)
 
     def batched(self, variants, batch):
         """The levels stacked over the batch axes."""
@@ -86,6 +97,12 @@ class HitCrossing(_Crossing):
     def on_event(self, t, x, u, fired):
         return x + (fired != 0)
 
+    def fused(self, e, x, u):
+        return {"count": x}
+
+    def fused_on_event(self, e, x, u, fired):
+        return [e.let(f"{x[0]} + {_if(f'{fired[0]} != 0.0', '1.0', '0.0')}")]
+
     def label(self):
         return "hit\ncrossing"
 
@@ -111,6 +128,9 @@ class Stop(_Crossing):
         return {}
 
     def output(self, t, x, u):
+        return {}
+
+    def fused(self, e, x, u):
         return {}
 
     def label(self):
@@ -165,6 +185,24 @@ class Relay(Block):
 
     def start(self, t, x, u):
         return np.broadcast_to(np.where(u["in"] >= self.on, 1.0, 0.0)[..., None], np.shape(x))
+
+    def fused(self, e, x, u):
+        on, off = e.param(self.on_value, ()), e.param(self.off_value, ())
+        return {"out": [e.let(_if(f"{x[0]} > 0.5", on[0], off[0]))]}
+
+    def fused_derivative(self, e, x, u):
+        return ["0.0"]
+
+    def fused_guards(self, e, x, u):
+        value = u["in"][0]
+        return [e.let(f"{value} - {e.param(level, ())[0]}") for level in (self.on, self.off)]
+
+    def fused_on_event(self, e, x, u, fired):
+        return [e.let(_if(f"{fired[0]} != 0.0", "1.0",
+                          _if(f"{fired[1]} != 0.0", "0.0", x[0])))]
+
+    def fused_start(self, e, x, u):
+        return [e.let(_if(f"{u['in'][0]} >= {e.param(self.on, ())[0]}", "1.0", "0.0"))]
 
     def batched(self, variants, batch):
         """The switch points and values stacked over the batch axes."""
@@ -227,6 +265,23 @@ class Switch(Block):
         met = self.TESTS[self.criterion](u["control"], self.threshold)
         return np.broadcast_to(np.asarray(met, dtype=float)[..., None], np.shape(x))
 
+    def fused(self, e, x, u):
+        return {"out": [e.let(_if(f"{x[0]} > 0.5", a, b)) for a, b in zip(u["in1"], u["in2"])]}
+
+    def fused_derivative(self, e, x, u):
+        return ["0.0"]
+
+    def fused_guards(self, e, x, u):
+        return [e.let(f"{u['control'][0]} - {e.param(self.threshold, ())[0]}")]
+
+    def fused_on_event(self, e, x, u, fired):
+        met = "1.0" if self.criterion == "!=" else _if(f"{fired[0]} > 0.0", "1.0", "0.0")
+        return [e.let(_if(f"{fired[0]} != 0.0", met, x[0]))]
+
+    def fused_start(self, e, x, u):
+        test = f"{u['control'][0]} {self.criterion} {e.param(self.threshold, ())[0]}"
+        return [e.let(_if(test, "1.0", "0.0"))]
+
     def batched(self, variants, batch):
         """The thresholds stacked over the batch axes."""
         return _stacked(self, variants, batch, ("threshold",))
@@ -272,6 +327,22 @@ class Sign(Block):
 
     def start(self, t, x, u):
         return np.broadcast_to(np.sign(u["in"])[..., None], np.shape(x))
+
+    def fused(self, e, x, u):
+        return {"out": x}
+
+    def fused_derivative(self, e, x, u):
+        return ["0.0"]
+
+    def fused_guards(self, e, x, u):
+        return list(u["in"])
+
+    def fused_on_event(self, e, x, u, fired):
+        return [e.let(_if(f"{fired[0]} != 0.0", fired[0], x[0]))]
+
+    def fused_start(self, e, x, u):
+        value = u["in"][0]
+        return [e.let(_if(f"{value} > 0.0", "1.0", _if(f"{value} < 0.0", "-1.0", "0.0")))]
 
     def label(self):
         return ""
@@ -324,6 +395,16 @@ class DeadZone(Block):
         value = u["in"]
         return {"out": np.where(value > upper, value - upper,
                                 np.where(value < lower, value - lower, 0.0))}
+
+    def fused(self, e, x, u):
+        (lower,), (upper,) = e.param(self.lower, ()), e.param(self.upper, ())
+        return {"out": [e.let(_if(f"{v} > {upper}", f"{v} - {upper}",
+                                  _if(f"{v} < {lower}", f"{v} - {lower}", "0.0")))
+                        for v in u["in"]]}
+
+    def fused_guards(self, e, x, u):
+        return [e.let(f"{v} - {e.param(c, ())[0]}") for c in (self.lower, self.upper)
+                for v in u["in"]]
 
     def batched(self, variants, batch):
         """The zone's ends stacked over the batch axes."""

@@ -109,6 +109,9 @@ class Constant(Block):
         spread = np.shape(t) + (1,) * len(self.shape)
         return {"out": np.broadcast_to(self.value, np.broadcast_shapes(spread, self.value.shape))}
 
+    def fused(self, e, x, u):
+        return {"out": e.param(self.value, self.shape)}
+
     def batched(self, variants, batch):
         """The values stacked over the batch axes."""
         block = copy.copy(self)
@@ -156,6 +159,13 @@ class Step(Block):
         switched = np.asarray(t)[self._index] >= self.time
         return {"out": np.where(switched, self.after, self.before)}
 
+    def fused(self, e, x, u):
+        shape = self.before.shape[np.ndim(self.before) - self._index.count(None):]
+        time = np.reshape(self.time, np.shape(self.time)[:np.ndim(self.time) - len(shape)])
+        switched = f"t >= {e.param(time, ())[0]}"
+        return {"out": [e.let(f"({a} if {switched} else {b})") for a, b in
+                        zip(e.param(self.after, shape), e.param(self.before, shape))]}
+
     def batched(self, variants, batch):
         """before and after stacked over the batch axes, and time, spread over the output's."""
         block = copy.copy(self)
@@ -186,6 +196,9 @@ class Clock(Block):
 
     def output(self, t, x, u):
         return {"out": np.asarray(t, dtype=float)}
+
+    def fused(self, e, x, u):
+        return {"out": [e.let("t")]}
 
     def label(self):
         return "t"

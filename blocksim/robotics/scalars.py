@@ -137,12 +137,11 @@ def cholesky_solve(e, A, b) -> list[str]:
     return x
 
 
-def names_of(e, value) -> list[str]:
-    """A profile's value on scalars (blocksim.backends.emit): per variant where it has the
-    sweep's axes in front, as a batched profile's values all have."""
+def names_of(e, swept: bool, value) -> list[str]:
+    """A profile's value on scalars (blocksim.backends.emit): per variant where the profile
+    is `swept` (a batched one's values all have the sweep's axes in front)."""
     shape = np.shape(value)
-    batched = e.batch and shape[:len(e.batch)] == e.batch
-    return e.param(value, shape[len(e.batch):] if batched else shape)
+    return e.param(value, shape[len(e.batch):] if swept else shape)
 
 
 class Expression:

@@ -73,6 +73,7 @@ class Profile:
     required: tuple[str, ...] = ()
     optional: tuple[str, ...] = ()
     size: int
+    swept = False  # batched: its values have the sweep's axes in front
 
     def __call__(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
@@ -93,6 +94,7 @@ class Profile:
         """One profile of all `profiles` (this one's kind and size): each float and array
         value stacked over the batch axes, a float as (*batch, 1)."""
         combined = copy.copy(self)
+        combined.swept = True
         for name, value in vars(self).items():
             if isinstance(value, (float, np.ndarray)):
                 shape = np.shape(value) or (1,)
@@ -115,7 +117,7 @@ class Setpoint(Profile):
         return self.value + zero, zero, zero
 
     def fused(self, e, t):
-        return names_of(e, self.value), ["0.0"] * self.size, ["0.0"] * self.size
+        return names_of(e, self.swept, self.value), ["0.0"] * self.size, ["0.0"] * self.size
 
 
 class Sine(Profile):
@@ -138,7 +140,7 @@ class Sine(Profile):
 
     def fused(self, e, t):
         pos, vel, acc = [], [], []
-        for offset, amplitude, omega, phase, velocity, omega2 in zip(*(names_of(e, v) for v in (
+        for offset, amplitude, omega, phase, velocity, omega2 in zip(*(names_of(e, self.swept, v) for v in (
                 self.offset, self.amplitude, self.omega, self.phase, self._velocity,
                 self._omega2))):
             angle = e.let(f"{omega} * {t} + {phase}")
@@ -177,8 +179,8 @@ class Circle(Profile):
         return self.center + radial, self.omega * tangent, -self._omega2 * radial
 
     def fused(self, e, t):
-        center = names_of(e, self.center)
-        (omega,), (phase,), (radius,), (omega2,) = (names_of(e, v) for v in (
+        center = names_of(e, self.swept, self.center)
+        (omega,), (phase,), (radius,), (omega2,) = (names_of(e, self.swept, v) for v in (
             self.omega, self.phase, self.radius, self._omega2))
         angle = e.let(f"{omega} * {t} + {phase}")
         x = e.let(f"{radius} * {e.let(f'math.cos({angle})')}")
@@ -217,14 +219,14 @@ class _RestToRest(Profile):
                 self._acceleration * (h2 * moving))
 
     def fused(self, e, t):
-        (duration,) = names_of(e, self.duration)
+        (duration,) = names_of(e, self.swept, self.duration)
         moving = e.let(f"(1.0 if {t} >= 0.0 and {t} < {duration} else 0.0)")
         s = e.let(f"min(max({t} / {duration}, 0.0), 1.0)")
         h, h1, h2 = (e.let(str(f)) for f in self.shape(Expression(s)))
-        return ([e.let(f"{a} + {d} * {h}") for a, d in zip(names_of(e, self.start),
-                                                          names_of(e, self._delta))],
-                [e.let(f"{v} * ({h1} * {moving})") for v in names_of(e, self._velocity)],
-                [e.let(f"{a} * ({h2} * {moving})") for a in names_of(e, self._acceleration)])
+        return ([e.let(f"{a} + {d} * {h}") for a, d in zip(names_of(e, self.swept, self.start),
+                                                          names_of(e, self.swept, self._delta))],
+                [e.let(f"{v} * ({h1} * {moving})") for v in names_of(e, self.swept, self._velocity)],
+                [e.let(f"{a} * ({h2} * {moving})") for a in names_of(e, self.swept, self._acceleration)])
 
 
 class Line(_RestToRest):
@@ -309,7 +311,7 @@ class Trapezoid(Profile):
                 self._acceleration * speeding)
 
     def fused(self, e, t):
-        (blend,), (end,), (cruise,) = (names_of(e, v) for v in (self.blend, self.duration,
+        (blend,), (end,), (cruise,) = (names_of(e, self.swept, v) for v in (self.blend, self.duration,
                                                               self._cruise))
         a = e.let(f"min(max({t}, 0.0), {blend})")
         b = e.let(f"min(max({t} - {cruise}, 0.0), {blend})")
@@ -317,9 +319,9 @@ class Trapezoid(Profile):
                        f"{end}) - {blend}")
         speeding = e.let(f"(1.0 if {t} >= 0.0 and {t} < {blend} else 0.0) - "
                          f"(1.0 if {t} >= {cruise} and {t} < {end} else 0.0)")
-        acceleration = names_of(e, self._acceleration)
-        return ([e.let(f"{p} + {v} * {travel}") for p, v in zip(names_of(e, self.start),
-                                                               names_of(e, self._velocity))],
+        acceleration = names_of(e, self.swept, self._acceleration)
+        return ([e.let(f"{p} + {v} * {travel}") for p, v in zip(names_of(e, self.swept, self.start),
+                                                               names_of(e, self.swept, self._velocity))],
                 [e.let(f"{c} * ({a} - {b})") for c in acceleration],
                 [e.let(f"{c} * {speeding}") for c in acceleration])
 
@@ -383,6 +385,7 @@ class Via(Profile):
         """The variants' intervals as rows one after another, each variant's from `_first`;
         the times stacked over the batch axes unless all variants share them."""
         combined = copy.copy(self)
+        combined.swept = True
         if any(not np.array_equal(p.times, self.times) for p in profiles):
             combined.times = np.stack([p.times for p in profiles]).reshape(batch + (-1,))
         combined.points = np.stack([p.points for p in profiles]).reshape(batch + self.points.shape)

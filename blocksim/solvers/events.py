@@ -16,8 +16,9 @@ through the bracket's ends. A fixed-step solver gives a cheap guess too, its met
 dense output, on which the bracket is found first and then confirmed by two
 re-integrations, so that locating costs about two steps. Every variant of a batch has its own
 theta: arrays of the batch's shape. There a function that fired is on its new side by
-definition, whatever the sign of its value (a rounding away from zero): the sides it gives
-are the bracket's crossed end's.
+definition, whatever the sign of its value (a rounding away from zero): its side is the
+bracket's crossed end's; the others keep theirs, to be seen at the event itself (a function
+that passes zero in the bracket the other way is not a crossing back at the event).
 """
 
 from __future__ import annotations
@@ -76,6 +77,7 @@ def locate(state_at, g_at, times, h, x_start, x_end, g_start, g_end, ref, direct
     lo, hi, g_lo, g_hi, x_lo, x_hi = _illinois(state_at, g_at, times, hit, bracket, ref,
                                                directions, width)
     fired, side = crossed(ref, g_hi, directions)
+    side = np.where(fired, side, ref)  # the rest are seen at the event itself (Crossings.at)
     low, high = _first(fired, g_lo, g_hi)
     with np.errstate(all="ignore"):
         share = np.clip(np.where(high != low, low / (low - high), 1.0), 0.0, 1.0)

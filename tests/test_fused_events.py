@@ -1,0 +1,128 @@
+"""Events in the fused engine (SPEC 7.4): the compiled search equals the numpy engine's, event
+times included, in single runs and in one batched pass of a sweep; what it cannot do is said."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import blocksim
+from blocksim.errors import DiagramError, SimulationError
+
+HYBRID = Path(__file__).resolve().parent.parent / "diagrams" / "hybrid"
+H0, G, E = 1.0, 9.81, 0.9
+
+
+def assert_same(fused, numpy_):
+    """Two runs equal to 1e-12: status, stop, every event (its block, kind and time) and
+    every trace."""
+    assert fused.engine == "fused" and numpy_.engine == "numpy"
+    assert (fused.status, fused.stopped is None) == (numpy_.status, numpy_.stopped is None)
+    if numpy_.stopped is not None:
+        assert fused.stopped == pytest.approx(numpy_.stopped, abs=1e-12)
+    key = lambda e: (e.get("variant", 0), e["t"])  # noqa: E731
+    ours, theirs = sorted(fused.events, key=key), sorted(numpy_.events, key=key)
+    assert [(e["block"], e["kind"], e.get("variant")) for e in ours] == [
+        (e["block"], e["kind"], e.get("variant")) for e in theirs]
+    np.testing.assert_allclose([e["t"] for e in ours], [e["t"] for e in theirs], rtol=0,
+                               atol=1e-12)
+    np.testing.assert_allclose(fused.t, numpy_.t, rtol=0, atol=1e-12)  # a stop's, off the grid
+    for name in numpy_.names:
+        np.testing.assert_allclose(fused[name], numpy_[name], rtol=0, atol=1e-12,
+                                   err_msg=name)
+
+
+@pytest.mark.parametrize("name", ["bouncing_ball", "relay_oscillator", "task_space_stop",
+                                  "joint_space_pi_limits", "joint_space_pi_antiwindup"])
+def test_each_shipped_hybrid_diagram_runs_fused_as_numpy_runs_it(name):
+    diagram = blocksim.load(HYBRID / f"{name}.yaml")
+    assert_same(diagram.run(engine="fused"), diagram.run(engine="numpy"))
+
+
+def test_the_fused_ball_bounces_at_the_closed_form_times():
+    result = blocksim.load(HYBRID / "bouncing_ball.yaml").run(engine="fused")
+    times = [np.sqrt(2 * H0 / G)]
+    for k in range(1, 11):
+        times.append(times[-1] + 2 * E ** k * np.sqrt(2 * G * H0) / G)
+    assert result.engine == "fused"
+    np.testing.assert_allclose([e["t"] for e in result.events], times, rtol=0, atol=1e-9)
+
+
+def test_a_fused_sweep_locates_every_variants_events_in_one_pass_as_numpy(monkeypatch):
+    from blocksim.backends import engine
+    diagram = blocksim.load(HYBRID / "bouncing_ball.yaml")
+    es = np.linspace(0.80, 0.95, 40)
+    numpy_ = diagram.run(engine="numpy", t_final=3.0, set={"e": es})
+    monkeypatch.setattr(engine, "_one_by_one", None)  # one batched pass, or this fails
+    fused = diagram.run(engine="fused", t_final=3.0, set={"e": es})
+    assert_same(fused, numpy_)
+    assert [e["t"] for e in fused.events] == sorted(e["t"] for e in fused.events)
+    assert {e["variant"] for e in fused.events} == set(range(len(es)))
+
+
+def test_a_fused_sweep_with_a_stop_ends_each_variant_at_its_own_crossing():
+    diagram = blocksim.load(HYBRID / "task_space_stop.yaml")
+    gammas = np.array([4.0, 5.0, 8.0])
+    fused = diagram.run(engine="fused", set={"Gamma": gammas})
+    assert_same(fused, diagram.run(engine="numpy", set={"Gamma": gammas}))
+    assert fused.status == "stopped" and np.isnan(fused["error.out"][-1, 2]).all()
+
+
+def test_a_partial_stop_in_a_fused_sweep_leaves_the_others_running():
+    diagram = blocksim.load(HYBRID / "task_space_stop.yaml")
+    gammas = np.array([0.5, 8.0])  # the first does not converge within the run
+    fused = diagram.run(engine="fused", set={"Gamma": gammas}, t_final=2.0)
+    assert_same(fused, diagram.run(engine="numpy", set={"Gamma": gammas}, t_final=2.0))
+    assert fused.status == "done" and fused.t[-1] == 2.0
+    assert np.isfinite(fused["error.out"][:, 0]).all()
+
+
+def test_zeno_under_the_fused_engine_is_the_numpy_engines_error_with_its_traces():
+    with pytest.raises(SimulationError) as caught:
+        blocksim.load(HYBRID / "bouncing_ball.yaml").run(set={"e": 0.5}, engine="fused")
+    error = caught.value
+    assert str(error).startswith("block 'velocity': Zeno behaviour: its events come closer "
+                                 "than event_tol = 1e-10 s at t = 1.35457 s")
+    assert error.partial.t[-1] == pytest.approx(1.35457, abs=1e-3)
+
+
+def test_a_reset_integrator_with_bounds_runs_fused_as_numpy():
+    # x' = 1 within [0, 0.6] from 0.1, reset to 0.1 where sin(2 pi (t - 0.25)) falls
+    # through 0 (t = 0.75, 1.75, ...): a ramp clipped at 0.6, reset every second
+    diagram = blocksim.load({
+        "blocks": {"one": {"type": "Constant", "value": 1.0},
+                   "clock": {"type": "Clock"},
+                   "wave": {"type": "Function", "inputs": ["s"],
+                            "expr": "sin(2 * pi * (s - 0.25))"},
+                   "x": {"type": "Integrator", "x0": 0.1, "reset": "falling",
+                         "reset_value": 0.1, "lower": 0.0, "upper": 0.6}},
+        "wires": ["one -> x.in", "clock -> wave.s", "wave -> x.reset"],
+        "simulation": {"t_final": 3.2, "dt": 0.01, "solver": "rk4"}})
+    fused, numpy_ = diagram.run(engine="fused"), diagram.run(engine="numpy")
+    assert_same(fused, numpy_)
+    assert [e["kind"] for e in fused.events] == ["upper", "reset"] * 3
+    t, x = fused.t, fused["x.out"]
+    exact = np.minimum(0.1 + np.where(t < 0.75, t, (t - 0.75) % 1.0), 0.6)
+    away = np.abs((t - 0.75 + 0.5) % 1.0 - 0.5) > 1e-6  # not at a reset's instant
+    np.testing.assert_allclose(x[away], exact[away], rtol=0, atol=1e-9)
+
+
+def test_a_block_with_events_and_no_fused_form_is_said_and_auto_runs_numpy():
+    diagram = blocksim.load(HYBRID / "computed_torque_stop.yaml")
+    with pytest.raises(DiagramError) as caught:
+        diagram.run(engine="fused", t_final=0.05)
+    assert str(caught.value) == (f"{HYBRID / 'computed_torque_stop.yaml'}:31: block 'robot' "
+                                 "(RobotDynamics) has no fused form; run it with --engine "
+                                 "numpy (engine=\"numpy\"), which runs every block")
+    assert diagram.run(t_final=0.05).engine == "numpy"
+
+
+def test_events_under_an_adaptive_solver_are_refused_by_the_fused_engine():
+    ball = blocksim.load(HYBRID / "bouncing_ball.yaml")
+    with pytest.raises(DiagramError) as caught:
+        ball.run(engine="fused", solver="rk45")
+    assert str(caught.value) == (f"{HYBRID / 'bouncing_ball.yaml'}:15: block 'velocity' "
+                                 "(Integrator) has events, which the fused engine locates "
+                                 "with a fixed-step solver only; use solver: rk4, or run it "
+                                 "with --engine numpy (engine=\"numpy\"), which locates every "
+                                 "event")
