@@ -3,7 +3,9 @@
 - the bouncing ball (diagrams/hybrid/bouncing_ball.yaml, RK4 at 1 ms, 6 s, 11 bounces)
   against the same diagram without its reset (the velocity integrator plain: no events);
 - a sweep of 1000 restitutions e in (0.80, 0.95) over 3 s, one batched pass, against one
-  numpy-engine run of the ball over the same 3 s.
+  numpy-engine run of the ball over the same 3 s: by the numpy engine, and by the fused one
+  (compiled once before the timings, as a second sweep finds it);
+- the ball by the fused engine against the same diagram without its reset, fused.
 
     .venv/bin/python benchmarks/hybrid.py [--rounds 5] [--variants 1000]
 """
@@ -45,19 +47,28 @@ def main() -> None:
     ball, plain = blocksim.load(BALL), blocksim.load(plain_ball())
     es = np.linspace(0.80, 0.95, args.variants)
     ball.run(engine="numpy", t_final=0.1)  # imports and first calls out of the timings
-    rows = {"ball": [], "plain": [], "one 3 s": [], "sweep 3 s": []}
+    for diagram, swept in ((ball, {"e": es}), (ball, {}), (plain, {})):  # compiled once
+        diagram.run(engine="fused", t_final=0.1, set=swept)
+    rows = {"ball": [], "plain": [], "one 3 s": [], "sweep 3 s": [], "fused sweep 3 s": [],
+            "fused ball": [], "fused plain": []}
     for _ in range(args.rounds):
         rows["ball"].append(seconds(lambda: ball.run(engine="numpy")))
         rows["plain"].append(seconds(lambda: plain.run(engine="numpy")))
         rows["one 3 s"].append(seconds(lambda: ball.run(engine="numpy", t_final=3.0)))
         rows["sweep 3 s"].append(seconds(lambda: ball.run(engine="numpy", t_final=3.0,
                                                           set={"e": es})))
+        rows["fused sweep 3 s"].append(seconds(lambda: ball.run(engine="fused", t_final=3.0,
+                                                                set={"e": es})))
+        rows["fused ball"].append(seconds(lambda: ball.run(engine="fused")))
+        rows["fused plain"].append(seconds(lambda: plain.run(engine="fused")))
     median = {name: statistics.median(times) for name, times in rows.items()}
     for name, value in median.items():
-        print(f"{name:>10}: {value:.3f} s (median of {args.rounds})")
+        print(f"{name:>15}: {value:.3f} s (median of {args.rounds})")
     print(f"events cost: the ball / without its reset = {median['ball'] / median['plain']:.2f}x")
     print(f"a sweep of {args.variants} e / one run = "
-          f"{median['sweep 3 s'] / median['one 3 s']:.2f}x")
+          f"{median['sweep 3 s'] / median['one 3 s']:.2f}x (numpy), "
+          f"{median['fused sweep 3 s'] / median['one 3 s']:.2f}x (fused)")
+    print(f"events cost, fused: {median['fused ball'] / median['fused plain']:.2f}x")
 
 
 if __name__ == "__main__":

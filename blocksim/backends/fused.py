@@ -86,7 +86,7 @@ class Program:
         swept = {k for k, value in enumerate(scratch) if value is not None
                  and any(n > 1 for n in np.shape(value)[1:1 + len(plan.batch)])}
         self.events = Events(self)
-        self.staged = self._staged_for_events() if self.events else self._staged(swept)
+        self.staged = self.events.staged(self) if self.events else self._staged(swept)
         self.timed = timed = {s.name for s in plan.timed} - {s.name for s in self.staged}
         fed = {s.name for s in plan.path} | {s.name for s in plan.stateful}
         produced = {k for s in plan.steps if s.name not in timed for _, k in s.outputs}
@@ -146,25 +146,6 @@ class Program:
             if len(kept) == len(staged):
                 return kept
             staged = kept
-
-    def _staged_for_events(self) -> list:
-        """With events, every block of time alone on the way computed in the stage from its
-        time t (rule 12), since a step cut at an event has stage times no table holds; a
-        DiagramError for one without a fused form."""
-        plan, staged = self.plan, set()
-        reads = {k for s in plan.path for _, k in s.inputs} | {
-            k for s in plan.stateful for port, k in s.inputs if port not in s.block.event_inputs}
-        for step in reversed(plan.timed):
-            if any(k in reads for _, k in step.outputs):
-                staged.add(step.name)
-                reads.update(k for _, k in step.inputs)
-        probe = Emitter(plan.batch)
-        for step in plan.timed:
-            if step.name in staged and bound(step.block.fused, step.sig)(probe, None, {
-                    port: [f"u{m}" for m in range(elements(plan.signals[k].shape))]
-                    for port, k in step.inputs}) is None:
-                raise self.unfused(step)
-        return [s for s in plan.timed if s.name in staged]
 
     def _tabled(self) -> list:
         """The blocks of time alone that numpy evaluates ahead of the loop: those not staged,
@@ -375,29 +356,12 @@ class Program:
         stopped = None
         if self.events and np.isfinite(memory[-1]).all():
             stopped = float(memory[-1].max())
-            count = self._stopped(traces, log, memory, stopped)
+            count = self.events.stopped(self, traces, log, memory, stopped)
         self._fill(traces, log, count)
         if self.events and self.plan.batch:
             from .numpy import _blank_after
             _blank_after(traces, memory[-1].reshape(self.plan.batch))
         return records, stopped
-
-    def _stopped(self, traces, log, memory, stopped: float) -> int:
-        """The samples of a run that a terminal event ended at `stopped`: a sweep's, those up
-        to it (each variant's NaN after its own); a single run's, those before it and its last
-        one there, computed by numpy from the state and held outputs it stopped with."""
-        times = traces.times
-        if self.plan.batch:
-            return int(np.searchsorted(times, stopped, side="right"))
-        from .numpy import chunk
-        count = int(np.searchsorted(times, stopped, side="left"))
-        traces.times = np.append(times[:count], stopped)
-        x, held = memory[0], memory[1]
-        values = chunk(self.plan, traces.times[count:], x, self.logged, held=held)
-        for s, value in zip(self.logged, values):
-            start = self.logs[s.slot]
-            log[count, 0, start:start + elements(s.shape)] = np.reshape(value, -1)
-        return count + 1
 
     def _memory(self, grid, settings) -> list:
         """Each variant's own copies of the state, held outputs and discrete states, the

@@ -434,7 +434,6 @@ class Typing:
 
     def _call(self, node):
         name, args = ast.unparse(node.func), node.args
-        short = name.removeprefix("math.")
         arity = {"abs": 1, "float": 1, "int": 1, "bool": 1, "len": 1, "math.isfinite": 1,
                  "math.isnan": 1, "math.isinf": 1, "math.floor": 1, "math.ceil": 1,
                  **{f"math.{f}": n for f, n in (INTRINSICS | LIBM).items()}}
