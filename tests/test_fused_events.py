@@ -33,7 +33,8 @@ def assert_same(fused, numpy_):
 
 
 @pytest.mark.parametrize("name", ["bouncing_ball", "relay_oscillator", "task_space_stop",
-                                  "joint_space_pi_limits", "joint_space_pi_antiwindup"])
+                                  "joint_space_pi_limits", "joint_space_pi_antiwindup",
+                                  "computed_torque_stop"])
 def test_each_shipped_hybrid_diagram_runs_fused_as_numpy_runs_it(name):
     diagram = blocksim.load(HYBRID / f"{name}.yaml")
     assert_same(diagram.run(engine="fused"), diagram.run(engine="numpy"))
@@ -107,14 +108,23 @@ def test_a_reset_integrator_with_bounds_runs_fused_as_numpy():
     np.testing.assert_allclose(x[away], exact[away], rtol=0, atol=1e-9)
 
 
-def test_a_block_with_events_and_no_fused_form_is_said_and_auto_runs_numpy():
-    diagram = blocksim.load(HYBRID / "computed_torque_stop.yaml")
+def test_a_source_with_no_fused_form_on_an_events_way_is_said_and_auto_runs_numpy(tmp_path):
+    # a step cut at an event needs the sources on the way at instants no table holds
+    (tmp_path / "rate.csv").write_text("t,rate\n0,1\n1,2\n2,0.5\n")
+    (tmp_path / "limited.yaml").write_text(
+        "blocks:\n"
+        "  table: {type: FromFile, file: rate.csv}\n"
+        "  x: {type: Integrator, x0: 0.0, upper: 0.8}\n"
+        "wires: [table -> x.in]\n"
+        "simulation: {t_final: 2.0, dt: 0.01, solver: rk4}\n")
+    diagram = blocksim.load(tmp_path / "limited.yaml")
     with pytest.raises(DiagramError) as caught:
-        diagram.run(engine="fused", t_final=0.05)
-    assert str(caught.value) == (f"{HYBRID / 'computed_torque_stop.yaml'}:31: block 'robot' "
-                                 "(RobotDynamics) has no fused form; run it with --engine "
-                                 "numpy (engine=\"numpy\"), which runs every block")
-    assert diagram.run(t_final=0.05).engine == "numpy"
+        diagram.run(engine="fused")
+    assert str(caught.value) == (f"{tmp_path / 'limited.yaml'}:2: block 'table' (FromFile) "
+                                 "has no fused form; run it with --engine numpy "
+                                 "(engine=\"numpy\"), which runs every block")
+    result = diagram.run()
+    assert result.engine == "numpy" and [e["kind"] for e in result.events] == ["upper"]
 
 
 def test_events_under_an_adaptive_solver_are_refused_by_the_fused_engine():

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..errors import ParameterError, SimulationError
 from ..framework.block import Block, Event, Param, Port
+from ..robotics.scalars import cholesky_solve
 from .robot import ROBOT, TASK, check_q, check_task, on_batched_robot
 
 
@@ -104,11 +105,21 @@ class RobotDynamics(Block):
         return {"q": x[:n], "qdot": x[n:2 * n]}
 
     def fused_derivative(self, e, x, u):
-        if self.stops:
-            return None
         n = self.robot.n
+        if self.stops:
+            qddot = self.stops.fused_accelerations(e, x, u["tau"])[0]
+            return None if qddot is None else x[n:2 * n] + qddot + ["0.0"] * n
         qddot = self.robot.fused_forward_dynamics(e, x[:n], x[n:], u["tau"])
         return None if qddot is None else x[n:] + qddot
+
+    def fused_guards(self, e, x, u):
+        return self.stops.fused_guards(e, x, u["tau"])
+
+    def fused_on_event(self, e, x, u, fired):
+        return self.stops.fused_on_event(e, x, fired)
+
+    def fused_start(self, e, x, u):
+        return self.stops.fused_start(e, x, u["tau"])
 
     def batched(self, variants, batch):
         """The initial states stacked over the batch axes, on the one model of the variants'
@@ -149,6 +160,7 @@ class Stops:
         self.rest_speed = float(rest_speed)
         if not self.rest_speed > 0:
             raise ParameterError("rest_speed", f"rest_speed must be > 0, not {rest_speed}")
+        self._speed = np.asarray(self.rest_speed)  # as the fused form reads it (e.param)
         self.robot, self.n = robot, robot.n
 
     def accelerations(self, q, qdot, mode, tau):
@@ -201,6 +213,72 @@ class Stops:
         mode = np.where(still & (q >= self.upper) & (free > 0), 1.0,
                         np.where(still & (q <= self.lower) & (free < 0), -1.0, 0.0))
         return np.concatenate(np.broadcast_arrays(q, qdot, mode), axis=-1)
+
+    def fused_accelerations(self, e, x, tau):
+        """`accelerations` on one variant's scalars (rule 12): both ways, the free one and the
+        locked one (M by Cholesky, as the free one solves it), chosen by the modes; None
+        where the robot has no fused dynamics."""
+        robot, n = self.robot, self.n
+        q, qdot, mode = x[:n], x[n:2 * n], x[2 * n:]
+        free = robot.fused_forward_dynamics(e, q, qdot, tau)
+        M = robot.fused_inertia(e, q)
+        if free is None or M is None:
+            return None, None
+        bias = robot.fused_inverse_dynamics(e, q, qdot, None, ("bias", "gravity", "friction"))
+        rhs = [e.let(f"{t} - {b}") for t, b in zip(tau, bias)]
+        locked = [f"{m} != 0.0" for m in mode]
+        held = [[e.let(f"({M[i][j]} if ({mode[i]} == 0.0 and {mode[j]} == 0.0) else "
+                       f"({1.0 if i == j else 0.0} if ({locked[i]} and {locked[j]}) else 0.0))")
+                 for j in range(n)] for i in range(n)]
+        solved = cholesky_solve(e, held, [e.let(f"(0.0 if {lock} else {r})")
+                                          for lock, r in zip(locked, rhs)])
+        any_locked = " or ".join(locked)
+        qddot = [e.let(f"({a} if ({any_locked}) else {b})") for a, b in zip(solved, free)]
+        pressing = [e.let(f"{rhs[i]} - ({' + '.join(f'{M[i][j]} * {solved[j]}' for j in range(n))})")
+                    for i in range(n)]
+        return qddot, pressing
+
+    def fused_guards(self, e, x, tau):
+        n, (lower, upper) = self.n, self._fused_limits(e)
+        q, mode = x[:n], x[2 * n:]
+        pressing = self.fused_accelerations(e, x, tau)[1]
+        if pressing is None:
+            return None
+        return ([e.let(f"({v} - {hi} if {m} == 0.0 else -1.0)") for v, hi, m in zip(q, upper, mode)]
+                + [e.let(f"({v} - {lo} if {m} == 0.0 else 1.0)") for v, lo, m in zip(q, lower, mode)]
+                + [e.let(f"({p} if {m} > 0.0 else 1.0)") for p, m in zip(pressing, mode)]
+                + [e.let(f"(-{p} if {m} < 0.0 else 1.0)") for p, m in zip(pressing, mode)])
+
+    def fused_on_event(self, e, x, fired):
+        n, (lower, upper) = self.n, self._fused_limits(e)
+        (restitution,), (rest_speed,) = e.param(self.restitution, ()), e.param(self._speed, ())
+        q, qdot, mode = x[:n], x[n:2 * n], x[2 * n:]
+        new_q, new_qdot, new_mode = [], [], []
+        for i in range(n):
+            up, low = f"{fired[i]} != 0.0", f"{fired[n + i]} != 0.0"
+            leaves = f"({fired[2 * n + i]} != 0.0 or {fired[3 * n + i]} != 0.0)"
+            hit = f"({up} or {low})"
+            rebound = e.let(f"-{restitution} * {qdot[i]}")
+            rests = f"({hit} and abs({rebound}) < {rest_speed})"
+            new_q.append(e.let(f"({upper[i]} if {up} else ({lower[i]} if {low} else {q[i]}))"))
+            new_qdot.append(e.let(f"(0.0 if {rests} else ({rebound} if {hit} else {qdot[i]}))"))
+            new_mode.append(e.let(f"((1.0 if {up} else -1.0) if {rests} else (0.0 if {leaves} "
+                                  f"else {mode[i]}))"))
+        return new_q + new_qdot + new_mode
+
+    def fused_start(self, e, x, tau):
+        n, (lower, upper) = self.n, self._fused_limits(e)
+        q, qdot = x[:n], x[n:2 * n]
+        free = self.robot.fused_forward_dynamics(e, q, qdot, tau)
+        if free is None:
+            return None
+        return list(q) + list(qdot) + [
+            e.let(f"(1.0 if ({v} == 0.0 and {p} >= {hi} and {a} > 0.0) else (-1.0 if ({v} == "
+                  f"0.0 and {p} <= {lo} and {a} < 0.0) else 0.0))")
+            for p, v, a, lo, hi in zip(q, qdot, free, lower, upper)]
+
+    def _fused_limits(self, e):
+        return e.param(self.lower, (self.n,)), e.param(self.upper, (self.n,))
 
     def batched(self, variants: list["Stops"], batch) -> "Stops":
         combined = copy.copy(self)

@@ -1,7 +1,8 @@
 """Test signals: Sine, Ramp, Pulse, Noise and FromFile, each a function of time alone.
 
 Sine, Ramp and Pulse broadcast their numeric parameters to their output's shape (a vector
-amplitude gives a vector signal) and stack them over the batch axes of a sweep. Noise is
+amplitude gives a vector signal) and stack them over the batch axes of a sweep; their fused
+forms (rule 12) compute them from the time, as a step cut at an event needs. Noise is
 held over its sample time; its k-th sample is drawn from (seed, k) alone, so any time gives
 the same value on every run and machine. FromFile reads a CSV table once, when the diagram
 is built.
@@ -42,6 +43,7 @@ class _Wave(Block):
 
     inputs = ()
     outputs = (Port("out"),)
+    swept = False  # batched: the values have the sweep's axes in front
 
     def _set(self, **values):
         self.values = {name: np.asarray(value, dtype=float) for name, value in values.items()}
@@ -67,7 +69,14 @@ class _Wave(Block):
         block.values = {name: np.stack([np.broadcast_to(v.values[name], self.shape)
                                         for v in variants]).reshape(batch + self.shape)
                         for name in self.values}
+        block.swept = True
         return block
+
+    def _elements(self, e) -> list[dict[str, str]]:
+        """For each element of the output, each parameter's name there (rule 12)."""
+        names = {name: e.param(value if self.swept else np.broadcast_to(value, self.shape),
+                               self.shape) for name, value in self.values.items()}
+        return [dict(zip(names, each)) for each in zip(*names.values())]
 
 
 class Sine(_Wave):
@@ -89,6 +98,10 @@ class Sine(_Wave):
         v = self.values
         return {"out": v["offset"] + v["amplitude"] * np.sin(v["omega"] * _spread(t, self.shape)
                                                              + v["phase"])}
+
+    def fused(self, e, x, u):
+        return {"out": [e.let(f"{v['offset']} + {v['amplitude']} * math.sin({v['omega']} * t + "
+                              f"{v['phase']})") for v in self._elements(e)]}
 
     def label(self):
         return "$\\sin\\,\\omega t$"
@@ -116,6 +129,10 @@ class Ramp(_Wave):
         v = self.values
         late = np.maximum(0.0, _spread(t, self.shape) - v["start"])
         return {"out": v["offset"] + v["slope"] * late}
+
+    def fused(self, e, x, u):
+        return {"out": [e.let(f"{v['offset']} + {v['slope']} * max(0.0, t - {v['start']})")
+                        for v in self._elements(e)]}
 
     def label(self):
         return "ramp"
@@ -159,6 +176,17 @@ class Pulse(_Wave):
         m = np.where(v["delay"] + m * v["period"] > t, m - 1, m)
         on = (m >= 0) & (t < v["delay"] + (m + v["width"]) * v["period"])
         return {"out": np.where(on, v["amplitude"], 0.0)}
+
+    def fused(self, e, x, u):
+        out = []
+        for v in self._elements(e):
+            delay, period = v["delay"], v["period"]
+            m = e.let(f"float(math.floor((t - {delay}) / {period}))")
+            m = e.let(f"({m} + 1.0 if {delay} + ({m} + 1.0) * {period} <= t else {m})")
+            m = e.let(f"({m} - 1.0 if {delay} + {m} * {period} > t else {m})")
+            on = f"{m} >= 0.0 and t < {delay} + ({m} + {v['width']}) * {period}"
+            out.append(e.let(f"({v['amplitude']} if {on} else 0.0)"))
+        return {"out": out}
 
     def label(self):
         return "pulse"
