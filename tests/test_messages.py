@@ -84,8 +84,8 @@ def test_the_summary_line_gives_the_run_time_and_the_total_wall_time(tmp_path):
     assert result.exit_code == 0, result.output
     found = re.fullmatch(r"joint_space_p\.yaml: 5001 samples of 6 signals \(rk4, dt = 0\.001 s\): "
                          r"run in (\d+\.\d{3}) s, (\d+\.\d{3}) s in all with its files -> "
-                         + re.escape(f"{tmp_path}/") + "\n", result.output)
-    assert found, result.output
+                         + re.escape(f"{tmp_path}/") + "\n", result.stdout)  # a slow run's
+    assert found, result.output                                  # progress bar is on stderr
     run, whole = map(float, found.groups())
     wall = json.loads((tmp_path / "run.json").read_text())["wall_time"]
     assert run == pytest.approx(wall, abs=6e-4)
