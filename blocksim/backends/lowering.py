@@ -14,17 +14,16 @@ Python would: the compiled code never touches memory that is not its own.
 from __future__ import annotations
 
 import ast
-import math
 from dataclasses import dataclass
 
 from llvmlite import ir
 
 from . import lanes
-from .operators import DOUBLE, INT, arithmetic, comparison
-from .subset import (B1, CONSTANTS, DTYPES, F8, I8, INTRINSICS, LIBM, Array, Source, Typing,
-                     Unsupported, literal_int, typing)
+from .operators import BIT, DOUBLE, INT, arithmetic, builtin, comparison
+from .inference import Typing, typing
+from .subset import B1, CONSTANTS, DTYPES, F8, I8, Array, Source, Unsupported, literal_int
 
-BIT, BYTE = ir.IntType(1), ir.IntType(8)
+BYTE = ir.IntType(8)
 SCALAR = {F8: DOUBLE, I8: INT, B1: BIT}
 STORAGE = {F8: DOUBLE, I8: INT, B1: BYTE}  # numpy's bool is a byte
 FAULTS = {1: (IndexError, "index out of bounds"), 2: (ValueError, "negative dimensions")}
@@ -367,7 +366,7 @@ class Body:
             value = self.value(node.operand, type_)
             if isinstance(node.op, ast.UAdd):
                 return value, type_
-            if isinstance(node.op, ast.Invert):  # of an int (subset.Typing): -x - 1
+            if isinstance(node.op, ast.Invert):  # of an int (inference.Typing): -x - 1
                 return self.b.not_(value), type_
             return (self.b.fneg(value) if type_ == F8 else self.b.neg(value)), type_
         if isinstance(node, ast.BoolOp):
@@ -376,10 +375,10 @@ class Body:
             return self.compare(node), B1
         if isinstance(node, ast.IfExp):
             return self.choose(node, type_), type_
-        return self.call(node, type_), type_
+        return builtin(self, node, type_), type_
 
     def binary(self, op, left, right, type_: str):
-        if isinstance(op, ast.Pow) and type_ == I8:  # to a literal int >= 0 (subset.Typing)
+        if isinstance(op, ast.Pow) and type_ == I8:  # to a literal int >= 0 (inference.Typing)
             return self.power(self.value(left, I8), literal_int(right))
         if isinstance(op, ast.Pow):  # C's pow, as CPython's float ** float calls it
             return self.intrinsic("pow", self.value(left, F8), self.value(right, F8))
@@ -463,60 +462,6 @@ class Body:
     def intrinsic(self, name: str, *values):
         function = self.lowering.declare(f"llvm.{name}.f64", DOUBLE, [DOUBLE] * len(values))
         return self.b.call(function, list(values))
-
-    def call(self, node, type_: str):
-        name, args = ast.unparse(node.func), node.args
-        short = name.removeprefix("math.")
-        if name in ("min", "max"):
-            values = [self.value(a, type_) for a in args]
-            result = values[0]
-            for value in values[1:]:  # Python's: the first unless a later one is past it
-                sign = "<" if name == "min" else ">"
-                past = (self.b.icmp_signed(sign, value, result) if type_ == I8 else
-                        self.b.icmp_unsigned(sign, value, result) if type_ == B1 else
-                        self.b.fcmp_ordered(sign, value, result))
-                result = self.b.select(past, value, result)
-            return result
-        if name == "abs":
-            value = self.value(args[0], type_)
-            if type_ == F8:
-                return self.intrinsic("fabs", value)
-            return self.b.select(self.b.icmp_signed("<", value, ir.Constant(INT, 0)),
-                                 self.b.neg(value), value)
-        if name in ("math.isfinite", "math.isnan", "math.isinf"):
-            value, have = self.expression(args[0])
-            if have != F8:
-                return ir.Constant(BIT, short == "isfinite")
-            size = self.intrinsic("fabs", value)
-            infinity = ir.Constant(DOUBLE, math.inf)
-            return (self.b.fcmp_ordered("<", size, infinity) if short == "isfinite" else
-                    self.b.fcmp_unordered("uno", value, value) if short == "isnan" else
-                    self.b.fcmp_ordered("==", size, infinity))
-        if name in ("math.floor", "math.ceil"):
-            return self.whole(self.intrinsic(short, self.value(args[0], F8)))
-        if name == "int":
-            value, have = self.expression(args[0])
-            return self.whole(value) if have == F8 else self.cast(value, have, I8)
-        if name in ("float", "bool"):
-            return self.value(args[0], type_)
-        if name == "len":
-            return self.array(args[0]).shape[0]
-        if name.startswith("math.") and short in INTRINSICS:
-            return self.intrinsic(short, *(self.value(a, F8) for a in args))
-        if name.startswith("math.") and short in LIBM:
-            function = self.lowering.declare(short, DOUBLE, [DOUBLE] * LIBM[short])
-            return self.b.call(function, [self.value(a, F8) for a in args])
-        if name.endswith(".any") and not args:
-            return self.any(self.array(node.func.value))
-        if name in self.source.functions:
-            return self.user(name, args)
-        raise Unsupported(f"a call of {name}")
-
-    def whole(self, value):
-        """A float's int, toward zero: NaN 0 and beyond int64 its end (CPython raises for
-        those; C's conversion would be undefined)."""
-        convert = self.lowering.declare("llvm.fptosi.sat.i64.f64", INT, [DOUBLE])
-        return self.b.call(convert, [value])
 
     def any(self, array: Value):
         counter, found = self.slots.alloca(INT), self.slots.alloca(BIT)

@@ -1,18 +1,20 @@
 """Python's arithmetic on LLVM values, for blocksim.backends.lowering: +, -, *, /, //, %,
 &, |, ^ and the comparisons, where Python's differ from C's and LLVM's: floor division and
 modulo as CPython computes them (numba too), an int divided by 0 giving 0 (numba's error
-model "numpy"; LLVM's is undefined), != true for NaN.
+model "numpy"; LLVM's is undefined), != true for NaN; and the calls of Python's builtins and
+math's functions (`builtin`).
 """
 
 from __future__ import annotations
 
 import ast
+import math
 
 from llvmlite import ir
 
-from .subset import F8, SIGNS, Unsupported
+from .subset import B1, F8, I8, INTRINSICS, LIBM, SIGNS, Unsupported
 
-DOUBLE, INT = ir.DoubleType(), ir.IntType(64)
+DOUBLE, INT, BIT = ir.DoubleType(), ir.IntType(64), ir.IntType(1)
 
 
 def arithmetic(b: ir.IRBuilder, intrinsic, op, x, y, type_: str):
@@ -74,3 +76,62 @@ def comparison(b: ir.IRBuilder, op, x, y, type_: str):
     if type_ != F8:
         return b.icmp_signed(sign, x, y)
     return b.fcmp_unordered(sign, x, y) if sign == "!=" else b.fcmp_ordered(sign, x, y)
+
+
+def builtin(body, node, type_: str):
+    """A call in the subset, `type_` its result's: Python's builtins and math's functions as
+    CPython computes them (min and max keep the first unless a later one is past it: a NaN
+    first stays), else a call of a function of the module (Body.user)."""
+    name, args = ast.unparse(node.func), node.args
+    short = name.removeprefix("math.")
+    if name in ("min", "max"):
+        values = [body.value(a, type_) for a in args]
+        result = values[0]
+        for value in values[1:]:  # Python's: the first unless a later one is past it
+            sign = "<" if name == "min" else ">"
+            past = (body.b.icmp_signed(sign, value, result) if type_ == I8 else
+                    body.b.icmp_unsigned(sign, value, result) if type_ == B1 else
+                    body.b.fcmp_ordered(sign, value, result))
+            result = body.b.select(past, value, result)
+        return result
+    if name == "abs":
+        value = body.value(args[0], type_)
+        if type_ == F8:
+            return body.intrinsic("fabs", value)
+        return body.b.select(body.b.icmp_signed("<", value, ir.Constant(INT, 0)),
+                             body.b.neg(value), value)
+    if name in ("math.isfinite", "math.isnan", "math.isinf"):
+        value, have = body.expression(args[0])
+        if have != F8:
+            return ir.Constant(BIT, short == "isfinite")
+        size = body.intrinsic("fabs", value)
+        infinity = ir.Constant(DOUBLE, math.inf)
+        return (body.b.fcmp_ordered("<", size, infinity) if short == "isfinite" else
+                body.b.fcmp_unordered("uno", value, value) if short == "isnan" else
+                body.b.fcmp_ordered("==", size, infinity))
+    if name in ("math.floor", "math.ceil"):
+        return _whole(body, body.intrinsic(short, body.value(args[0], F8)))
+    if name == "int":
+        value, have = body.expression(args[0])
+        return _whole(body, value) if have == F8 else body.cast(value, have, I8)
+    if name in ("float", "bool"):
+        return body.value(args[0], type_)
+    if name == "len":
+        return body.array(args[0]).shape[0]
+    if name.startswith("math.") and short in INTRINSICS:
+        return body.intrinsic(short, *(body.value(a, F8) for a in args))
+    if name.startswith("math.") and short in LIBM:
+        function = body.lowering.declare(short, DOUBLE, [DOUBLE] * LIBM[short])
+        return body.b.call(function, [body.value(a, F8) for a in args])
+    if name.endswith(".any") and not args:
+        return body.any(body.array(node.func.value))
+    if name in body.source.functions:
+        return body.user(name, args)
+    raise Unsupported(f"a call of {name}")
+
+
+def _whole(body, value):
+    """A float's int, toward zero: NaN 0 and beyond int64 its end (CPython raises for
+    those; C's conversion would be undefined)."""
+    convert = body.lowering.declare("llvm.fptosi.sat.i64.f64", INT, [DOUBLE])
+    return body.b.call(convert, [value])
