@@ -78,6 +78,36 @@ def test_a_partial_stop_in_a_fused_sweep_leaves_the_others_running():
     assert np.isfinite(fused["error.out"][:, 0]).all()
 
 
+MIXED = {  # every hybrid block, a held output (a hit), a breakpoint on the grid, a Sine
+    "parameters": {"a": 0.5},
+    "simulation": {"t_final": 5.0, "dt": 0.001, "solver": "rk4"},
+    "blocks": {"relay": {"type": "Relay", "on": "a", "off": "-a", "on_value": 1.0,
+                         "off_value": -1.0},
+               "hold": {"type": "ZeroOrderHold", "sample_time": 0.05},
+               "step": {"type": "Step", "time": 1.0, "after": 0.3},
+               "sine": {"type": "Sine", "amplitude": 0.2, "omega": 7.0},
+               "sum": {"type": "Sum", "signs": "-++"},
+               "x": {"type": "Integrator", "x0": 0.0},
+               "count": {"type": "HitCrossing", "level": 0.1, "direction": "rising"},
+               "sign": {"type": "Sign"},
+               "zone": {"type": "DeadZone", "lower": -0.2, "upper": 0.2},
+               "switch": {"type": "Switch", "threshold": 0.0},
+               "y": {"type": "Integrator", "x0": 0.0}},
+    "wires": ["x -> relay", "relay -> hold", "hold -> sum.in1", "step -> sum.in2",
+              "sine -> sum.in3", "sum -> x", "x -> count", "x -> sign", "sign -> zone",
+              "zone -> switch.in1", "x -> switch.control", "sine -> switch.in2",
+              "switch -> y"]}
+
+
+@pytest.mark.parametrize("given", [{}, {"log_every": 3},
+                                   {"set": {"a": np.array([0.3, 0.5, 0.7])}}])
+def test_every_hybrid_block_with_a_hit_and_a_breakpoint_runs_fused_as_numpy(given):
+    diagram = blocksim.load(MIXED)
+    fused, numpy_ = diagram.run(engine="fused", **given), diagram.run(engine="numpy", **given)
+    assert_same(fused, numpy_)
+    assert {e["block"] for e in fused.events} == {"relay", "count", "sign", "zone", "switch"}
+
+
 def test_zeno_under_the_fused_engine_is_the_numpy_engines_error_with_its_traces():
     with pytest.raises(SimulationError) as caught:
         blocksim.load(HYBRID / "bouncing_ball.yaml").run(set={"e": 0.5}, engine="fused")

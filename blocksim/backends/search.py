@@ -348,11 +348,11 @@ def span(j, t, end, tend, X, GR, LF, EV, NE, H, tol, XW, GW, F, y, s, xg, gg, xn
 def _run(program) -> list[str]:
     """run() with events: each variant's steps over the chunk k0 .. k1-1 in turn."""
     rates, rows = len(program.hits.rates), len(program.tableau.times)
-    hit = ([f"        for g in range({rates}):",
-            "            G[g] = k <= K and k >= A[g] and (k - A[g]) % B[g] == 0",
-            "        if G.any():",
-            f"            ok &= hit(j, {rows} * (k - k0), t, X, W, Z, G, P, Q, T, U, S)",
-            "            jumped = True"] if rates else [])
+    hit = ([f"            for g in range({rates}):",
+            "                G[g] = k <= K and k >= A[g] and (k - A[g]) % B[g] == 0",
+            "            if G.any():",
+            f"                ok &= hit(j, {rows} * (k - k0), t, X, W, Z, G, P, Q, T, U, S)",
+            "                jumped = True"] if rates else [])
     return f'''
 
 @njit(cache=True, nogil=True, error_model="numpy")

@@ -56,6 +56,8 @@ class _Wave(Block):
             shown = ", ".join(f"{n} {v.shape}" for n, v in self.values.items() if v.ndim)
             raise ParameterError(None, f"{self.type_name}'s parameters must have one shape or "
                                        f"be scalars: {shown}") from None
+        self._shaped = {name: np.broadcast_to(value, self.shape)  # as the fused form reads
+                        for name, value in self.values.items()}  # them, one array each
 
     def shapes(self, inputs):
         return {"out": self.shape}
@@ -69,13 +71,12 @@ class _Wave(Block):
         block.values = {name: np.stack([np.broadcast_to(v.values[name], self.shape)
                                         for v in variants]).reshape(batch + self.shape)
                         for name in self.values}
-        block.swept = True
+        block.swept, block._shaped = True, block.values
         return block
 
     def _elements(self, e) -> list[dict[str, str]]:
         """For each element of the output, each parameter's name there (rule 12)."""
-        names = {name: e.param(value if self.swept else np.broadcast_to(value, self.shape),
-                               self.shape) for name, value in self.values.items()}
+        names = {name: e.param(value, self.shape) for name, value in self._shaped.items()}
         return [dict(zip(names, each)) for each in zip(*names.values())]
 
 

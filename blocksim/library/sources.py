@@ -146,6 +146,7 @@ class Step(Block):
                                  hint="give both one shape, or a scalar for one of them")
         self.before, self.after = np.broadcast_arrays(before, after)
         self.time = float(time)
+        self._times = np.asarray(self.time)  # each variant's, as the fused form reads them
         self._index = (...,) + (None,) * self.before.ndim
 
     def shapes(self, inputs):
@@ -161,8 +162,7 @@ class Step(Block):
 
     def fused(self, e, x, u):
         shape = self.before.shape[np.ndim(self.before) - self._index.count(None):]
-        time = np.reshape(self.time, np.shape(self.time)[:np.ndim(self.time) - len(shape)])
-        switched = f"t >= {e.param(time, ())[0]}"
+        switched = f"t >= {e.param(self._times, ())[0]}"
         return {"out": [e.let(f"({a} if {switched} else {b})") for a, b in
                         zip(e.param(self.after, shape), e.param(self.before, shape))]}
 
@@ -173,6 +173,7 @@ class Step(Block):
         block.before, block.after = (np.stack([getattr(v, name) for v in variants])
                                      .reshape(batch + shape) for name in ("before", "after"))
         block.time = np.array([v.time for v in variants]).reshape(batch + (1,) * len(shape))
+        block._times = block.time.reshape(batch)
         return block
 
     def label(self):
