@@ -76,7 +76,7 @@ EXAMPLES = {  # type: [(parameters, {input: shape}), ...]
     "HitCrossing": [({"level": 0.5, "direction": "rising"}, {"in": ()})],
     "Stop": [({"level": 0.5}, {"in": ()})],
     "Relay": [({"on": 0.7, "off": 0.4, "on_value": 2.0, "off_value": -1.0}, {"in": ()})],
-    "Sign": [({}, {"in": ()})],
+    "Sign": [({}, {"in": ()}), ({"shape": [3]}, {"in": (3,)})],
     "Switch": [({"threshold": 0.6, "criterion": criterion},
                 {"in1": (2,), "control": (), "in2": (2,)}) for criterion in (">=", ">", "!=")],
     "ForwardKinematics": [({"robot": "arm"}, Q2), ({"robot": "arm", "task": "pose"}, Q2),

@@ -166,3 +166,32 @@ def test_events_under_an_adaptive_solver_are_refused_by_the_fused_engine():
                                  "with a fixed-step solver only; use solver: rk4, or run it "
                                  "with --engine numpy (engine=\"numpy\"), which locates every "
                                  "event")
+
+
+def test_a_sign_of_a_vector_switches_each_component_at_its_own_crossing():
+    # out_i = sign(sin(w_i t + 0.3)): each component flips at t = (k pi - 0.3) / w_i
+    omegas = [1.0, 2.5, 4.0]
+    diagram = blocksim.load({
+        "blocks": {"wave": {"type": "Sine", "omega": omegas, "phase": 0.3},
+                   "sign": {"type": "Sign", "shape": [3]},
+                   "x": {"type": "Integrator", "x0": [0.0, 0.0, 0.0]}},
+        "wires": ["wave -> sign", "sign -> x"],
+        "simulation": {"t_final": 4.0, "dt": 0.01, "solver": "rk4"}})
+    fused, numpy_ = diagram.run(engine="fused"), diagram.run(engine="numpy")
+    assert_same(fused, numpy_)
+    flips = sorted((k * np.pi - 0.3) / w for w in omegas for k in range(1, 20)
+                   if (k * np.pi - 0.3) / w < 4.0)
+    np.testing.assert_allclose([e["t"] for e in fused.events], flips, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(fused["sign.out"], np.sign(np.sin(np.outer(fused.t, omegas)
+                                                                     + 0.3)))
+
+
+def test_a_sign_whose_input_is_not_its_shape_is_refused_with_the_shape_to_give():
+    with pytest.raises(DiagramError) as caught:
+        blocksim.load({"blocks": {"wave": {"type": "Sine", "omega": [1.0, 2.0]},
+                                  "sign": {"type": "Sign"}},
+                       "wires": ["wave -> sign"], "simulation": {"t_final": 1.0}})
+    assert str(caught.value) == ("<diagram>: block 'sign' (Sign), input 'in' (from wave.out): "
+                                 "Sign of shape [] takes in of that shape, got [2]; give "
+                                 "shape: [2]")
+

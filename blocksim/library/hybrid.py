@@ -15,6 +15,7 @@ import numpy as np
 
 from ..errors import ParameterError, ShapeError
 from ..framework.block import DIRECTIONS, Block, Event, Param, Port
+from .linear import signal_shape
 
 
 def _scalar(value, name: str) -> np.ndarray:
@@ -291,58 +292,68 @@ class Switch(Block):
 
 
 class Sign(Block):
-    """out = sign(in): -1, 0 or 1, of a scalar.
+    """out = sign(in): -1, 0 or 1, of each component.
 
-    Ports: in -> out (no direct feedthrough: loops may close through it).
+    Ports: in -> out, of `shape` (no direct feedthrough: loops may close through it).
 
-    The sign is the block's mode, its state: held through each step, changed where in
-    crosses 0 (an event), so no step straddles the jump.
+    The signs are the block's modes, its state: held through each step, each changed where
+    its component of in crosses 0 (an event), so no step straddles a jump.
     """
 
+    params = (Param("shape", "the signal's shape: [] a scalar, [n] a vector of n (each "
+                             "component its own sign)", ()),)
     equation = "out = sign(in)"
-    event_inputs = frozenset({"in"})  # rule 15: the mode is its output
+    event_inputs = frozenset({"in"})  # rule 15: the modes are its output
 
-    def __init__(self):
+    def __init__(self, shape=()):
+        self.shape = signal_shape(shape)
         self.inputs = (Port("in"),)
         self.outputs = (Port("out", feedthrough=False),)
 
     def shapes(self, inputs):
-        _scalar_input(inputs, "in", "Sign")
-        return {"out": ()}
+        if "in" in inputs and inputs["in"] != self.shape:
+            raise ShapeError("in", f"Sign of shape {list(self.shape)} takes in of that shape, "
+                                   f"got {list(inputs['in'])}",
+                             hint=f"give shape: {list(inputs['in'])}")
+        return {"out": self.shape}
 
     def events(self):
-        return (Event("sign", "either"),)
+        return tuple(Event("sign", "either") for _ in range(self.size))
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape))
 
     def initial_state(self):
-        return np.zeros(1)
+        return np.zeros(self.size)
 
     def output(self, t, x, u):
-        return {"out": x[..., 0]}
+        return {"out": np.reshape(x, np.shape(x)[:-1] + self.shape)}
 
     def guards(self, t, x, u):
-        return np.asarray(u["in"])[..., None]
+        return _flat(u["in"], self.shape)
 
     def on_event(self, t, x, u, fired):
         return np.where(fired, fired * 1.0, x)  # the side in crossed to
 
     def start(self, t, x, u):
-        return np.broadcast_to(np.sign(u["in"])[..., None], np.shape(x))
+        return np.broadcast_to(_flat(np.sign(u["in"]), self.shape), np.shape(x))
 
     def fused(self, e, x, u):
         return {"out": x}
 
     def fused_derivative(self, e, x, u):
-        return ["0.0"]
+        return ["0.0"] * len(x)
 
     def fused_guards(self, e, x, u):
         return list(u["in"])
 
     def fused_on_event(self, e, x, u, fired):
-        return [e.let(_if(f"{fired[0]} != 0.0", fired[0], x[0]))]
+        return [e.let(_if(f"{f} != 0.0", f, old)) for f, old in zip(fired, x)]
 
     def fused_start(self, e, x, u):
-        value = u["in"][0]
-        return [e.let(_if(f"{value} > 0.0", "1.0", _if(f"{value} < 0.0", "-1.0", "0.0")))]
+        return [e.let(_if(f"{v} > 0.0", "1.0", _if(f"{v} < 0.0", "-1.0", "0.0")))
+                for v in u["in"]]
 
     def label(self):
         return ""
