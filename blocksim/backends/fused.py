@@ -13,7 +13,8 @@ with sin or cos takes four variants a call where the processor can
 (blocksim.backends.lanes). Signals of time alone still come from numpy, vectorised over the
 stage times of a chunk of steps; parameters are arrays the compiled code reads, so one
 module serves every value of them, and the machine code kept on disk serves later
-processes.
+processes. With events (block rule 15) run() is blocksim.backends.search's: each variant's
+steps in turn, cut where its event functions cross (blocksim.backends.crossings).
 
 Compile time, about linear in the number of blocks on the way: numba's (the fallback) grows
 faster than the length of one function, so a long stage is cut into parts
@@ -359,8 +360,8 @@ class Program:
             count = self.events.stopped(self, traces, log, memory, stopped)
         self._fill(traces, log, count)
         if self.events and self.plan.batch:
-            from .numpy import _blank_after
-            _blank_after(traces, memory[-1].reshape(self.plan.batch))
+            from .numpy import blank_after
+            blank_after(traces, memory[-1].reshape(self.plan.batch))  # the signals of time alone
         return records, stopped
 
     def _memory(self, grid, settings) -> list:

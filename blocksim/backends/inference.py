@@ -9,7 +9,8 @@ from __future__ import annotations
 import ast
 import functools
 
-from .subset import (F8, I8, B1, NAMES, CONSTANTS, INTRINSICS, LIBM, Unsupported, Array, kind, unify, Source, literal_int)
+from .subset import (B1, CONSTANTS, F8, I8, INTRINSICS, LIBM, NAMES, Array, Source, Unsupported,
+                     kind, literal_int, unify)
 
 
 class Typing:

@@ -109,7 +109,7 @@ def run(diagram, settings, traces: Traces, progress=None) -> Result:
             looped = True
             record(plan, states, held, kept[0], traces, True, taken)
             if crossings is not None and plan.batch:
-                _blank_after(traces, crossings.halted)
+                blank_after(traces, crossings.halted)
         except SimulationError as exc:
             error = plan.blame_state(exc)
         except KeyboardInterrupt:
@@ -263,7 +263,7 @@ def record(plan, states, held, count: int, traces: Traces, check: bool, taken=No
                                     None, held[j:j + 1]), check)
 
 
-def _blank_after(traces, halted) -> None:
+def blank_after(traces, halted) -> None:
     """NaN in each variant's traces after the time a terminal event ended it (as its own run
     would end there: a sweep's traces stay on the grid)."""
     after = traces.times[:traces.count, None] > np.reshape(halted, (1, -1))

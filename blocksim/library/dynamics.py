@@ -234,8 +234,8 @@ class Stops:
                                           for lock, r in zip(locked, rhs)])
         any_locked = " or ".join(locked)
         qddot = [e.let(f"({a} if ({any_locked}) else {b})") for a, b in zip(solved, free)]
-        pressing = [e.let(f"{rhs[i]} - ({' + '.join(f'{M[i][j]} * {solved[j]}' for j in range(n))})")
-                    for i in range(n)]
+        pressing = [e.let(f"{r} - ({' + '.join(f'{m} * {a}' for m, a in zip(row, solved))})")
+                    for r, row in zip(rhs, M)]
         return qddot, pressing
 
     def fused_guards(self, e, x, tau):
@@ -244,8 +244,10 @@ class Stops:
         pressing = self.fused_accelerations(e, x, tau)[1]
         if pressing is None:
             return None
-        return ([e.let(f"({v} - {hi} if {m} == 0.0 else -1.0)") for v, hi, m in zip(q, upper, mode)]
-                + [e.let(f"({v} - {lo} if {m} == 0.0 else 1.0)") for v, lo, m in zip(q, lower, mode)]
+        return ([e.let(f"({v} - {hi} if {m} == 0.0 else -1.0)")
+                 for v, hi, m in zip(q, upper, mode)]
+                + [e.let(f"({v} - {lo} if {m} == 0.0 else 1.0)")
+                   for v, lo, m in zip(q, lower, mode)]
                 + [e.let(f"({p} if {m} > 0.0 else 1.0)") for p, m in zip(pressing, mode)]
                 + [e.let(f"(-{p} if {m} < 0.0 else 1.0)") for p, m in zip(pressing, mode)])
 

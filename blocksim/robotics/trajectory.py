@@ -75,6 +75,10 @@ class Profile:
     size: int
     swept = False  # batched: its values have the sweep's axes in front
 
+    def _names(self, e, value) -> list[str]:
+        """A value's elements as the fused form reads them (per variant where swept)."""
+        return names_of(e, self.swept, value)
+
     def __call__(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
 
@@ -117,7 +121,7 @@ class Setpoint(Profile):
         return self.value + zero, zero, zero
 
     def fused(self, e, t):
-        return names_of(e, self.swept, self.value), ["0.0"] * self.size, ["0.0"] * self.size
+        return self._names(e, self.value), ["0.0"] * self.size, ["0.0"] * self.size
 
 
 class Sine(Profile):
@@ -140,7 +144,7 @@ class Sine(Profile):
 
     def fused(self, e, t):
         pos, vel, acc = [], [], []
-        for offset, amplitude, omega, phase, velocity, omega2 in zip(*(names_of(e, self.swept, v) for v in (
+        for offset, amplitude, omega, phase, velocity, omega2 in zip(*(self._names(e, v) for v in (
                 self.offset, self.amplitude, self.omega, self.phase, self._velocity,
                 self._omega2))):
             angle = e.let(f"{omega} * {t} + {phase}")
@@ -179,8 +183,8 @@ class Circle(Profile):
         return self.center + radial, self.omega * tangent, -self._omega2 * radial
 
     def fused(self, e, t):
-        center = names_of(e, self.swept, self.center)
-        (omega,), (phase,), (radius,), (omega2,) = (names_of(e, self.swept, v) for v in (
+        center = self._names(e, self.center)
+        (omega,), (phase,), (radius,), (omega2,) = (self._names(e, v) for v in (
             self.omega, self.phase, self.radius, self._omega2))
         angle = e.let(f"{omega} * {t} + {phase}")
         x = e.let(f"{radius} * {e.let(f'math.cos({angle})')}")
@@ -219,14 +223,14 @@ class _RestToRest(Profile):
                 self._acceleration * (h2 * moving))
 
     def fused(self, e, t):
-        (duration,) = names_of(e, self.swept, self.duration)
+        (duration,) = self._names(e, self.duration)
         moving = e.let(f"(1.0 if {t} >= 0.0 and {t} < {duration} else 0.0)")
         s = e.let(f"min(max({t} / {duration}, 0.0), 1.0)")
         h, h1, h2 = (e.let(str(f)) for f in self.shape(Expression(s)))
-        return ([e.let(f"{a} + {d} * {h}") for a, d in zip(names_of(e, self.swept, self.start),
-                                                          names_of(e, self.swept, self._delta))],
-                [e.let(f"{v} * ({h1} * {moving})") for v in names_of(e, self.swept, self._velocity)],
-                [e.let(f"{a} * ({h2} * {moving})") for a in names_of(e, self.swept, self._acceleration)])
+        return ([e.let(f"{a} + {d} * {h}") for a, d in zip(self._names(e, self.start),
+                                                          self._names(e, self._delta))],
+                [e.let(f"{v} * ({h1} * {moving})") for v in self._names(e, self._velocity)],
+                [e.let(f"{a} * ({h2} * {moving})") for a in self._names(e, self._acceleration)])
 
 
 class Line(_RestToRest):
@@ -311,7 +315,7 @@ class Trapezoid(Profile):
                 self._acceleration * speeding)
 
     def fused(self, e, t):
-        (blend,), (end,), (cruise,) = (names_of(e, self.swept, v) for v in (self.blend, self.duration,
+        (blend,), (end,), (cruise,) = (self._names(e, v) for v in (self.blend, self.duration,
                                                               self._cruise))
         a = e.let(f"min(max({t}, 0.0), {blend})")
         b = e.let(f"min(max({t} - {cruise}, 0.0), {blend})")
@@ -319,9 +323,9 @@ class Trapezoid(Profile):
                        f"{end}) - {blend}")
         speeding = e.let(f"(1.0 if {t} >= 0.0 and {t} < {blend} else 0.0) - "
                          f"(1.0 if {t} >= {cruise} and {t} < {end} else 0.0)")
-        acceleration = names_of(e, self.swept, self._acceleration)
-        return ([e.let(f"{p} + {v} * {travel}") for p, v in zip(names_of(e, self.swept, self.start),
-                                                               names_of(e, self.swept, self._velocity))],
+        acceleration = self._names(e, self._acceleration)
+        return ([e.let(f"{p} + {v} * {travel}") for p, v in zip(self._names(e, self.start),
+                                                               self._names(e, self._velocity))],
                 [e.let(f"{c} * ({a} - {b})") for c in acceleration],
                 [e.let(f"{c} * {speeding}") for c in acceleration])
 
