@@ -38,6 +38,7 @@ class Crossings:
                 events += [(step, declared[i]) for i in chosen]
                 width += len(chosen)
         self.guards = [bound(s.block.guards, s.sig) for s in self.steps]
+        self._guards = self._line() if self.steps else None
         self.actions = [bound(s.block.on_event, s.sig) for s in self.steps]
         self.starts = [bound(s.block.start, s.sig) for s in self.steps]
         self.directions = np.array([DIRECTION[e.direction] for _, e in events], dtype=np.int8)
@@ -69,11 +70,46 @@ class Crossings:
         except Exception as exc:
             raise self.plan.failure(exc, step, t) from None
 
+    def _line(self):
+        """The blocks' event functions at (t, x) as one generated straight line of calls,
+        every block on their way first (blocksim.backends.numpy.loop_function's way: slot
+        numbers and port names only): a step of the solver asks for them once."""
+        plan, steps = self.plan, [*self.plan.guard_path, *self.steps]
+        names = {"held": self.held, "steps": steps, "failure": plan.failure,
+                 "SimulationError": SimulationError}
+        produced = {k for step in plan.guard_path for _, k in step.outputs}
+        read = sorted({k for step in steps for _, k in step.inputs} - produced)
+        code = ["def line(t, x):", *(f"    s{k} = held[{k}]" for k in read),  # at their hits
+                "    n = 0", "    try:"]
+        for n, step in enumerate(steps):
+            guard = n >= len(plan.guard_path)
+            names[f"call{n}"] = self.guards[n - len(plan.guard_path)] if guard else step.output
+            names[f"state{n}"] = step.state
+            state = "None" if step.state is None else f"x[..., state{n}]"
+            given = step.inputs if guard else tuple(  # rules 5 and 15, as the loop's
+                (p, k) for p, k in step.inputs if p not in step.block.event_inputs
+            ) if step.block.feedthrough else ()
+            u = "{" + ", ".join(f"{port!r}: s{k}" for port, k in given) + "}"
+            code.append(f"        n = {n}")
+            if guard:
+                code.append(f"        g{n} = call{n}(t, {state}, {u})")
+            else:
+                code.append(f"        out = call{n}(t, {state}, {u})")
+                code += [f"        s{k} = out[{port!r}]" for port, k in step.outputs]
+        code += ["    except SimulationError as exc:",  # a block's own: named by failure
+                 f"        if n >= {len(plan.guard_path)}:",
+                 "            raise",
+                 "        raise failure(exc, steps[n], t) from None",
+                 "    except Exception as exc:",
+                 "        raise failure(exc, steps[n], t) from None",
+                 "    return [" + ", ".join(f"g{n}" for n in range(len(plan.guard_path),
+                                                                  len(steps))) + "]"]
+        exec(compile("\n".join(code), f"<events of {plan.file}>", "exec"), names)
+        return names["line"]
+
     def g(self, t, x) -> np.ndarray:
         """The event functions at (t, x), (*batch, m)."""
-        values = self._values(t, x)
-        parts = [self._call(guard, step, t, x, values) for guard, step in zip(self.guards,
-                                                                          self.steps)]
+        parts = self._guards(t, x)
         parts = [part if every else part[..., chosen]
                  for part, (chosen, count), every in zip(parts, self.chosen, self.every)]
         g = parts[0] if len(parts) == 1 else joined(parts)
