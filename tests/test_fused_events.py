@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
 
 import blocksim
 from blocksim.errors import DiagramError, SimulationError
@@ -195,3 +196,70 @@ def test_a_sign_whose_input_is_not_its_shape_is_refused_with_the_shape_to_give()
                                  "Sign of shape [] takes in of that shape, got [2]; give "
                                  "shape: [2]")
 
+
+
+@st.composite
+def hybrid_loops(draw):
+    """x' = r(t) - K g(x), a chain g of hybrid blocks (relays, signs, dead zones, switches,
+    saturations, holds) drawn, x maybe bounded or reset, a crossing counted, maybe a Stop."""
+    level = lambda low, high: round(draw(st.floats(low, high)), 3)  # noqa: E731
+    x0 = level(-0.5, 0.5)
+    integrator = {"type": "Integrator", "x0": x0}
+    if draw(st.booleans()):
+        integrator.update(lower=round(x0 - level(0.1, 1.0), 3), upper=round(x0 + level(0.1, 1.0), 3))
+    blocks = {"x": integrator, "k": {"type": "Gain", "gain": "K"},
+              "r": {"type": "Sine", "amplitude": level(0.2, 2.0), "omega": level(1.0, 12.0),
+                    "phase": level(-1.0, 1.0)},
+              "sum": {"type": "Sum", "signs": "+-"},
+              "count": {"type": "HitCrossing", "level": level(-0.3, 0.3)}}
+    wires, last = ["r -> sum.in1", "k -> sum.in2", "sum -> x.in", "x -> count"], "x"
+    if draw(st.booleans()):
+        blocks["x"].update(reset="falling", reset_value=x0)
+        blocks["w"] = {"type": "Sine", "omega": level(2.0, 8.0), "phase": level(0.1, 1.0)}
+        wires.append("w -> x.reset")
+    if draw(st.booleans()):
+        blocks["stop"] = {"type": "Stop", "level": level(0.6, 1.5), "direction": "rising"}
+        wires.append("x -> stop")
+    for i, kind in enumerate(draw(st.lists(st.sampled_from(
+            ["relay", "sign", "zone", "switch", "saturation", "hold"]), min_size=1, max_size=4))):
+        name, a = f"b{i}", level(0.05, 0.5)
+        if kind == "relay":
+            blocks[name] = {"type": "Relay", "on": a, "off": -a, "on_value": 1.0,
+                            "off_value": -1.0}
+        elif kind == "sign":
+            blocks[name] = {"type": "Sign"}
+        elif kind == "zone":
+            blocks[name] = {"type": "DeadZone", "lower": -a, "upper": a}
+        elif kind == "switch":
+            blocks[name] = {"type": "Switch", "threshold": round(a - 0.25, 3),
+                            "criterion": draw(st.sampled_from([">=", ">", "!="]))}
+            blocks[f"c{i}"] = {"type": "Constant", "value": level(-1.0, 1.0)}
+            wires += [f"{last} -> {name}.in1", f"{last} -> {name}.control",
+                      f"c{i} -> {name}.in2"]
+            last = name
+            continue
+        elif kind == "saturation":
+            blocks[name] = {"type": "Saturation", "lower": -a, "upper": a}
+        else:
+            blocks[name] = {"type": "ZeroOrderHold", "sample_time": 0.01}
+        wires.append(f"{last} -> {name}")
+        last = name
+    wires.append(f"{last} -> k")
+    return {"parameters": {"K": level(0.5, 3.0)}, "blocks": blocks, "wires": wires,
+            "simulation": {"t_final": 1.0, "dt": 0.001, "solver": "rk4"}}
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(hybrid_loops())
+def test_generated_hybrid_loops_run_fused_as_numpy_single_and_swept(mapping):
+    diagram = blocksim.load(mapping)
+    gains = mapping["parameters"]["K"] * np.array([0.7, 1.0, 1.3])
+    for given in ({}, {"set": {"K": gains}}):
+        try:
+            numpy_ = diagram.run(engine="numpy", **given)
+        except SimulationError as error:  # Zeno, say: the fused engine hands over, alike
+            with pytest.raises(SimulationError) as fused:
+                diagram.run(engine="fused", **given)
+            assert str(fused.value) == str(error)
+            continue
+        assert_same(diagram.run(engine="fused", **given), numpy_)
