@@ -23,6 +23,7 @@ import numpy as np
 
 from ..errors import DiagramError, Interrupted, SimulationError
 from ..framework.block import bound
+from ..framework.events import Crossings
 from ..simulation.result import Result
 from ..simulation.traces import Traces
 from ..solvers import FIXED_STEP, TABLEAUX
@@ -44,6 +45,11 @@ NUMBA_START = 0.6        # importing numba and its first use in a process
 CACHED = 0.06            # loading a module's machine code from numba's cache
 COMPILE = 1.0            # compiling a module: about this, and this per line of stage and hit
 COMPILE_LINE = 4e-3      # (as written: a stage for four variants at once has four times more)
+SEARCH = {"native": 1.3,  # compiling the event search (blocksim.backends.search) with a
+          "numba": 16.0}  # module that has events: its loops cost far more than its lines
+LOCATED = 0.4            # the share of a batch's steps where some variant's event is
+LOCATING = 10            # located (the ball's 1000 restitutions: 43%), each costing this many
+                         # steps more (measured: 2.75 s against 0.55 s for their steps alone)
 TRIVIAL = 0.01           # a numpy run this short is not worth generating code for
 clock = time.perf_counter  # what measured_numpy_time times the numpy engine by (the tests'
                            # own: no test depends on the machine's speed)
@@ -165,39 +171,50 @@ def numpy_time(plan, settings) -> float:
 
 def measured_numpy_time(plan, settings) -> float:
     """The numpy engine's run from its derivative measured at the start (the least of two
-    calls), for each of the run's stages, and the solver's arithmetic for each step; the
-    estimate (numpy_time) where the derivative cannot be computed there. A robot's block
-    math on a sweep's variants costs far more than its signals' elements tell."""
+    calls), for each of the run's stages, its event functions once a step, and the solver's
+    arithmetic for each step; a batch with events locates some variant's crossing in a
+    share of its steps, each costing a few steps more. The estimate (numpy_time) where the
+    derivative cannot be computed there. A robot's block math on a sweep's variants costs
+    far more than its signals' elements tell."""
     grid = settings.grid()
+    held = plan.hits.start().values
     try:
         f = numpy_engine.loop_function(plan, settings.solver, grid[:2], [None] * len(
-            plan.signals), (), plan.hits.start().values)
+            plan.signals), (), held)
+        crossings = Crossings(plan, held, settings.event_tol, settings.max_events)
+        calls = [lambda: f(grid[0], plan.x0)] + ([lambda: crossings.g(grid[0], plan.x0)]
+                                                 if crossings else [])
         with np.errstate(all="ignore"):
             f(grid[0], plan.x0)  # its tables of time alone
-            calls = []
-            for _ in range(2):
-                started = clock()
-                f(grid[0], plan.x0)
-                calls.append(clock() - started)
+            took = [min(_timed(call) for _ in range(2)) for call in calls]
     except Exception:  # a block's check at the start: the run will report it
         return numpy_time(plan, settings)
     steps = len(grid) - 1
-    return steps * (len(TABLEAUX[settings.solver].c) * min(calls) + NUMPY_STEP)
+    located = 1 + LOCATED * LOCATING if len(took) > 1 and plan.batch else 1
+    return steps * located * (len(TABLEAUX[settings.solver].c) * took[0] + sum(took[1:])
+                              + NUMPY_STEP)
+
+
+def _timed(call) -> float:
+    started = clock()
+    call()
+    return clock() - started
 
 
 def fused_time(program, settings) -> float:
     """The fused engine's run, estimated: compiling it (or loading it), then its steps."""
     variants = _variants(program.plan)
     status, lines = program.status(), program.lines * program.width
+    search = SEARCH[modules.used()] if program.events else 0.0
     if modules.native():
         start = {"loaded": 0.0, "cached": NATIVE_CACHED,
-                 "new": NATIVE_COMPILE + lines * NATIVE_LINE}[status]
+                 "new": NATIVE_COMPILE + lines * NATIVE_LINE + search}[status]
     else:
         start = 0.0 if "numba.np.arraymath" in sys.modules else NUMBA_START  # its first use
         if status == "cached":
             start += CACHED
         elif status == "new":
-            start += COMPILE + lines * COMPILE_LINE
+            start += COMPILE + lines * COMPILE_LINE + search
     steps = (len(settings.grid()) - 1) * len(program.tableau.c)
     cores = min(variants, os.cpu_count() or 1)
     line = FUSED_LINE / (FUSED_LANES if program.width > 1 else 1)
