@@ -6,6 +6,7 @@ the traces; here, at once, where the machine cannot fork or has one core."""
 
 from __future__ import annotations
 
+import gc
 import multiprocessing
 import os
 import signal
@@ -128,6 +129,7 @@ def _paint(diagram, orders, ours, sender) -> None:
         result = kind.__new__(kind)
         vars(result).update(state, diagram=diagram, error=None)
         work = _work(result, names, out)
+        gc.freeze()  # what is here lives to the end: no collection goes through it again
         _render(work, min(len(work), os.cpu_count() or 1, 2))
         sender.send(None)
     except BaseException as failure:  # noqa: BLE001: the caller raises it
