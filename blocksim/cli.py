@@ -204,16 +204,17 @@ def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, rep
     """Simulate DIAGRAM and write traces.csv, traces.npz, run.json and plots/ into OUT."""
     started = time.perf_counter()
     engine = _engine(engine, fused)
-    model = _load(diagram, _overrides(sets))
-    if animate:
-        from .present.animate import arms
-        arms(model)  # a DiagramError (exit 2) before simulating when there is no planar arm
-    out = Path(out) if out else Path("runs") / Path(diagram).stem
+    overrides = _overrides(sets)
     painter = None
     if not no_plots:
         from .present.painting import Painter
-        painter = Painter(model)  # forked now: it imports matplotlib while the run goes on
+        painter = Painter()  # forked first: it imports numpy and matplotlib as we read the file
     try:
+        model = _load(diagram, overrides)
+        if animate:
+            from .present.animate import arms
+            arms(model)  # a DiagramError (exit 2) before simulating when there is no planar arm
+        out = Path(out) if out else Path("runs") / Path(diagram).stem
         result, failure = _simulate(model, t_final, dt, solver, log_every, force, engine)
         drawing = painter.draw(result, out / "plots") if painter and len(result.t) else None
         result.save(out)  # while the PNGs are drawn

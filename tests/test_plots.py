@@ -262,6 +262,17 @@ def test_the_painter_forked_before_the_run_draws_what_one_process_draws(tmp_path
     assert_same_pictures(tmp_path / "here", tmp_path / "early")
 
 
+def test_a_painter_forked_before_the_file_is_read_draws_the_run_s_own_diagram(tmp_path,
+                                                                              monkeypatch):
+    painter = painting.Painter()  # as `blocksim run` forks it: before the diagram is read
+    diagram = blocksim.load(LECTURE / "task_space_control.yaml", {"Gamma": 2.0})
+    result = diagram.run(t_final=1.0, dt=2e-3)
+    painter.draw(result, tmp_path / "early").wait()  # built there from the spec, Gamma = 2
+    monkeypatch.setattr(painting.os, "cpu_count", lambda: 1)
+    result.plot(out=tmp_path / "here")
+    assert_same_pictures(tmp_path / "here", tmp_path / "early")
+
+
 def assert_same_pictures(one, other) -> None:
     """The same PNG files in both folders, pixel for pixel."""
     names = sorted(p.name for p in one.iterdir())

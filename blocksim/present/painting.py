@@ -1,8 +1,9 @@
 """Where a run's PNGs (blocksim.present.plotting) are drawn: a process of their own
-(`Painter`), forked before the run. It imports matplotlib and warms it up (fonts, mathtext's
-grammar) while the run goes on (the command itself never imports matplotlib), receives the
-traces, then forks two processes that share the figures out, while `blocksim run` writes
-the traces; here, at once, where the machine cannot fork or has one core."""
+(`Painter`), forked before the run (by `blocksim run` before the diagram is even read, so
+that it imports numpy and matplotlib while the command does). It warms matplotlib up (fonts,
+mathtext's grammar) while the run goes on (the command itself never imports matplotlib),
+receives the traces, then forks two processes that share the figures out, while `blocksim
+run` writes the traces; here, at once, where the machine cannot fork or has one core."""
 
 from __future__ import annotations
 
@@ -13,13 +14,13 @@ import signal
 import threading
 from pathlib import Path
 
-from .plotting import Canvas, _matplotlib, _style, _warm, _work
 
 
 def draw(result, out, names=None) -> Path:
     """Every PNG of the named signals (all by default) into `out`, once written:
     `block.port.png` per signal, `<scope>.png` per Scope, `<fk>.xy.png` per planar arm's
     task-space path, `<error>.norm.png` per error, and `overview.png`."""
+    from .plotting import _matplotlib
     _matplotlib()  # here, once: forked, the drawing processes share it
     return start(result, out, names).wait()
 
@@ -58,10 +59,12 @@ def start(result, out, names=None) -> Drawing:
 class Painter:
     """Where the PNGs of a run of `diagram` will be drawn: a process forked now, before the
     run, that imports and warms matplotlib while the run goes on and draws once `draw` hands
-    it the traces; here, at `draw`, where the machine cannot fork or has one core."""
+    it the traces; here, at `draw`, where the machine cannot fork or has one core. Without a
+    diagram, that process builds the run's own from its spec and overrides, which `draw`
+    sends (a spec holds the text of every file read but the robots' URDF files)."""
 
-    def __init__(self, diagram):
-        self.process = None
+    def __init__(self, diagram=None):
+        self.process, self.diagram = None, diagram
         if (os.cpu_count() or 1) < 2 or not _can_fork():  # nothing to draw beside
             return
         context = multiprocessing.get_context("fork")
@@ -77,13 +80,16 @@ class Painter:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         if self.process is None:
+            from .plotting import _work
             try:
                 _render(_work(result, names, out), 1)
             except Exception as failure:  # noqa: BLE001: wait() raises it
                 return Drawing(out, failure=failure)
             return Drawing(out)
         state = {k: v for k, v in vars(result).items() if k not in ("diagram", "error")}
-        message = (type(result), state, out, names)  # the diagram is the process's own copy
+        source = None if self.diagram is not None else (result.diagram.spec,
+                                                        result.diagram.overrides)
+        message = (type(result), state, out, names, source)  # else its own copy of the diagram
         threading.Thread(target=_hand, args=(self.orders, message)).start()
         process, self.process = self.process, None  # the drawing's now: cancel() leaves it
         return Drawing(out, process, self.outcome)
@@ -119,13 +125,17 @@ def _paint(diagram, orders, ours, sender) -> None:
     ours.close()  # the sending end is the caller's: its end (or exit) is our end of file
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the run, whose traces we draw
     try:
+        from ..files.batch import single_run
+        from .plotting import _matplotlib, _warm, _work
         _matplotlib()
         _warm()
         try:
-            kind, state, out, names = orders.recv()
+            kind, state, out, names, source = orders.recv()
         except EOFError:  # cancelled
             return
         signal.signal(signal.SIGINT, signal.default_int_handler)  # now it stops the drawing
+        if diagram is None:
+            diagram = single_run(*source)
         result = kind.__new__(kind)
         vars(result).update(state, diagram=diagram, error=None)
         work = _work(result, names, out)
@@ -143,6 +153,7 @@ def _render(work, workers: int) -> None:
     """Draw every figure: in `workers` processes (forked, so they share the traces and the
     imported matplotlib), or here, one after the other."""
     global _JOBS
+    from .plotting import Canvas, _matplotlib, _style
     _matplotlib()
     if workers < 2 or not _can_fork():
         canvas = Canvas()
@@ -158,10 +169,12 @@ def _render(work, workers: int) -> None:
         _JOBS = []
 
 
+_JOBS: list = []  # the figures of one drawing, for the forked processes to draw
 _CANVAS: list = []  # a worker process's canvas, made at its first job
 
 
 def _draw_job(index: int) -> None:
+    from .plotting import Canvas, _style
     if not _CANVAS:
         _CANVAS.append(Canvas())
     draw, args = _JOBS[index]

@@ -31,7 +31,6 @@ MARGINS = dict(left=0.8, right=0.2, bottom=0.55, top=0.4)  # inches around the a
                                                         # for tick labels, axis labels, a title
 DPI = 110
 PNG = {"compress_level": 1}  # zlib's fastest: the same pixels, a third of the encoding time
-_JOBS: list = []  # the figures of one drawing, for the forked processes to draw
 
 
 @contextmanager
