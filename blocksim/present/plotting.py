@@ -186,11 +186,12 @@ def plot(result, names=None):
 
 
 def jobs(result, names, out: Path) -> list:
-    """(draw, arguments) of every PNG into `out`, the longest first."""
+    """(draw, arguments) of every PNG into `out`, the longest first (the overview, then each
+    Scope's, path's and norm's, then the signals'), so that the processes drawing them share
+    the last ones out evenly."""
     names = list(names or result.names)
     diagram = result.diagram
     found = [(_overview, (names, out / "overview.png"))]
-    found += [(_signal, (name, out / f"{name}.png")) for name in names]
     paths = {}
     for block, desired, actual in comparisons(diagram):
         if "scope" in diagram.blocks[block].roles:
@@ -202,7 +203,7 @@ def jobs(result, names, out: Path) -> list:
     laws = {law.error: law for law in recognise(diagram)}
     found += [(_norm, (f"{block}.out", laws.get(f"{block}.out"), out / f"{block}.norm.png"))
               for block, _, _ in comparisons(diagram) if "sum" in diagram.blocks[block].roles]
-    return found
+    return found + [(_signal, (name, out / f"{name}.png")) for name in names]
 
 
 def _work(result, names, out: Path) -> list:
