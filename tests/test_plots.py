@@ -296,3 +296,14 @@ def test_a_run_refused_after_the_painter_forked_leaves_no_process(tmp_path):
     assert result.exit_code == 2 and "rk5" in result.output
     assert not (tmp_path / "plots").exists()
     assert multiprocessing.active_children() == []
+
+
+def test_a_diagram_refused_as_it_is_read_leaves_no_painter(tmp_path):
+    import multiprocessing
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("blocks:\n  a: {type: Nope}\n")
+    result = CliRunner().invoke(main, ["run", str(bad), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 2
+    assert result.output == (f"error: {bad}:2: block 'a': unknown block type 'Nope'; "
+                             "did you mean 'Scope'?\n")
+    assert multiprocessing.active_children() == [] and not (tmp_path / "out").exists()
