@@ -43,6 +43,13 @@ def _load(path, overrides=None):
     return load(path, overrides)
 
 
+def _builder():
+    """How the painter's process makes the run's diagram anew from its spec and overrides:
+    blocksim.files.batch.single_run, which it imports there while the run goes on."""
+    from .files.batch import single_run
+    return single_run
+
+
 def _engine(engine: str, fused: bool) -> str:
     """--engine, with --fused as --engine fused."""
     if fused and engine not in ("auto", "fused"):
@@ -208,7 +215,7 @@ def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, rep
     painter = None
     if not no_plots:
         from .present.painting import Painter
-        painter = Painter()  # forked first: it imports numpy and matplotlib as we read the file
+        painter = Painter(builder=_builder)  # forked first: it imports as we read the file
     try:
         model = _load(diagram, overrides)
         if animate:

@@ -10,6 +10,7 @@ import blocksim
 from blocksim.present import painting, plotting
 from blocksim.present.animate import animate, arms
 from blocksim.present.notation import Notation
+from blocksim import cli
 from blocksim.cli import main
 from blocksim.errors import DiagramError
 from blocksim.analysis.laws import Law, comparisons, recognise
@@ -264,7 +265,7 @@ def test_the_painter_forked_before_the_run_draws_what_one_process_draws(tmp_path
 
 def test_a_painter_forked_before_the_file_is_read_draws_the_run_s_own_diagram(tmp_path,
                                                                               monkeypatch):
-    painter = painting.Painter()  # as `blocksim run` forks it: before the diagram is read
+    painter = painting.Painter(builder=cli._builder)  # as `blocksim run` forks it: first
     diagram = blocksim.load(LECTURE / "task_space_control.yaml", {"Gamma": 2.0})
     result = diagram.run(t_final=1.0, dt=2e-3)
     painter.draw(result, tmp_path / "early").wait()  # built there from the spec, Gamma = 2

@@ -59,18 +59,24 @@ def start(result, out, names=None) -> Drawing:
 class Painter:
     """Where the PNGs of a run of `diagram` will be drawn: a process forked now, before the
     run, that imports and warms matplotlib while the run goes on and draws once `draw` hands
-    it the traces; here, at `draw`, where the machine cannot fork or has one core. Without a
-    diagram, that process builds the run's own from its spec and overrides, which `draw`
-    sends (a spec holds the text of every file read but the robots' URDF files)."""
+    it the traces; here, at `draw`, where the machine cannot fork or has one core.
 
-    def __init__(self, diagram=None):
+    Forked before there is a diagram (`blocksim run` forks it before reading the file), it
+    is given `builder` instead: a function returning build(spec, overrides), the function
+    that makes a run's diagram anew (a Diagram does not pickle), called in that process
+    before the traces come, so that it imports what building needs meanwhile. `draw` sends
+    the spec (it holds the text of every file read but the robots' URDF files) and the
+    overrides."""
+
+    def __init__(self, diagram=None, builder=None):
         self.process, self.diagram = None, diagram
         if (os.cpu_count() or 1) < 2 or not _can_fork():  # nothing to draw beside
             return
         context = multiprocessing.get_context("fork")
         orders, self.orders = context.Pipe(duplex=False)
         self.outcome, sender = context.Pipe(duplex=False)
-        self.process = context.Process(target=_paint, args=(diagram, orders, self.orders, sender))
+        self.process = context.Process(target=_paint,
+                                       args=(diagram, builder, orders, self.orders, sender))
         self.process.start()
         orders.close()
         sender.close()
@@ -119,14 +125,14 @@ def _can_fork() -> bool:
             and threading.active_count() == 1)  # forking a process with threads may deadlock
 
 
-def _paint(diagram, orders, ours, sender) -> None:
+def _paint(diagram, builder, orders, ours, sender) -> None:
     """The forked process: matplotlib warmed up, then every PNG of the traces handed over,
     then None (or the exception) down the pipe."""
     ours.close()  # the sending end is the caller's: its end (or exit) is our end of file
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the run, whose traces we draw
     try:
-        from ..files.batch import single_run
         from .plotting import _matplotlib, _warm, _work
+        build = builder() if diagram is None else None
         _matplotlib()
         _warm()
         try:
@@ -135,7 +141,7 @@ def _paint(diagram, orders, ours, sender) -> None:
             return
         signal.signal(signal.SIGINT, signal.default_int_handler)  # now it stops the drawing
         if diagram is None:
-            diagram = single_run(*source)
+            diagram = build(*source)
         result = kind.__new__(kind)
         vars(result).update(state, diagram=diagram, error=None)
         work = _work(result, names, out)
