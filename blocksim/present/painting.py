@@ -15,7 +15,6 @@ import threading
 from pathlib import Path
 
 
-
 def draw(result, out, names=None) -> Path:
     """Every PNG of the named signals (all by default) into `out`, once written:
     `block.port.png` per signal, `<scope>.png` per Scope, `<fk>.xy.png` per planar arm's
