@@ -2,8 +2,8 @@
 (`Painter`), forked before the run (by `blocksim run` before the diagram is even read, so
 that it imports numpy and matplotlib while the command does). It warms matplotlib up (fonts,
 mathtext's grammar) while the run goes on (the command itself never imports matplotlib),
-receives the traces, then forks two processes that share the figures out, while `blocksim
-run` writes the traces; here, at once, where the machine cannot fork or has one core."""
+receives the traces, then forks a process per core that share the figures out, while
+`blocksim run` writes the traces; here, at once, where the machine cannot fork or has one core."""
 
 from __future__ import annotations
 
@@ -145,7 +145,7 @@ def _paint(diagram, builder, orders, ours, sender) -> None:
         vars(result).update(state, diagram=diagram, error=None)
         work = _work(result, names, out)
         gc.freeze()  # what is here lives to the end: no collection goes through it again
-        _render(work, min(len(work), os.cpu_count() or 1, 2))
+        _render(work, min(len(work), os.cpu_count() or 1))  # a process a core
         sender.send(None)
     except BaseException as failure:  # noqa: BLE001: the caller raises it
         try:
