@@ -13,6 +13,7 @@ The processes write and read Python's bytecode cache as a user's do: PYTHONDONTW
 compile blocksim's modules anew (a third of a second).
 `--before FOLDER` (a checkout of other code: `git archive REV | tar -x -C FOLDER`) measures
 its blocksim too, case by case in the same rounds, so that both meet the same load.
+`--where` prints where a run with plots spends its processor time instead (see where).
 """
 
 from __future__ import annotations
@@ -86,6 +87,61 @@ def measure(rounds: int, before: Path | None = None) -> dict:
     return {**figures["after"], **({"before": figures["before"]} if before else {})}
 
 
+def where() -> list[str]:
+    """Where the processor time of a run with plots goes, measured in a fresh process (medians
+    are not needed: processor time is what the load distorts least): the imports the drawing
+    process makes, its warm-up, then each PNG, drawn one after the other as a worker draws
+    them: made (the figure, its lines, legends and titles), drawn by matplotlib, encoded."""
+    done = subprocess.run([sys.executable, "-c", f"import sys; sys.path.insert(0, {str(HERE)!r}); "
+                           "import startup; startup._where_here()"], check=True,
+                          capture_output=True, text=True,
+                          env={k: v for k, v in os.environ.items()
+                               if k != "PYTHONDONTWRITEBYTECODE"})
+    return done.stdout.splitlines()
+
+
+def _where_here() -> None:
+    clock = time.process_time
+    started = clock()
+    import numpy  # noqa: F401
+    imported = {"numpy": clock() - started}
+    mark = clock()
+    from blocksim.files.load import load
+    imported["blocksim's run (files, blocks, engines)"] = clock() - mark
+    result = load(TASK).run()
+    mark = clock()
+    from blocksim.present import plotting
+    plotting._matplotlib()
+    imported["matplotlib (backend_agg, figure)"] = clock() - mark
+    mark = clock()
+    plotting._warm()
+    imported["the warm-up (fonts, mathtext, PNG encoder)"] = clock() - mark
+    for name, spent in imported.items():
+        print(f"{name}: {spent:.3f} s")
+
+    class Timed(plotting.Canvas):
+        def save(self, fig, path):
+            mark = clock()
+            fig.canvas.draw()
+            self.drawn = clock() - mark
+            mark = clock()
+            plotting._encode(fig, path)
+            self.encoded = clock() - mark
+
+    canvas, totals = Timed(), [0.0, 0.0, 0.0]
+    print("PNG: made, drawn by matplotlib, encoded (processor seconds)")
+    with tempfile.TemporaryDirectory() as out, plotting._style():
+        for draw, args in plotting._work(result, None, Path(out)):
+            mark = clock()
+            draw(canvas, *args)
+            spent = (clock() - mark - canvas.drawn - canvas.encoded, canvas.drawn, canvas.encoded)
+            totals = [total + part for total, part in zip(totals, spent)]
+            print(f"  {args[-1].name}: " + ", ".join(f"{part:.3f}" for part in spent))
+    print(f"  all {len(plotting.jobs(result, None, Path(out)))} PNGs: "
+          + ", ".join(f"{part:.3f}" for part in totals) + f" = {sum(totals):.3f} s")
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+
+
 def report(figures: dict) -> list[str]:
     """The figures as lines, with their targets."""
     return [
@@ -109,7 +165,12 @@ def main(argv=None) -> None:
     parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds (default 5)")
     parser.add_argument("--before", type=Path, metavar="FOLDER",
                         help="also measure the blocksim package in FOLDER, in the same rounds")
+    parser.add_argument("--where", action="store_true",
+                        help="where a run with plots spends its processor time, instead")
     arguments = parser.parse_args(argv)
+    if arguments.where:
+        print("\n".join(where()))
+        return
     figures = measure(arguments.rounds, arguments.before)
     if "before" in figures:
         print(f"before ({arguments.before}):")

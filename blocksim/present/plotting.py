@@ -153,11 +153,16 @@ class Canvas:
 
 
 def _png(fig, file) -> None:
-    """`fig` into `file` as the PNG savefig writes, its pixels without the alpha channel (the
-    figure is opaque): two fifths less to filter and compress. PIL drops the channel from the
-    canvas's buffer itself (a tenth of the time numpy's strided copy takes)."""
-    from PIL import Image
+    """`fig` into `file` as the PNG savefig writes: drawn, then encoded (see _encode)."""
     fig.canvas.draw()
+    _encode(fig, file)
+
+
+def _encode(fig, file) -> None:
+    """The pixels `fig` was drawn into as a PNG, without the alpha channel (the figure is
+    opaque): two fifths less to filter and compress. PIL drops the channel from the canvas's
+    buffer itself (a tenth of the time numpy's strided copy takes)."""
+    from PIL import Image
     size = fig.canvas.get_width_height()
     rgba = Image.frombuffer("RGBA", size, fig.canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
     rgba.convert("RGB").save(file, format="png", dpi=(DPI, DPI), **PNG)
