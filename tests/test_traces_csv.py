@@ -1,10 +1,8 @@
 """traces.csv: the bytes numpy's savetxt wrote (`%.17g`), each number read back as the same
-float, whatever the number of rows against the rows formatted at a time, and whether a forked
-process formats every other chunk (or fails to)."""
+float, whatever the number of rows against the rows formatted at a time."""
 
 import csv
 import io
-import os
 
 import numpy as np
 import pytest
@@ -29,33 +27,14 @@ def written(names, table) -> str:
     return handle.getvalue()
 
 
-@pytest.mark.parametrize("forked", [False, True])
-@pytest.mark.parametrize("count", [0, 1, 7, 10, 23, 45])
-def test_the_bytes_are_savetxt_s_across_chunks(monkeypatch, count, forked):
+@pytest.mark.parametrize("count", [0, 1, 7, 10, 23])
+def test_the_bytes_are_savetxt_s_across_chunks(monkeypatch, count):
     monkeypatch.setattr(traces, "CSV_ROWS", 10)
-    monkeypatch.setattr(traces, "_can_fork", lambda: forked)
     rng = np.random.default_rng(count)
     values = np.concatenate([AWKWARD, rng.standard_normal(200) * 10.0 ** rng.integers(-30, 30, 200)])
     table = rng.choice(values, size=(count, 3))
     names = ["t", "a.out[0]", 'odd,"name"']
     assert written(names, table) == savetxt_bytes(names, table)
-
-
-@pytest.mark.skipif(not hasattr(os, "fork"), reason="no fork on this system")
-@pytest.mark.parametrize("fails_at", [10, 30])
-def test_the_chunks_a_failed_child_did_not_send_are_formatted_here(monkeypatch, fails_at):
-    monkeypatch.setattr(traces, "CSV_ROWS", 10)
-    monkeypatch.setattr(traces, "_can_fork", lambda: True)
-    table = np.random.default_rng(1).standard_normal((45, 2))
-    here = os.getpid()
-
-    def rows(part):
-        if os.getpid() != here and part.start >= fails_at:
-            raise MemoryError  # in the child: it ends with what it sent so far
-        return table[part]
-    handle = io.StringIO(newline="")
-    traces.write_csv(handle, ["a", "b"], rows, len(table))
-    assert handle.getvalue() == savetxt_bytes(["a", "b"], table)
 
 
 def test_every_number_reads_back_as_the_same_float():

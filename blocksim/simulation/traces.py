@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import math
 import os
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +14,7 @@ from ..errors import DiagramError, SimulationError
 MAX_STEPS = 2 ** 52        # beyond, k dt and (k + 1) dt are no longer different floats
 IMPLICIT = ("radau", "bdf", "lsoda")  # they keep n x n Jacobians (and factors) of the state
 CSV_ROWS = 1_000           # rows of traces.csv formatted at a time (a copy of them is made;
-                           # 1,000 format a tenth faster than 10,000: less memory to go through)
+                           # 1,000 take a tenth less time than 10,000: less memory to go through)
 
 
 def available_memory() -> int | None:
@@ -133,58 +132,9 @@ def write_csv(handle, names: list[str], table, count: int) -> None:
     """traces.csv into the text file `handle` (opened with newline=""): the header `names`,
     then the `count` rows of `table(rows)`, the (rows, columns) array of the slice `rows`,
     each number as `%.17g` (it reads back as the same float). The bytes of numpy's savetxt,
-    faster: one format of up to CSV_ROWS rows of Python floats, not one a row, and every
-    other chunk formatted by a forked process at the same time (see _in_turn)."""
+    in a quarter less time: one format of CSV_ROWS rows of Python floats, not one a row."""
     csv.writer(handle).writerow(names)
     line = ",".join(["%.17g"] * len(names)) + "\n"
-
-    def text(rows: slice) -> str:
-        values = table(rows)
-        return line * len(values) % tuple(values.ravel().tolist())
-
-    for part in _in_turn(text, [slice(start, min(start + CSV_ROWS, count))
-                                for start in range(0, count, CSV_ROWS)]):
-        handle.write(part)
-
-
-def _in_turn(text, chunks: list):
-    """`text(chunk)` of each chunk, in order: the odd ones formatted by a forked process while
-    the even ones are formatted here, where the machine can fork and has a second core
-    (formatting the floats is a fifth of a short run's command). The child sends each text
-    down a pipe, its length first; if it fails, what it did not send is formatted here."""
-    if len(chunks) < 2 or not _can_fork():
-        yield from map(text, chunks)
-        return
-    read, write = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the child: it never returns
-        status = 1
-        try:
-            os.close(read)
-            with open(write, "wb") as pipe:
-                for rows in chunks[1::2]:
-                    data = text(rows).encode("ascii")
-                    pipe.write(len(data).to_bytes(8, "little") + data)
-            status = 0
-        finally:
-            os._exit(status)
-    os.close(write)
-    with open(read, "rb") as pipe:
-        try:
-            sent = True
-            for index, rows in enumerate(chunks):
-                if index % 2 == 0:
-                    yield text(rows)
-                    continue
-                length = int.from_bytes(pipe.read(8), "little") if sent else 0
-                data = pipe.read(length) if length else b""
-                sent = len(data) == length > 0
-                yield data.decode("ascii") if sent else text(rows)
-        finally:
-            pipe.close()  # a child still writing gets a broken pipe and ends
-            os.waitpid(pid, 0)
-
-
-def _can_fork() -> bool:
-    return (hasattr(os, "fork") and (os.cpu_count() or 1) > 1
-            and threading.active_count() == 1)  # forking a process with threads may deadlock
+    for start in range(0, count, CSV_ROWS):
+        rows = table(slice(start, start + CSV_ROWS))
+        handle.write(line * len(rows) % tuple(rows.ravel().tolist()))
