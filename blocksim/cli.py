@@ -214,8 +214,9 @@ def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, rep
     overrides = _overrides(sets)
     painter = None
     if not no_plots:
+        import numpy  # noqa: F401: both processes need it; imported once, before the fork
         from .present.painting import Painter
-        painter = Painter(builder=_builder)  # forked first: it imports as we read the file
+        painter = Painter(builder=_builder)  # forked now: it imports as we read the file
     try:
         model = _load(diagram, overrides)
         if animate:
