@@ -1,6 +1,6 @@
 """Where a run's PNGs (blocksim.present.plotting) are drawn: a process of their own
 (`Painter`), forked before the run (by `blocksim run` before the diagram is even read, so
-that it imports numpy and matplotlib while the command does). It warms matplotlib up (fonts,
+that it imports matplotlib while the command imports its own). It warms matplotlib up (fonts,
 mathtext's grammar) while the run goes on (the command itself never imports matplotlib),
 receives the traces, then forks a process per core that share the figures out, while
 `blocksim run` writes the traces; here, at once, where the machine cannot fork or has one core."""
