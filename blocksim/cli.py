@@ -43,6 +43,13 @@ def _load(path, overrides=None):
     return load(path, overrides)
 
 
+def _builder():
+    """How the painter's process makes the run's diagram anew from its spec and overrides:
+    blocksim.files.batch.single_run, which it imports there while the run goes on."""
+    from .files.batch import single_run
+    return single_run
+
+
 def _engine(engine: str, fused: bool) -> str:
     """--engine, with --fused as --engine fused."""
     if fused and engine not in ("auto", "fused"):
@@ -204,16 +211,18 @@ def run(diagram, out, sets, t_final, dt, solver, log_every, force, no_plots, rep
     """Simulate DIAGRAM and write traces.csv, traces.npz, run.json and plots/ into OUT."""
     started = time.perf_counter()
     engine = _engine(engine, fused)
-    model = _load(diagram, _overrides(sets))
-    if animate:
-        from .present.animate import arms
-        arms(model)  # a DiagramError (exit 2) before simulating when there is no planar arm
-    out = Path(out) if out else Path("runs") / Path(diagram).stem
+    overrides = _overrides(sets)
     painter = None
     if not no_plots:
+        import numpy  # noqa: F401: both processes need it; imported once, before the fork
         from .present.painting import Painter
-        painter = Painter(model)  # forked now: it imports matplotlib while the run goes on
+        painter = Painter(builder=_builder)  # forked now: it imports as we read the file
     try:
+        model = _load(diagram, overrides)
+        if animate:
+            from .present.animate import arms
+            arms(model)  # a DiagramError (exit 2) before simulating when there is no planar arm
+        out = Path(out) if out else Path("runs") / Path(diagram).stem
         result, failure = _simulate(model, t_final, dt, solver, log_every, force, engine)
         drawing = painter.draw(result, out / "plots") if painter and len(result.t) else None
         result.save(out)  # while the PNGs are drawn

@@ -10,6 +10,7 @@ import blocksim
 from blocksim.present import painting, plotting
 from blocksim.present.animate import animate, arms
 from blocksim.present.notation import Notation
+from blocksim import cli
 from blocksim.cli import main
 from blocksim.errors import DiagramError
 from blocksim.analysis.laws import Law, comparisons, recognise
@@ -262,6 +263,17 @@ def test_the_painter_forked_before_the_run_draws_what_one_process_draws(tmp_path
     assert_same_pictures(tmp_path / "here", tmp_path / "early")
 
 
+def test_a_painter_forked_before_the_file_is_read_draws_the_run_s_own_diagram(tmp_path,
+                                                                              monkeypatch):
+    painter = painting.Painter(builder=cli._builder)  # as `blocksim run` forks it: first
+    diagram = blocksim.load(LECTURE / "task_space_control.yaml", {"Gamma": 2.0})
+    result = diagram.run(t_final=1.0, dt=2e-3)
+    painter.draw(result, tmp_path / "early").wait()  # built there from the spec, Gamma = 2
+    monkeypatch.setattr(painting.os, "cpu_count", lambda: 1)
+    result.plot(out=tmp_path / "here")
+    assert_same_pictures(tmp_path / "here", tmp_path / "early")
+
+
 def assert_same_pictures(one, other) -> None:
     """The same PNG files in both folders, pixel for pixel."""
     names = sorted(p.name for p in one.iterdir())
@@ -285,3 +297,14 @@ def test_a_run_refused_after_the_painter_forked_leaves_no_process(tmp_path):
     assert result.exit_code == 2 and "rk5" in result.output
     assert not (tmp_path / "plots").exists()
     assert multiprocessing.active_children() == []
+
+
+def test_a_diagram_refused_as_it_is_read_leaves_no_painter(tmp_path):
+    import multiprocessing
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("blocks:\n  a: {type: Nope}\n")
+    result = CliRunner().invoke(main, ["run", str(bad), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 2
+    assert result.output == (f"error: {bad}:2: block 'a': unknown block type 'Nope'; "
+                             "did you mean 'Scope'?\n")
+    assert multiprocessing.active_children() == [] and not (tmp_path / "out").exists()

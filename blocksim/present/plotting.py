@@ -31,7 +31,6 @@ MARGINS = dict(left=0.8, right=0.2, bottom=0.55, top=0.4)  # inches around the a
                                                         # for tick labels, axis labels, a title
 DPI = 110
 PNG = {"compress_level": 1}  # zlib's fastest: the same pixels, a third of the encoding time
-_JOBS: list = []  # the figures of one drawing, for the forked processes to draw
 
 
 @contextmanager
@@ -154,12 +153,19 @@ class Canvas:
 
 
 def _png(fig, file) -> None:
-    """`fig` into `file` as the PNG savefig writes, its pixels without the alpha channel (the
-    figure is opaque): two fifths less to filter and compress."""
-    from PIL import Image
+    """`fig` into `file` as the PNG savefig writes: drawn, then encoded (see _encode)."""
     fig.canvas.draw()
-    pixels = np.asarray(fig.canvas.buffer_rgba())[..., :3]
-    Image.fromarray(pixels).save(file, format="png", dpi=(DPI, DPI), **PNG)
+    _encode(fig, file)
+
+
+def _encode(fig, file) -> None:
+    """The pixels `fig` was drawn into as a PNG, without the alpha channel (the figure is
+    opaque): two fifths less to filter and compress. PIL drops the channel from the canvas's
+    buffer itself (a tenth of the time numpy's strided copy takes)."""
+    from PIL import Image
+    size = fig.canvas.get_width_height()
+    rgba = Image.frombuffer("RGBA", size, fig.canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
+    rgba.convert("RGB").save(file, format="png", dpi=(DPI, DPI), **PNG)
 
 
 def _title(notation, name) -> str:
@@ -185,11 +191,12 @@ def plot(result, names=None):
 
 
 def jobs(result, names, out: Path) -> list:
-    """(draw, arguments) of every PNG into `out`, the longest first."""
+    """(draw, arguments) of every PNG into `out`, the longest first (the overview, then each
+    Scope's, path's and norm's, then the signals'), so that the processes drawing them share
+    the last ones out evenly."""
     names = list(names or result.names)
     diagram = result.diagram
     found = [(_overview, (names, out / "overview.png"))]
-    found += [(_signal, (name, out / f"{name}.png")) for name in names]
     paths = {}
     for block, desired, actual in comparisons(diagram):
         if "scope" in diagram.blocks[block].roles:
@@ -201,7 +208,7 @@ def jobs(result, names, out: Path) -> list:
     laws = {law.error: law for law in recognise(diagram)}
     found += [(_norm, (f"{block}.out", laws.get(f"{block}.out"), out / f"{block}.norm.png"))
               for block, _, _ in comparisons(diagram) if "sum" in diagram.blocks[block].roles]
-    return found
+    return found + [(_signal, (name, out / f"{name}.png")) for name in names]
 
 
 def _work(result, names, out: Path) -> list:
