@@ -7,7 +7,7 @@ pointer and its shape. Python's semantics hold where they differ from C's: its o
 (blocksim.backends.operators), and, or, a if c else b and chained comparisons evaluated
 lazily, arrays made in a function freed when replaced or at the return, a negative index
 counted from the end. An index out of bounds (or a negative size) reads and writes a scratch
-element instead and marks the call's status word (FAULTS), which the caller raises as
+element instead and marks the call's status word (subset.FAULTS), which the caller raises as
 Python would: the compiled code never touches memory that is not its own.
 """
 
@@ -26,7 +26,6 @@ from .subset import B1, CONSTANTS, DTYPES, F8, I8, Array, Source, Unsupported, l
 BYTE = ir.IntType(8)
 SCALAR = {F8: DOUBLE, I8: INT, B1: BIT}
 STORAGE = {F8: DOUBLE, I8: INT, B1: BYTE}  # numpy's bool is a byte
-FAULTS = {1: (IndexError, "index out of bounds"), 2: (ValueError, "negative dimensions")}
 
 
 @dataclass

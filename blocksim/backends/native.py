@@ -23,29 +23,32 @@ from __future__ import annotations
 
 import atexit
 import ctypes
-import ctypes.util
 import functools
 import hashlib
 import itertools
 import os
 import threading
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from llvmlite import ir
 
 from ..atomic import atomic_path
 from . import lanes
 from .cache import prune
-from .lowering import BIT, DOUBLE, FAULTS, INT, STORAGE, Lowering
 from .optimizer import CompileError, Worker, target_machine
-from .subset import F8, I8, INTRINSICS, LIBM, Array, Source, Unsupported, kind
+from .subset import F8, FAULTS, I8, INTRINSICS, LIBM, Array, Source, Unsupported, kind
+
+if TYPE_CHECKING:
+    from llvmlite import ir
 
 _LOCK = threading.Lock()  # one compile at a time: the JIT is shared
 LINKS = 64                # libraries a JIT links before another replaces it
 RUNTIME = {"m": [*INTRINSICS, *LIBM, "floor", "ceil", "pow", "fmod", "sincos", "exp2",
                  "ldexp", "exp10", "log2"],
            "c": ["malloc", "calloc", "free", "memset", "memcpy", "memmove"]}
+SONAMES = {"m": "libm.so.6", "c": "libc.so.6"}  # glibc's: found without find_library, which
+                                                # runs ldconfig and gcc (30 ms of a start)
 
 
 class LinkError(RuntimeError):
@@ -78,7 +81,7 @@ class Module:
 class Function:
     """One function of a Module, called with numpy arrays and Python scalars: each
     argument packed into 64-bit words (an array: its address and its shape), then the
-    status word, which says whether the call went out of bounds (lowering.FAULTS)."""
+    status word, which says whether the call went out of bounds (subset.FAULTS)."""
 
     def __init__(self, module: Module, name: str):
         self.module, self.name, self.compiled = module, name, {}
@@ -116,7 +119,11 @@ class Function:
 
     def _lower(self, signature: tuple, name: str) -> ir.Module:
         """The function for `signature`, and an entry `name` that unpacks the words and
-        calls it, the status word last."""
+        calls it, the status word last. (The compiler's front end is imported here: a start
+        whose machine code is on disk needs none of it.)"""
+        from llvmlite import ir
+
+        from .lowering import BIT, DOUBLE, INT, STORAGE, Lowering
         module = ir.Module(name=name)
         inner = Lowering(self.module.source, module).function(self.name, signature)
         entry = ir.Function(module, ir.FunctionType(ir.VoidType(), [INT.as_pointer()]), name)
@@ -230,15 +237,28 @@ def runtime() -> dict[str, int]:
     if lanes.available():
         libraries[lanes.LIBRARY] = list(lanes.SYMBOLS.values())
     for library, names in libraries.items():
-        try:
-            loaded = ctypes.CDLL(ctypes.util.find_library(library) or library)
-        except OSError:
+        loaded = _loaded(SONAMES.get(library, library)) or _found(library)
+        if loaded is None:
             continue
         for name in names:
             function = getattr(loaded, name, None)
             if function is not None:
                 symbols[name] = ctypes.cast(function, ctypes.c_void_p).value
     return symbols
+
+
+def _loaded(name: str):
+    """The shared library `name`, or None where the system has none by that name."""
+    try:
+        return ctypes.CDLL(name)
+    except OSError:
+        return None
+
+
+def _found(library: str):
+    """The shared library `library` (libm: "m") as the system's linker finds it, or None."""
+    import ctypes.util
+    return _loaded(ctypes.util.find_library(library) or library)
 
 
 @functools.cache

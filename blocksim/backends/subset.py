@@ -34,6 +34,8 @@ LIBM = {"tan": 1, "asin": 1, "acos": 1, "atan": 1, "sinh": 1, "cosh": 1, "tanh":
 OPERATORS = (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.FloorDiv, ast.Mod, ast.Pow, ast.BitAnd,
              ast.BitOr, ast.BitXor)
 SIGNS = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==", ast.NotEq: "!="}
+FAULTS = {1: (IndexError, "index out of bounds"),  # the status word's bits, as the compiled
+          2: (ValueError, "negative dimensions")}  # code sets them and its caller raises
 
 
 class Unsupported(Exception):
