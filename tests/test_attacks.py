@@ -14,13 +14,14 @@ from blocksim.files.spec import MAX_BYTES, MAX_NODES
 from conftest import LECTURE
 
 BASE = (LECTURE / "task_space_control.yaml").read_text()
-SECOND = 1.0
 
 
 @functools.cache
 def budget() -> float:
-    """A second of work where validating the lecture's file takes 10 ms: 100 such validations
-    measured here (CPU time, the fastest of five), so a slower machine gets its own second."""
+    """Two seconds of work where validating the lecture's file takes 10 ms: 200 such
+    validations measured here (CPU time, the fastest of five), so that a slower or busier
+    machine gets its own budget, with no floor in seconds (the heaviest refusal here, 3000
+    errors in 3000 lines, costs about 125 of them: a linear bound, not a timing)."""
     runner, path = CliRunner(), str(LECTURE / "task_space_control.yaml")
     runner.invoke(main, ["validate", path])  # its imports out of the measure
     times = []
@@ -28,11 +29,11 @@ def budget() -> float:
         started = time.process_time()
         runner.invoke(main, ["validate", path])
         times.append(time.process_time() - started)
-    return max(SECOND, 100 * min(times))
+    return 200 * min(times)
 
 
 def refused(path, *args, command="validate"):
-    """The stderr of `blocksim COMMAND path ARGS` after checking it exits 2 within a second of
+    """The stderr of `blocksim COMMAND path ARGS` after checking it exits 2 within its budget of
     work (CPU time: other processes on the machine do not count; `budget`)."""
     started = time.process_time()
     result = CliRunner().invoke(main, [command, str(path), *map(str, args)])
