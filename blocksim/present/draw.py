@@ -85,7 +85,7 @@ class _Measure:
         artist = self.figure.text(0, 0, text, fontsize=size)
         box = artist.get_window_extent(self.renderer)
         artist.remove()
-        return box.width / 72, box.height / 72
+        return float(box.width) / 72, float(box.height) / 72  # floats: numpy's scalars are slow
 
 
 @dataclass
