@@ -104,8 +104,11 @@ class Layout:
         """`upright`: blocks never drawn flipped under the path (a subsystem's, kept with
         the rest of it in one frame)."""
         self.nodes, self.links = nodes, links
-        self.out = {name: [l for l in links if l.source == name] for name in nodes}
-        self.into = {name: [l for l in links if l.target == name] for name in nodes}
+        self.out = {name: [] for name in nodes}
+        self.into = {name: [] for name in nodes}
+        for link in links:
+            self.out[link.source].append(link)
+            self.into[link.target].append(link)
         self.back = self._back_edges()
         given = {name: (n.column, n.row, n.w, n.h) for name, n in nodes.items()}
         self.upright: set[str] = set(upright)  # blocks not drawn flipped, though they could be
@@ -208,8 +211,8 @@ class Layout:
                     and self.nodes[l.source].row is not None]
             mean = sum(rows) / len(rows) if rows else 0.0
             want = int(math.copysign(math.floor(abs(mean) + 0.5 - 1e-9), mean))
-            row = min((r for r in range(want - 50, want + 51) if (node.column, r) not in taken),
-                      key=lambda r: (abs(r - want), r < want))
+            row = next(r for step in range(51) for r in (want + step, want - step)
+                       if (node.column, r) not in taken)  # the nearest free row, below first
             node.row = row
             taken.add((node.column, row))
 
@@ -314,8 +317,11 @@ class Layout:
 
     def _place(self) -> None:
         """Row heights and y, column widths and x, the tracks in each gap, then the chains."""
-        rows = sorted({n.row for n in self.forward})
-        height = {r: max(n.h for n in self.forward if n.row == r) for r in rows}
+        height, width = {}, {}
+        for n in self.forward:
+            height[n.row] = max(height.get(n.row, n.h), n.h)
+            width[n.column] = max(width.get(n.column, n.w), n.w)
+        rows = sorted(height)
         self.row_y, y = {}, 0.0
         for i, r in enumerate(rows):
             if i:
@@ -324,8 +330,7 @@ class Layout:
         zero = self.row_y.get(0, 0.0)
         for node in self.forward:
             node.y = self.row_y[node.row] - zero
-        columns = sorted({n.column for n in self.forward})
-        width = {c: max(n.w for n in self.forward if n.column == c) for c in columns}
+        columns = sorted(width)
         for node in self.forward:
             self._set_ports(node)          # offsets only: x is set below
         self.exits, self.entries = {}, {}
@@ -337,14 +342,17 @@ class Layout:
                 self.entries.setdefault(t.column - 1, []).append(link)
         for gap in self.exits:
             self.exits[gap] = sorted(dict.fromkeys(self.exits[gap]), key=self._exit_order)
+        labels = {}  # (column, column) -> the widest label of a direct wire between them
+        for l in self.links:
+            if l.kind == "direct":
+                key = (self.nodes[l.source].column, self.nodes[l.target].column)
+                labels[key] = max(labels.get(key, l.label_w), l.label_w)
         self.col_x, x = {}, 0.0
         for i, c in enumerate(columns):
             if i:
                 prev = columns[i - 1]
-                labels = [l.label_w for l in self.links if l.kind == "direct"
-                          and self.nodes[l.source].column == prev and self.nodes[l.target].column == c]
                 need = (2 * MARGIN + TRACK * (len(self.exits.get(prev, [])) + len(self.entries.get(prev, [])))
-                        + max(labels, default=0) + LABEL_PAD)
+                        + labels.get((prev, c), 0) + LABEL_PAD)
                 x += width[prev] / 2 + max(MIN_GAP, need) * (c - prev if c - prev > 1 else 1) + width[c] / 2
             self.col_x[c] = x
         self.col_w = width
