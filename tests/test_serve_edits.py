@@ -196,7 +196,10 @@ def test_a_draft_with_inputs_to_wire_and_parameters_to_set_is_accepted_and_drawn
     assert (g2["column"], g2["row"]) == (5, 2) and [p["port"] for p in g2["ports"]] == ["in", "out"]
     ports = [p["port"] for p in drawn["geometry"]["blocks"]["p2"]["ports"]]
     assert sorted(ports) == ["acc", "pos", "vel"]
-    assert "g2" in drawn["svg"]
+    assert 'data-block="g2"' in sent[0]["svg"]  # the page had no drawing: all of it
+    assert any('data-block="p2"' in piece for op in sent[1]["patch"]["ops"] if op[0] == "put"
+               for piece in op[3])  # then what changed; the diagram message, nothing more
+    assert "svg" not in drawn and "patch" not in drawn
 
 
 def test_grouping_the_robot_and_its_kinematics_makes_an_inline_subsystem_that_runs_as_flat(tmp_path):

@@ -12,6 +12,7 @@ same ids, classes, `data-` attributes and titles as `blocksim draw`'s SVG.
 
 from __future__ import annotations
 
+import functools
 import io
 import math
 import re
@@ -25,6 +26,7 @@ ANCHOR = 72.0       # points from the snippet figure's left and bottom edges to 
 SNIPPET_FIGURE = 10  # inches, the side of that figure
 KEPT = 20_000       # snippets remembered, at most
 _NAMESPACES = re.compile(r' xmlns(:\w+)?="[^"]*"')
+_HREF = re.compile(r'xlink:href="#([^"]+)"')
 ET.register_namespace("", SVG_NS)
 ET.register_namespace("xlink", XLINK)
 
@@ -37,18 +39,21 @@ class Snippets:
         self.glyphs: dict = {}  # glyph id -> its <path> element, as text
 
     @staticmethod
-    def key(mark) -> tuple:
+    def keyer():
+        """The key of a text mark's snippet: its text, style and the fonts in use (read once
+        here: a drawing has a thousand texts)."""
         from matplotlib import rcParams
-        return (mark.text, tuple(sorted((k, v) for k, v in mark.style.items() if k != "zorder")),
-                str(rcParams["font.serif"]), rcParams["mathtext.fontset"])
+        fonts = (str(rcParams["font.serif"]), rcParams["mathtext.fontset"])
+        return lambda mark: (mark.text, tuple(sorted(
+            (k, v) for k, v in mark.style.items() if k != "zorder")), *fonts)
 
-    def learn(self, marks) -> None:
-        """Typeset the texts not known yet, all in one figure."""
+    def learn(self, marks, keys=None) -> None:
+        """Typeset the texts not known yet, all in one figure; `keys`: theirs, if known."""
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
-        new = {}
-        for mark in marks:
-            new.setdefault(self.key(mark), mark)
+        new, key = {}, self.keyer()
+        for mark, known in zip(marks, keys or [key(mark) for mark in marks]):
+            new.setdefault(known, mark)
         new = {key: mark for key, mark in new.items() if key not in self.texts}
         if not new:
             return
@@ -96,64 +101,156 @@ def _number(value: float) -> str:
     return f"{value:.6g}" if abs(value) < 1e5 else f"{value:.1f}"
 
 
-def _attributes(gid: str, meta: dict) -> str:
-    info = meta.get(gid, {})
-    pairs = [("id", gid)] + [(k, v) for k, v in info.items() if k != "title"]
-    return " ".join(f'{k}="{_attribute(v)}"' for k, v in pairs)
-
-
 def _attribute(value) -> str:
     """A value as an XML attribute's text; a newline kept (a parser reads a bare one as a space)."""
     return escape(str(value)).replace("\n", "&#10;").replace("\t", "&#9;").replace("\r", "&#13;")
 
 
+@functools.lru_cache(maxsize=KEPT)
+def _opening(gid: str, info: tuple) -> tuple[str, str]:
+    """A mark's `<g` with its id, class and data- attributes (`info`: its metadata but the
+    box) up to where its `data-bbox` goes, and the rest, its title and the shape's start."""
+    attributes = "".join(f' {name}="{_attribute(value)}"' for name, value in info
+                         if name != "title")
+    return f'<g id="{gid}"{attributes}', f"><title>{escape(dict(info)['title'])}</title>"
+
+
+@functools.lru_cache(maxsize=KEPT)
+def _glyphs_of(markup: str) -> tuple:
+    return tuple(_HREF.findall(markup))
+
+
+class Piece:
+    """One element of the drawing (a mark, wrapped in its `<g>` when it has an id) as its
+    text cut in two: `static`, the parts that stay when the mark only moves, and `values`,
+    the attribute values between them, each at `slots[k]` = (the element's index in the
+    piece, in document order; the attribute's name). So the page can move a mark by setting
+    the values that changed, not parse it again (blocksim/serve/canvas.py)."""
+
+    __slots__ = ("static", "values", "slots")
+
+    def __init__(self):
+        self.static, self.values, self.slots = [""], [], []
+
+    def add(self, text: str) -> None:
+        self.static[-1] += text
+
+    def slot(self, element: int, name: str, value: str) -> None:
+        """` name="value"`, the value one that changes as the mark moves."""
+        self.static[-1] += f' {name}="'
+        self.values.append(value)
+        self.slots.append((element, name))
+        self.static.append('"')
+
+    def text(self) -> str:
+        parts = [self.static[0]]
+        for value, static in zip(self.values, self.static[1:]):
+            parts += (value, static)
+        return "".join(parts)
+
+
+class Drawing:
+    """A picture as SVG: its size, its pieces in the order drawn with a key each (the mark's
+    id, or the id before it and a count), the glyphs its texts use, each id's metadata."""
+
+    def __init__(self, width: str, height: str, keys: list, pieces: list, glyphs: dict,
+                 meta: dict):
+        self.width, self.height, self.keys, self.pieces = width, height, keys, pieces
+        self.glyphs, self.meta = glyphs, meta
+
+    def text(self) -> str:
+        width, height = self.width, self.height
+        return (f'<svg xmlns="{SVG_NS}" xmlns:xlink="{XLINK}" width="{width}pt" '
+                f'height="{height}pt" viewBox="0 0 {width} {height}" '
+                f'version="1.1"><defs><style type="text/css">*{{stroke-linejoin: round; '
+                f'stroke-linecap: butt}}</style>{"".join(self.glyphs.values())}</defs>'
+                f'<g id="figure_1"><rect width="{width}" height="{height}" '
+                f'style="fill: #ffffff"/><g id="axes_1">'
+                f'{"".join(piece.text() for piece in self.pieces)}</g></g></svg>')
+
+
 def svg(picture, snippets: Snippets = SNIPPETS) -> tuple[str, dict]:
     """The picture's SVG and the metadata of each id, as `blocksim draw` writes them."""
+    drawing = draw(picture, snippets)
+    return drawing.text(), drawing.meta
+
+
+def draw(picture, snippets: Snippets = SNIPPETS) -> Drawing:
+    """The picture as a Drawing, its texts typeset once a process (see Snippets)."""
     (x0, y0, x1, y1), marks, meta = scene(picture)
     width, height = (x1 - x0) * 72, (y1 - y0) * 72
-    marks = sorted(marks, key=lambda mark: mark.zorder)
-    snippets.learn([mark for mark in marks if mark.kind == "text"])
+    keys, last, count = [], "", 0
+    for mark in marks:  # in the order added: a glyph line is keyed by its block's box
+        if mark.gid:
+            last, count = mark.gid, 0
+            keys.append(mark.gid)
+        else:
+            count += 1
+            keys.append(f"{last}+{count}")
+    order = sorted(range(len(marks)), key=lambda k: marks[k].zorder)
+    key = snippets.keyer()
+    keys_of = {k: key(mark) for k, mark in enumerate(marks) if mark.kind == "text"}
+    snippets.learn([marks[k] for k in keys_of], list(keys_of.values()))
 
     def at(x, y):
         return (x - x0) * 72, (y1 - y) * 72
 
-    body, used = [], set()
-    for mark in marks:
+    pieces, used = [], set()
+    for k in order:
+        mark = marks[k]
+        piece, shape = Piece(), 0
+        if mark.gid:
+            info = meta[mark.gid]
+            if mark.kind == "text":
+                markup, (bx0, by0, bx1, by1) = snippets.texts[keys_of[k]]
+                px, py = at(*mark.at)
+                info["data-bbox"] = " ".join(f"{v:.2f}" for v in (
+                    px + bx0, py - by1, px + bx1, py - by0))
+            head, tail = _opening(mark.gid, tuple(
+                (name, value) for name, value in info.items() if name != "data-bbox"))
+            piece.add(head)
+            if "data-bbox" in info:
+                piece.slot(0, "data-bbox", info["data-bbox"])
+            piece.add(tail)
+            shape = 2
         if mark.kind == "text":
-            markup, (bx0, by0, bx1, by1) = snippets.texts[snippets.key(mark)]
-            px, py = at(*mark.at)
-            used.update(re.findall(r'xlink:href="#([^"]+)"', markup))
-            meta[mark.gid]["data-bbox"] = " ".join(f"{v:.2f}" for v in (
-                px + bx0, py - by1, px + bx1, py - by0))
-            shape = (f'<g transform="translate({_number(px - ANCHOR)} '
-                     f'{_number(py - (SNIPPET_FIGURE * 72 - ANCHOR))})">{markup}</g>')
+            if not mark.gid:
+                markup = snippets.texts[keys_of[k]][0]
+                px, py = at(*mark.at)
+            used.update(_glyphs_of(markup))
+            piece.add("<g")
+            piece.slot(shape, "transform", f"translate({_number(px - ANCHOR)} "
+                       f"{_number(py - (SNIPPET_FIGURE * 72 - ANCHOR))})")
+            piece.add(f">{markup}</g>")
         elif mark.kind == "rect":
             x, y, w, h = mark.at
             left, top = at(x, y + h)
-            shape = (f'<rect x="{_number(left)}" y="{_number(top)}" width="{_number(w * 72)}" '
-                     f'height="{_number(h * 72)}" style="{_paint(mark.style)}"/>')
+            piece.add("<rect")
+            piece.slot(shape, "x", _number(left))
+            piece.slot(shape, "y", _number(top))
+            piece.add(f' width="{_number(w * 72)}" height="{_number(h * 72)}" '
+                      f'style="{_paint(mark.style)}"/>')
         elif mark.kind == "circle":
             cx, cy = at(*mark.at[:2])
-            shape = (f'<circle cx="{_number(cx)}" cy="{_number(cy)}" '
-                     f'r="{_number(mark.at[2] * 72)}" style="{_paint(mark.style)}"/>')
+            piece.add("<circle")
+            piece.slot(shape, "cx", _number(cx))
+            piece.slot(shape, "cy", _number(cy))
+            piece.add(f' r="{_number(mark.at[2] * 72)}" style="{_paint(mark.style)}"/>')
         elif mark.kind == "arrow":
-            shape = _arrow([at(*p) for p in mark.at], mark.style)
+            _arrow(piece, shape, [at(*p) for p in mark.at], mark.style)
         else:
-            points = " ".join(f"{_number(x)},{_number(y)}" for x, y in (at(*p) for p in mark.at))
-            shape = (f'<polyline points="{points}" style="fill: none; stroke: '
-                     f'{mark.style["color"]}; stroke-width: {_number(mark.style["linewidth"])}; '
-                     f'stroke-linecap: {mark.style.get("solid_capstyle", "butt")}"/>')
+            piece.add("<polyline")
+            piece.slot(shape, "points", " ".join(f"{_number(x)},{_number(y)}"
+                                                 for x, y in (at(*p) for p in mark.at)))
+            piece.add(f' style="fill: none; stroke: {mark.style["color"]}; stroke-width: '
+                      f'{_number(mark.style["linewidth"])}; stroke-linecap: '
+                      f'{mark.style.get("solid_capstyle", "butt")}"/>')
         if mark.gid:
-            title = escape(meta[mark.gid]["title"])
-            shape = f'<g {_attributes(mark.gid, meta)}><title>{title}</title>{shape}</g>'
-        body.append(shape)
-    defs = "".join(snippets.glyphs[glyph] for glyph in sorted(used) if glyph in snippets.glyphs)
-    return (f'<svg xmlns="{SVG_NS}" xmlns:xlink="{XLINK}" width="{_number(width)}pt" '
-            f'height="{_number(height)}pt" viewBox="0 0 {_number(width)} {_number(height)}" '
-            f'version="1.1"><defs><style type="text/css">*{{stroke-linejoin: round; '
-            f'stroke-linecap: butt}}</style>{defs}</defs><g id="figure_1">'
-            f'<rect width="{_number(width)}" height="{_number(height)}" style="fill: #ffffff"/>'
-            f'<g id="axes_1">{"".join(body)}</g></g></svg>'), meta
+            piece.add("</g>")
+        pieces.append(piece)
+    glyphs = {glyph: snippets.glyphs[glyph] for glyph in sorted(used) if glyph in snippets.glyphs}
+    return Drawing(_number(width), _number(height), [keys[k] for k in order], pieces, glyphs,
+                   meta)
 
 
 def _paint(style: dict) -> str:
@@ -167,7 +264,7 @@ def _paint(style: dict) -> str:
     return css
 
 
-def _arrow(points: list, style: dict) -> str:
+def _arrow(piece: Piece, element: int, points: list, style: dict) -> None:
     """A wire's line and its filled head (SVG units, y down), as matplotlib's -|> draws it:
     the tip drawn back by half the line's width over the head's half angle, so that the
     mitred outline ends at the port."""
@@ -188,6 +285,10 @@ def _arrow(points: list, style: dict) -> str:
     def d(path):
         return " ".join(f"{'M' if k == 0 else 'L'} {_number(x)} {_number(y)}"
                         for k, (x, y) in enumerate(path))
-    return (f'<path d="{d(line)}" style="fill: none; stroke: {ink}; stroke-width: {width}; '
-            f'stroke-linejoin: miter"/><path d="{d([wings[1], tip, wings[0]])} z" style="fill: '
-            f'{ink}; stroke: {ink}; stroke-width: {width}; stroke-linejoin: miter"/>')
+    piece.add("<path")
+    piece.slot(element, "d", d(line))
+    piece.add(f' style="fill: none; stroke: {ink}; stroke-width: {width}; '
+              f'stroke-linejoin: miter"/><path')
+    piece.slot(element + 1, "d", f"{d([wings[1], tip, wings[0]])} z")
+    piece.add(f' style="fill: {ink}; stroke: {ink}; stroke-width: {width}; '
+              f'stroke-linejoin: miter"/>')

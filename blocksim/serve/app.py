@@ -214,6 +214,8 @@ def _fields(message: dict):
         return {"seq": seq, "text": message["text"]}
     if kind == "save":
         return {"seq": seq, "save": seq}
+    if kind == "redraw":  # the page could not patch its canvas: the whole drawing again
+        return {"seq": seq, "redraw": True}
     if kind == "open":
         try:
             return {"seq": seq, "scope": checked(message.get("scope"))}
@@ -241,4 +243,4 @@ def _fields(message: dict):
             return f"settings are {', '.join(SETTINGS)}"
         return {"seq": seq, "values": {k: str(v) for k, v in values.items()},
                 "settings": {k: str(v) for k, v in settings.items()}}
-    return f"unknown message type {kind!r}: set, edit, gesture, open or save"
+    return f"unknown message type {kind!r}: set, edit, gesture, open, save or redraw"

@@ -13,8 +13,9 @@ inputs are still unwired: validate would say so as soon as they are.
 
 from __future__ import annotations
 
+import copy
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ..errors import DiagramError, DiagramErrors
@@ -22,7 +23,7 @@ from ..files import spec as spec_module
 from ..files.batch import single_run
 from ..files.build import resolve_wires
 from ..files.parts import Collector, evaluate_parameters, make_block, make_robots
-from ..files.spec import SUBSYSTEM
+from ..files.spec import SUBSYSTEM, Marked
 from ..framework.block import Block, Port
 from ..framework.graph import block_order, signal_shapes
 from ..library import CATALOGUE
@@ -44,12 +45,14 @@ def each(error: DiagramError) -> list[DiagramError]:
 class Examined:
     """What a text is: its spec (None when it is not a diagram file), its diagram when it is
     complete and valid, validate's errors, and `to_do`: those of them that are inputs still to
-    wire and parameters still to set."""
+    wire and parameters still to set; `runs_as`: the text it runs as, the one it was moved
+    from (a move changes no trace), or None: its own."""
 
     text: str
     spec: object = None
     diagram: object = None
     errors: list = field(default_factory=list)
+    runs_as: str | None = None
 
     @property
     def to_do(self) -> list:
@@ -84,6 +87,58 @@ def examine(text: str, file: str) -> Examined:
     if found.draft:
         found.errors += drawn_so_far(found.spec)
     return found
+
+
+def moved(before: Examined, text: str, block: str, column: int, row: int) -> Examined | None:
+    """What `text` is, `before`'s text with only the `layout:` hint of `block` changed to
+    {column, row} (a move): nothing validate checks reads a layout hint, so it is `before`
+    with that one value set, its errors as they were, not the text checked again. None
+    where that is not known so: a line added or taken out (each line after it would be
+    another), a block inside a subsystem, a text that is not a diagram."""
+    spec = before.spec
+    if spec is None or not (before.diagram is not None or before.draft) \
+            or text.count("\n") != before.text.count("\n") or block not in spec.blocks \
+            or spec.blocks[block].type == SUBSYSTEM or not isinstance(
+                spec.top.get("blocks"), Marked) or not isinstance(spec.top["blocks"].get(block), Marked):
+        return None
+    old = spec.blocks[block]
+    line = _first_change(before.text, text)  # the hint's line: the whole hint is on it
+    hint = old.params.get("layout")
+    if "layout" in old.params and (old.params.lines.get("layout") != line or getattr(
+            hint, "line", None) != line):
+        return None
+    hint = _with(Marked(line=line), {"column": column, "row": row}, line)
+    blocks = spec_module.Blocks(spec.blocks)
+    blocks[block] = replace(old, params=_with(old.params, {"layout": hint}, line))
+    written = spec.top["blocks"]  # the file as read, for the spec to equal the file's
+    top = _with(spec.top, {"blocks": _with(written, {block: _with(
+        written[block], {"layout": hint}, line)}, written.lines[block])}, spec.top.lines["blocks"])
+    found = Examined(text, replace(spec, text=text, blocks=blocks, top=top),
+                     errors=list(before.errors), runs_as=before.runs_as or before.text)
+    if before.diagram is not None:
+        found.diagram = copy.copy(before.diagram)
+        found.diagram.spec = found.spec
+    return found
+
+
+def _with(mapping: Marked, values: dict, line: int) -> Marked:
+    """A copy of `mapping` with `values` set, each key on `line`."""
+    found = Marked(mapping, line=mapping.line)
+    found.lines = {**mapping.lines, **dict.fromkeys(values, line)}
+    found.update(values)
+    return found
+
+
+def _first_change(a: str, b: str) -> int:
+    """The line (from 1) of the first character where `b` differs from `a`."""
+    low, high = 0, min(len(a), len(b))
+    while low < high:  # the longest common prefix, by halves
+        middle = (low + high + 1) // 2
+        if a[:middle] == b[:middle]:
+            low = middle
+        else:
+            high = middle - 1
+    return b.count("\n", 0, low) + 1
 
 
 def drawn_so_far(spec) -> list[DiagramError]:
@@ -171,12 +226,12 @@ def _sketch(spec) -> _Sketch | None:
     return None if parts is None else _Sketch(spec, spec.file, spec.title, *parts)
 
 
-def drawing(examined: Examined, scope=()) -> tuple[str, dict, dict]:
-    """The SVG of a complete diagram or a draft, its geometry in SVG units (each block's
+def drawing(examined: Examined, scope=()) -> tuple[vector.Drawing | None, dict, dict]:
+    """The Drawing of a complete diagram or a draft, its geometry in SVG units (each block's
     box, cell and ports, and the x of each column and y of each row of the grid that
     `layout:` hints name), and what the page shows of the scope: the scope drawn (as far
     into `scope`'s subsystems as the diagram has them) and, inside one, its blocks for the
-    side panel. An empty SVG when there is nothing to draw."""
+    side panel. None when there is nothing to draw."""
     diagram, shown = examined.diagram, ()
     if diagram is None and examined.draft:
         diagram = _sketch(examined.spec)
@@ -190,11 +245,11 @@ def drawing(examined: Examined, scope=()) -> tuple[str, dict, dict]:
             written = diagram.spec.text or ""
         extra["blocks"] = blocks(diagram.spec, diagram, written)
     if diagram is None or not diagram.blocks:
-        return "", {"blocks": {}, "columns": {}, "rows": {}}, extra
+        return None, {"blocks": {}, "columns": {}, "rows": {}}, extra
     with _style():
         picture = Picture(diagram)
-        svg, meta = vector.svg(picture)
-    return svg, _geometry(picture, meta), extra
+        drawn = vector.draw(picture)
+    return drawn, _geometry(picture, drawn.meta), extra
 
 
 def _geometry(picture, meta) -> dict:

@@ -76,24 +76,24 @@ def blocks(spec, diagram, text: str | None = None) -> dict:
     return shown
 
 
-def diagram_message(spec, diagram, svg: str, geometry: dict, text: str, client: str,
-                    seq: int) -> dict:
+def diagram_message(spec, diagram, geometry: dict, text: str, client: str, seq: int) -> dict:
+    """A valid diagram; its drawing is added by the session (blocksim/serve/canvas.py)."""
     settings = diagram.settings
     return {"type": "diagram", "seq": seq, "client": client, "file": Path(spec.file).name,
             "title": diagram.title or Path(spec.file).stem, "description": diagram.description,
-            "text": text, "svg": svg, "geometry": geometry, "draft": False, "to_do": [],
+            "text": text, "geometry": geometry, "draft": False, "to_do": [],
             "parameters": parameters(spec, diagram), "blocks": blocks(spec, diagram),
             "settings": {"t_final": settings.t_final, "dt": settings.dt,
                          "solver": settings.solver}, "solvers": list(SOLVERS)}
 
 
-def draft_message(examined, svg: str, geometry: dict, client: str, seq: int) -> dict:
+def draft_message(examined, geometry: dict, client: str, seq: int) -> dict:
     """A diagram still being drawn: drawn, with what is still to do (inputs to wire,
     parameters to set); not run."""
     spec = examined.spec
     return {"type": "diagram", "seq": seq, "client": client, "file": Path(spec.file).name,
             "title": spec.title or Path(spec.file).stem, "description": spec.description,
-            "text": examined.text, "svg": svg, "geometry": geometry, "draft": True,
+            "text": examined.text, "geometry": geometry, "draft": True,
             "to_do": [{"line": e.line, "message": str(e), "block": e.block}
                       for e in examined.to_do],
             "parameters": parameters(spec, None), "blocks": blocks(spec, None),

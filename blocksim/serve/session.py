@@ -10,6 +10,7 @@ going. A run is bounded in steps (MAX_STEPS) and in wall time (`max_seconds`).
 
 from __future__ import annotations
 
+import gc
 import io
 import tempfile
 import threading
@@ -17,6 +18,7 @@ import time
 import zipfile
 from collections import deque
 from concurrent.futures import Future
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +27,8 @@ from ..errors import DiagramError, DiagramErrors, SimulationError
 from ..files.batch import single_run
 from ..files.parts import number
 from ..present.report import write_report
-from . import nested
-from .draft import drawing, examine
+from . import canvas, nested
+from .draft import drawing, examine, moved
 from .edits import GESTURES, Refused, arguments, free_name
 from .group import group
 from .messages import diagram_message, draft_message, errors_message, result_message
@@ -34,6 +36,21 @@ from .messages import diagram_message, draft_message, errors_message, result_mes
 MAX_STEPS = 2_000_000  # of one run in the explorer; longer ones belong to `blocksim run`
 SETTINGS = ("t_final", "dt", "solver")
 OPS = {**GESTURES, "group": group}  # the gestures a page may ask for
+
+
+@contextmanager
+def _uncollected():
+    """Python's cycle collector paused: a gesture's drawing makes a hundred thousand small
+    objects, freed as it goes, and the collections they set off in a server that holds runs
+    and compiled diagrams took a third of its time (20 ms of a move on 200 blocks). It runs
+    again after: no cycle is left for long."""
+    paused = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if paused:
+            gc.enable()
 
 
 class Worker:
@@ -133,10 +150,11 @@ class Session:
         self._gestures = deque()  # (seq, op, args) of the page's gestures not yet made
         self._lock = threading.Lock()  # _wanted is replaced by the loop and by gestures
         self._examined = None  # the Examined of the last text checked
-        self._drawn = None     # (text, scope, svg, geometry, scope drawn) of the last drawn
+        self._drawn = None     # (text, scope, Drawing, geometry, scope drawn) of the last drawn
+        self._page = None      # the Drawing the page shows (None: not known)
         self._checked = None   # the last text checked
         self._scope = ()       # the subsystem the page has open, as of the last drawing
-        self._good = None      # (text, spec, diagram) of the last valid text
+        self._good = None      # (text, spec, diagram, the text it runs as) of the last valid text
         self._ran = None       # the request of the last run
         self._shown = None     # the last result message
         self._named = set()    # every parameter of a valid text so far
@@ -149,6 +167,8 @@ class Session:
             self._save_asked = request.pop("save")
         if "gesture" in request:
             self._gestures.append((request["seq"], *request.pop("gesture")))
+        if request.pop("redraw", False):  # the page could not patch its drawing
+            self._page = self._checked = None
         with self._lock:
             self._wanted = {**self._wanted, **request}
         self.worker.schedule(self.refresh)
@@ -170,9 +190,28 @@ class Session:
     def _catch_up(self) -> None:
         if self._closed:
             return
-        while self._gestures:
-            self._gesture(*self._gestures.popleft())
-        wanted, save = self._wanted, self._save_asked
+        with _uncollected():
+            while self._gestures:
+                self._gesture(*self._gestures.popleft())
+            wanted, save = self._wanted, self._save_asked
+            self._show(wanted)
+        seq = wanted["seq"]
+        if save > self._save_done:
+            self._save_done = save
+            self._save(wanted["text"], save)
+        if self._good is None:
+            return
+        request = (self._good[3], self._values(wanted["values"]), wanted["settings"])
+        if request != self._ran:
+            self._ran = request
+            self._run(request, seq, wanted)
+        elif (self._shown is not None and seq > self._shown["seq"]
+              and wanted["text"] == self._good[0]):  # nothing new: the same result again
+            self._shown = {**self._shown, "seq": seq}
+            self.send(self._shown)
+
+    def _show(self, wanted: dict) -> None:
+        """Check the text the page wants and send what it is, drawn, when it is new."""
         seq = wanted["seq"]
         if wanted["text"] != self._checked or wanted["scope"] != self._scope:
             self._checked, self._scope = wanted["text"], wanted["scope"]
@@ -187,32 +226,25 @@ class Session:
                 if not examined.draft and examined.errors:
                     self.send(errors_message(DiagramErrors(examined.errors), seq))
             elif diagram is not None:
-                self._good = (wanted["text"], spec, diagram)
+                self._good = (wanted["text"], spec, diagram, examined.runs_as or wanted["text"])
                 self._named |= set(spec.parameters)
-                self.send({**diagram_message(spec, diagram, *drawn[:2], wanted["text"],
-                                             self.client, seq), **drawn[2]})
+                self.send({**diagram_message(spec, diagram, drawn[1], wanted["text"],
+                                             self.client, seq), **drawn[2], **self._canvas(drawn[0])})
             else:
-                self.send({**draft_message(examined, *drawn[:2], self.client, seq), **drawn[2]})
-        if save > self._save_done:
-            self._save_done = save
-            self._save(wanted["text"], save)
-        if self._good is None:
-            return
-        request = (self._good[0], self._values(wanted["values"]), wanted["settings"])
-        if request != self._ran:
-            self._ran = request
-            self._run(request, seq, wanted)
-        elif (self._shown is not None and seq > self._shown["seq"]
-              and wanted["text"] == self._good[0]):  # nothing new: the same result again
-            self._shown = {**self._shown, "seq": seq}
-            self.send(self._shown)
+                self.send({**draft_message(examined, drawn[1], self.client, seq), **drawn[2],
+                           **self._canvas(drawn[0])})
 
     def _examine(self, text: str):
         if self._examined is None or self._examined.text != text:
             self._examined = examine(text, self.file)
         return self._examined
 
-    def _draw(self, examined) -> tuple[str, dict, dict]:
+    def _canvas(self, drawing) -> dict:
+        """The message's fields that bring the page's canvas to `drawing` (see canvas.py)."""
+        fields, self._page = canvas.update(self._page, drawing), drawing
+        return fields
+
+    def _draw(self, examined) -> tuple[object, dict, dict]:
         """The drawing of a complete or draft text (of the page's scope), its geometry and
         the scope shown, drawn once a text and scope."""
         scope = self._wanted["scope"]
@@ -243,7 +275,10 @@ class Session:
                 "line": None, "message": f"{op} takes {arguments(OPS[op])}",
                 "block": None}]})
             return
-        before, after = self._examine(text), examine(new, self.file)
+        before = self._examine(text)
+        after = moved(before, new, args["block"], int(args["column"]), int(args["row"])) \
+            if op == "move_block" and not scope else None
+        after = after or examine(new, self.file)
         brought = after.brings(before)
         if not brought and (after.diagram is not None or after.draft):
             try:
@@ -257,10 +292,13 @@ class Session:
         self._examined = after
         with self._lock:
             self._wanted = {**self._wanted, "text": new, "seq": max(seq, self._wanted["seq"])}
+        if after.runs_as is not None and self._shown is not None and self._good is not None \
+                and self._good[3] == after.runs_as:
+            self._shown = {**self._shown, "seq": seq}  # a move: the traces shown are its own
         drawn = self._drawn[2:] if self._drawn and self._drawn[0] == new else None
         self.send({"type": "edited", "seq": seq, "op": op, "text": new,  # drawn at once
                    "name": args.get("name") or args.get("new"),
-                   **({"svg": drawn[0], "geometry": drawn[1], **drawn[2]} if drawn else {})})
+                   **({"geometry": drawn[1], **drawn[2], **self._canvas(drawn[0])} if drawn else {})})
 
     def _values(self, values: dict) -> dict:
         """The page's values without those of parameters an edit has taken out of the text."""
@@ -268,7 +306,9 @@ class Session:
         return {k: v for k, v in values.items() if k in current or k not in self._named}
 
     def _save(self, text: str, seq: int) -> None:
-        if self._good is None or text != self._good[0]:
+        """Save the text when it is valid: a text reached by moves checked whole first."""
+        if self._good is None or text != self._good[0] or (
+                self._good[3] != text and examine(text, self.file).diagram is None):
             self.send(errors_message(DiagramError(
                 "not saved: the text has errors", file=self.file,
                 hint="fix the errors shown first; the file on disk is unchanged"), seq))

@@ -521,7 +521,9 @@
   ed.drawn = (svg, message) => {
     ed.geometry = message.geometry || {blocks: {}, columns: {}, rows: {}};
     showScope(Array.isArray(message.scope) ? message.scope.map(String) : []);
-    if (svg && !svg.classList.contains("empty-canvas")) {
+    if (svg && !svg.classList.contains("empty-canvas")) {  // a new drawing, or one patched
+      for (const node of svg.querySelectorAll("#axes_1 > [transform]")) node.removeAttribute("transform");
+      for (const layer of svg.querySelectorAll("g.editor-ports")) layer.remove();
       widen(svg);
       portHandles(svg, ed.geometry);
     }

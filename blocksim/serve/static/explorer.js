@@ -61,7 +61,6 @@
   let newestResult = -1;       // the newest result seq received (older ones are dropped)
   const sentType = {};         // seq → "set" | "edit" | "save"
   const recorded = new Set();  // seqs whose latency is already recorded
-  let drawnSvg = null;  // the SVG text on the canvas
   const userValues = new Map();  // parameter → text the user set (slider moved, array box edited)
   const userRanges = new Map();  // parameter → {min, max} the user typed
   let params = new Map();        // parameter → its description in the latest "diagram"
@@ -305,8 +304,7 @@
     ui.description.textContent = message.description || "";
     ui.description.hidden = !message.description;
 
-    const fresh = message.svg !== drawnSvg || !ui.diagram.querySelector("svg");  // not drawn at its gesture
-    if (fresh) drawDiagram(message.svg || "");
+    const fresh = showDrawing(message);  // not when drawn at its gesture already
     if (hooks.drawn) hooks.drawn(fresh ? ui.diagram.querySelector("svg") : null, message);
     const dropped = buildParams(Array.isArray(message.parameters) ? message.parameters : []);
     lastDiagramSeq = message.seq;
@@ -357,9 +355,9 @@
     updateGutter();
     updateModified();
     if (hooks.edited) hooks.edited(message, before);
-    if (typeof message.svg === "string") {  // the gesture's drawing, before its "diagram"
-      drawDiagram(message.svg);
-      if (hooks.drawn) hooks.drawn(ui.diagram.querySelector("svg"), message);
+    if (message.geometry) {  // the gesture's drawing, before its "diagram"
+      const fresh = showDrawing(message);
+      if (hooks.drawn) hooks.drawn(fresh ? ui.diagram.querySelector("svg") : null, message);
     }
   }
 
@@ -382,17 +380,29 @@
     ui.exportLink.setAttribute("aria-disabled", ok ? "false" : "true");
   }
 
-  // ---- the diagram's SVG, parsed as XML (no script runs, nothing loads), cleaned, imported
-  function drawDiagram(text) {
-    drawnSvg = text;
+  // ---- the canvas brought to a message's drawing: its whole SVG, or a patch of the one shown
+  // (blocksim/serve/canvas.py); true when the canvas changed
+  function showDrawing(message) {
+    if (typeof message.svg === "string") {
+      drawDiagram(message.svg);
+      return true;
+    }
+    if (!message.patch) return false;
+    try {
+      patchDrawing(message.patch);
+    } catch (error) {  // not the drawing the server thinks the page has: ask for all of it
+      send({type: "redraw"});
+      return false;
+    }
+    return true;
+  }
+
+  // an SVG text parsed as XML (no script runs, nothing loads) and cleaned, or null
+  function parseSvg(text) {
     const parsed = new DOMParser().parseFromString(text, "image/svg+xml");
     const root = parsed.documentElement;
     if (!text || !root || root.namespaceURI !== SVG_NS || root.localName !== "svg" ||
-        parsed.getElementsByTagName("parsererror").length) {
-      ui.diagram.replaceChildren(hooks.empty ? hooks.empty() :
-        el("p", {class: "muted", text: "(no drawing of this diagram)"}));
-      return;
-    }
+        parsed.getElementsByTagName("parsererror").length) return null;
     for (const node of Array.from(root.querySelectorAll("script, foreignObject"))) node.remove();
     for (const node of [root, ...root.querySelectorAll("*")]) {
       for (const attr of Array.from(node.attributes)) {
@@ -404,7 +414,18 @@
         }
       }
     }
-    const svg = document.importNode(root, true);
+    return document.importNode(root, true);
+  }
+
+  function decorate(block) {  // a block is a button
+    block.setAttribute("tabindex", "0");
+    block.setAttribute("role", "button");
+    block.setAttribute("aria-label", `block ${block.dataset.block} (${block.dataset.type || ""})`);
+  }
+
+  bs.canvasOf = (text) => {  // the canvas drawDiagram makes of an SVG text (the tests ask too)
+    const svg = parseSvg(text);
+    if (!svg) return null;
     // as wide as the card allows, but a small diagram no larger than drawn
     const width = svg.getAttribute("width");
     if (width && /^\s*[\d.]+\s*(pt|px|mm|cm|in)?\s*$/.test(width)) {
@@ -414,12 +435,93 @@
     svg.removeAttribute("height");
     svg.setAttribute("role", "img");
     svg.setAttribute("aria-label", "the block diagram");
-    for (const block of svg.querySelectorAll("g.block[data-block]")) {
-      block.setAttribute("tabindex", "0");
-      block.setAttribute("role", "button");
-      block.setAttribute("aria-label", `block ${block.dataset.block} (${block.dataset.type || ""})`);
+    for (const block of svg.querySelectorAll("g.block[data-block]")) decorate(block);
+    return svg;
+  };
+
+  function drawDiagram(text) {
+    const svg = bs.canvasOf(text);
+    if (!svg) {
+      ui.diagram.replaceChildren(hooks.empty ? hooks.empty() :
+        el("p", {class: "muted", text: "(no drawing of this diagram)"}));
+      return;
     }
     ui.diagram.replaceChildren(svg);
+    markSelected(ui.blockInfo.hidden ? null : ui.blockInfo.dataset.block);
+  }
+
+  const SLOTS = new Set(["data-bbox", "transform", "x", "y", "cx", "cy", "d", "points"]);
+
+  function nth(root, k) {  // the k-th element of root's tree in document order (root: 0)
+    let node = root;
+    for (let n = 0; n < k && node; n += 1) {
+      if (node.firstElementChild) {
+        node = node.firstElementChild;
+        continue;
+      }
+      while (node !== root && !node.nextElementSibling) node = node.parentElement;
+      node = node === root ? null : node.nextElementSibling;
+    }
+    if (!node) throw new Error("a patch names an element the piece does not have");
+    return node;
+  }
+
+  // a patch of the drawing shown: its size, each piece's op by its index in the drawing
+  // shown (["set", i, [[element, attribute, value], ...]]: a piece moved; ["put", i, j,
+  // [svg, ...]]: pieces i to j replaced), the glyphs its texts bring and those they drop
+  function patchDrawing(patch) {
+    const svg = ui.diagram.querySelector("svg");
+    const axes = svg && svg.querySelector("#axes_1");
+    const defs = svg && svg.querySelector("defs");
+    if (!axes || !defs) throw new Error("no drawing to patch");
+    const texts = patch.ops.filter((op) => op[0] === "put").flatMap((op) => op[3]);
+    let fresh = [], glyphs = [];
+    if (texts.length || patch.glyphs.length) {
+      const parsed = parseSvg(`<svg xmlns="${SVG_NS}" xmlns:xlink="http://www.w3.org/1999/xlink">` +
+                              `<defs>${patch.glyphs.join("")}</defs><g>${texts.join("")}</g></svg>`);
+      if (!parsed) throw new Error("a patch that is not SVG");
+      glyphs = Array.from(parsed.firstElementChild.children);
+      fresh = Array.from(parsed.lastElementChild.children);
+      if (fresh.length !== texts.length || glyphs.length !== patch.glyphs.length) {
+        throw new Error("a patch's pieces are not one element each");
+      }
+    }
+    const pieces = Array.from(axes.children);
+    let next = 0;
+    for (const op of patch.ops) {
+      if (op[0] === "set") {
+        const piece = pieces[op[1]];
+        if (!piece) throw new Error("a patch of a piece the drawing does not have");
+        for (const [k, name, value] of op[2]) {
+          if (SLOTS.has(name)) nth(piece, k).setAttribute(name, value);
+        }
+        continue;
+      }
+      const [, i, j, list] = op;
+      if (i > pieces.length || j > pieces.length) throw new Error("a patch past the drawing's end");
+      for (let k = 0; k < list.length; k += 1) {
+        const piece = fresh[next++];
+        axes.insertBefore(piece, pieces[i] || null);
+        if (piece.matches("g.block[data-block]")) decorate(piece);
+      }
+      for (let k = i; k < j; k += 1) pieces[k].remove();
+    }
+    for (const id of patch.drop) {
+      const glyph = defs.querySelector(`[id="${CSS.escape(id)}"]`);
+      if (glyph) glyph.remove();
+    }
+    for (const glyph of glyphs) {  // in the order of their ids, as the whole SVG has them
+      const after = Array.from(defs.children).find((node) => node.id && node.id > glyph.id);
+      defs.insertBefore(glyph, after || null);
+    }
+    const [width, height] = patch.size;  // as the whole SVG's width="Wpt" gives them
+    svg.style.maxWidth = `${width}pt`;
+    svg.setAttribute("viewBox", `0 0 ${width} ${height}`);
+    const background = svg.querySelector("#figure_1 > rect");
+    if (background) {
+      background.setAttribute("width", width);
+      background.setAttribute("height", height);
+    }
     markSelected(ui.blockInfo.hidden ? null : ui.blockInfo.dataset.block);
   }
 
