@@ -19,6 +19,7 @@ import pytest
 from chromium import CHROMIUM, SKIP, DevTools, console_errors
 from conftest import LECTURE
 from serve_helpers import BLOCKSIM, Server
+from test_serve_moves import whole
 
 import blocksim
 from blocksim.serve.edits import add_wire
@@ -190,6 +191,7 @@ def test_the_lecture_scheme_drawn_from_new_runs_as_the_lecture_file(editor, tmp_
     chrome.evaluate("(() => { const s = document.querySelector('#palette-search'); s.value = ''; "
                     "s.dispatchEvent(new Event('input')); })()")
     shoot(chrome, "scheme")
+    whole(chrome, "scheme.yaml")  # patched by 40 gestures, the drawing of the text
 
     chrome.click(chrome.center("#save"))
     saved = written(server, text(chrome))
@@ -249,6 +251,8 @@ def test_three_gestures_undone_give_the_file_back_byte_for_byte(editor):
     chrome.wait(f"document.querySelector('#editor').value === {json.dumps(saved)}")
     chrome.key("Z", "KeyZ", modifiers=2 | 8, keycode=90)
     chrome.wait(f"document.querySelector('#editor').value === {json.dumps(moved)}")
+    chrome.wait(f"window.blocksim.diagram.text === {json.dumps(moved)}")
+    whole(chrome, "scheme.yaml")
     assert console_errors(chrome) == []
 
 
@@ -303,6 +307,7 @@ def test_the_subsystem_opened_on_the_canvas_is_edited_inside_and_runs_as_the_fla
     assert len(changed) == 3 and all(" ".join(b.split()) == " ".join(a.replace("fk", "kin").split())
                                      for a, b in changed)  # its line and its two wires
     chrome.wait("!!document.querySelector('#diagram g.block[data-block=\"kin\"]')")
+    whole(chrome, "scheme.yaml")  # the inner diagram's
     chrome.click(chrome.center("#breadcrumb button.crumb"))
     chrome.wait("document.querySelector('#breadcrumb').hidden && "
                 "!!document.querySelector('#diagram g.block[data-block=\"jinv\"]')")

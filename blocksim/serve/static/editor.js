@@ -304,6 +304,7 @@
   });
 
   ui.diagram.addEventListener("pointerdown", (event) => {
+    ed.suppressClick = false;  // a drag released off the block it moved made no click to swallow
     if (event.button !== 0 || !canvas()) return;
     const target = event.target instanceof Element ? event.target : null;
     const handle = target && target.closest("circle.port-handle");

@@ -535,7 +535,7 @@
 
   function blockTarget(event) {
     const target = event.target instanceof Element ? event.target : null;
-    return target ? target.closest("g.block[data-block], g.name[data-block]") : null;
+    return target ? target.closest("g.block[data-block], g.block-text[data-block], g.name[data-block]") : null;
   }
 
   ui.diagram.addEventListener("click", (event) => {

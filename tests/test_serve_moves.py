@@ -1,0 +1,200 @@
+"""A gesture on a large diagram, fast: a move is known without validating the text again
+(blocksim/serve/draft.py `moved`: it changes only a `layout:` hint, which nothing validate
+checks reads), and the page's canvas gets a patch of the drawing it shows
+(blocksim/serve/canvas.py), which rebuilds the whole drawing exactly, in Python here and in
+the page (headless Chromium)."""
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from chromium import CHROMIUM, SKIP, DevTools, console_errors
+from conftest import LECTURE, ROOT
+from serve_helpers import Server
+
+pytest.importorskip("ruamel.yaml", reason="blocksim[serve] is not installed")
+from blocksim.present.draw import _style  # noqa: E402
+from blocksim.present.vector import Drawing, Piece  # noqa: E402
+from blocksim.serve import canvas, edits  # noqa: E402
+from blocksim.serve.draft import drawing, examine, moved  # noqa: E402
+from blocksim.serve.folder import Folder  # noqa: E402
+from blocksim.serve.session import Session, Worker  # noqa: E402
+
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from serve_latency import chains  # noqa: E402
+
+TASK = (LECTURE / "task_space_control.yaml").read_text()
+CHAINS = chains(3, 6)
+BLOCK_STYLE = TASK.replace("  fk:      {type: ForwardKinematics, robot: arm}\n",
+                           "  fk:\n    type: ForwardKinematics\n    robot: arm\n")
+
+
+def lines(mapping) -> tuple:
+    """A mapping as read, with the line of it, of each key, and of each value's keys."""
+    return (dict(mapping), mapping.line, mapping.lines,
+            {k: (v.line, v.lines) for k, v in mapping.items() if hasattr(v, "lines")})
+
+
+@pytest.mark.parametrize("text, block, cells", [
+    (TASK, "fk", [(5, 1), (6, 2)]), (TASK, "scope", [(7, 1), (7, 0)]),
+    (CHAINS, "g1_2", [(2, 5), (9, 0)]), (CHAINS, "c0", [(0, 3), (0, 0)]),
+], ids=["task-fk", "task-scope", "chains-gain", "chains-source"])
+def test_a_move_is_known_without_validating_again_as_validation_reads_it(text, block, cells):
+    before = examine(text, "d.yaml")
+    for cell in cells:  # a hint added, then changed
+        new = edits.move_block(text, block, *cell)
+        fast, full = moved(before, new, block, *cell), examine(new, "d.yaml")
+        assert full.diagram is not None and full.errors == []
+        assert fast.spec == full.spec
+        assert lines(fast.spec.blocks[block].params) == lines(full.spec.blocks[block].params)
+        assert lines(fast.spec.top["blocks"][block]) == lines(full.spec.top["blocks"][block])
+        assert fast.errors == [] and fast.diagram.spec is fast.spec
+        assert fast.runs_as == (before.runs_as or before.text)  # the traces of the text first read
+        before, text = fast, new
+
+
+def test_a_move_that_adds_a_line_is_validated_again():
+    assert "  fk:\n    type:" in BLOCK_STYLE
+    new = edits.move_block(BLOCK_STYLE, "fk", 5, 1)
+    assert new.count("\n") == BLOCK_STYLE.count("\n") + 1
+    assert moved(examine(BLOCK_STYLE, "d.yaml"), new, "fk", 5, 1) is None
+
+
+def piece(static: list, values: list, slots: list) -> Piece:
+    made = Piece()
+    made.static, made.values, made.slots = static, values, slots
+    return made
+
+
+def replayed(shown, patch: dict) -> str:
+    """The SVG of the Drawing `shown` once `patch` is applied as the page applies it: each
+    "set" puts its values at their slots, each "put" replaces the pieces with its texts,
+    the glyphs are added and dropped, the size is the new one."""
+    pieces = [piece(list(p.static), list(p.values), list(p.slots)) for p in shown.pieces]
+    for op in reversed(patch["ops"]):  # from the end: each op's indices are the shown ones
+        if op[0] == "set":
+            for element, name, value in op[2]:
+                pieces[op[1]].values[pieces[op[1]].slots.index((element, name))] = value
+        else:
+            pieces[op[1]:op[2]] = [piece([text], [], []) for text in op[3]]
+    glyphs = {glyph: text for glyph, text in shown.glyphs.items() if glyph not in patch["drop"]}
+    glyphs.update((text.split('id="')[1].split('"')[0], text) for text in patch["glyphs"])
+    return Drawing(*patch["size"], [], pieces, dict(sorted(glyphs.items())), {}).text()
+
+
+@pytest.mark.parametrize("op, args, moves", [
+    ("move_block", {"block": "g0_2", "column": 2, "row": 4}, True),
+    ("move_block", {"block": "g2_4", "column": 8, "row": 0}, False),  # two wires go round
+    ("rename_block", {"old": "g1_3", "new": "renamed"}, False),
+    ("add_wire", {"source": "g0_1", "target": "s2.in2"}, False),
+    ("delete_block", {"name": "g1_2"}, False),
+    ("set_param", {"block": "g2_1", "key": "label", "value": "$\\alpha$"}, False),
+], ids=["move", "move-right", "rename", "wire", "delete", "label"])
+def test_a_patch_of_the_drawing_shown_rebuilds_the_whole_drawing_exactly(op, args, moves):
+    text = CHAINS.replace("s2: {type: Scope, n: 1}", "s2: {type: Scope, n: 2}")
+    new = edits.GESTURES[op](text, **args)
+    with _style():
+        shown = drawing(examine(text, "d.yaml"))[0]
+        drawn = drawing(examine(new, "d.yaml"))[0]
+    fields = canvas.update(shown, drawn)
+    assert list(fields) == ["patch"]
+    assert replayed(shown, fields["patch"]) == drawn.text()
+    if moves:  # every piece kept, its values set
+        assert {o[0] for o in fields["patch"]["ops"]} == {"set"}
+    assert canvas.update(drawn, drawn) == {}  # the page has it: nothing
+    assert canvas.update(None, drawn) == {"svg": drawn.text()}
+
+
+def test_a_move_is_sent_as_a_patch_and_not_run_again(tmp_path):
+    path = tmp_path / "chains.yaml"
+    path.write_text(CHAINS)
+    sent, worker = [], Worker()
+    worker.stop()  # each refresh made here, in order
+    session = Session(Folder(str(path)), path.name, "c", worker, sent.append, 30.0)
+    try:
+        session.want()
+        session.refresh()
+        assert [m["type"] for m in sent] == ["diagram", "running", "result"] and "svg" in sent[0]
+        del sent[:]
+        session.want(seq=1, gesture=("move_block", {"block": "g1_3", "column": 3, "row": 7}))
+        session.refresh()
+        assert [m["type"] for m in sent] == ["edited", "diagram"]  # no run: the traces are its own
+        edited, diagram = sent
+        assert "svg" not in edited and {op[0] for op in edited["patch"]["ops"]} == {"set"}
+        assert "svg" not in diagram and "patch" not in diagram  # the page has it
+        session.want(seq=2, save=2)
+        session.refresh()
+        assert [m["type"] for m in sent[2:]] == ["saved", "result"]  # checked whole first
+    finally:
+        worker.stop()
+    assert examine(path.read_text(), path.name).diagram is not None
+    assert "g1_3: {type: Gain, gain: 1.01, label: g1_3, layout: {column: 3, row: 7}}" in path.read_text()
+
+
+def whole(chrome, file: str) -> None:
+    """The page's canvas is the drawing of its text drawn whole (as `drawDiagram` makes it of
+    the server's SVG), element for element: the editor's port handles and selection marks
+    aside, its viewBox widened by the room for new columns and rows."""
+    page = chrome.evaluate("document.querySelector('#editor').value")
+    scope = json.loads(chrome.evaluate("JSON.stringify(window.blocksimEditor.scope)"))
+    with _style():
+        svg = drawing(examine(page, file), tuple(scope))[0].text()
+    found = chrome.evaluate(f"""(() => {{
+        const live = document.querySelector('#diagram svg').cloneNode(true);
+        live.querySelectorAll('g.editor-ports, line.wire-draft').forEach((n) => n.remove());
+        live.querySelectorAll('.selected, .chosen, .wire-selected').forEach(
+            (n) => n.classList.remove('selected', 'chosen', 'wire-selected'));
+        const drawn = window.blocksim.canvasOf({json.dumps(svg)});
+        const box = drawn.getAttribute('viewBox').split(' ').map(Number);
+        const a = Array.from(live.querySelector('#axes_1').children, (n) => n.outerHTML);
+        const b = Array.from(drawn.querySelector('#axes_1').children, (n) => n.outerHTML);
+        const k = a.findIndex((piece, i) => piece !== b[i]);
+        return {{pieces: [a.length, b.length], first: k < 0 ? null : [k, a[k], b[k]],
+                 figure: live.querySelector('#figure_1').outerHTML === drawn.querySelector('#figure_1').outerHTML,
+                 defs: live.querySelector('defs').outerHTML === drawn.querySelector('defs').outerHTML,
+                 box: live.getAttribute('viewBox') === `0 0 ${{box[2] + 150}} ${{box[3] + 110}}`,
+                 width: live.style.maxWidth}};
+    }})()""")
+    assert found["first"] is None and found["pieces"][0] == found["pieces"][1], found
+    assert found["figure"] and found["defs"] and found["box"], found
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason=SKIP)
+def test_the_page_patched_by_moves_and_a_rename_shows_the_whole_drawing(tmp_path):
+    (tmp_path / "served").mkdir()
+    path = tmp_path / "served" / "chains.yaml"
+    path.write_text(CHAINS)
+    server, chrome = Server(path), DevTools(tmp_path / "profile")
+    ed = "window.blocksimEditor"
+    try:
+        chrome.open(server.url, 1400, 1000)
+        chrome.wait(f"{ed} && {ed}.geometry && !!document.querySelector('#diagram circle.port-handle')")
+        bottom = chrome.evaluate("document.querySelector('#diagram svg').getBoundingClientRect().bottom")
+        home = chrome.center('#diagram g.block[data-block="g0_2"]')
+        for block, down in (("g0_2", True), ("g2_3", True), ("g0_2", False)):  # and back
+            before = chrome.evaluate(f"{ed}.lastEdited ? {ed}.lastEdited.seq : 0")
+            start = chrome.center(f'#diagram g.block[data-block="{block}"]')
+            chrome.drag(start, (start[0], bottom - 15) if down else home)
+            chrome.wait(f"{ed}.lastEdited && {ed}.lastEdited.seq > {before} && "
+                        f"{ed}.drawnSeq >= {ed}.lastEdited.seq")
+            assert chrome.evaluate(f"!!{ed}.lastEdited.patch && !('svg' in {ed}.lastEdited)")
+            whole(chrome, path.name)
+        chrome.click(chrome.center('#diagram g.block[data-block="g1_1"]'))  # on its text
+        chrome.wait("document.querySelector('#block-info').dataset.block === 'g1_1'")
+        before = chrome.evaluate(f"{ed}.lastEdited.seq")
+        field = '#block-info input[data-key="(name)"]'
+        chrome.click(chrome.center(field))
+        chrome.evaluate(f"document.querySelector({json.dumps(field)}).select()")
+        chrome.call("Input.insertText", text="first")
+        chrome.key("Enter", "Enter", keycode=13)
+        chrome.wait(f"{ed}.lastEdited.seq > {before} && {ed}.drawnSeq >= {ed}.lastEdited.seq")
+        assert chrome.evaluate("document.querySelectorAll('#diagram g.block[data-block=\"first\"]').length") == 1
+        whole(chrome, path.name)
+        time.sleep(0.2)
+        assert console_errors(chrome) == []
+    finally:
+        chrome.close()
+        server.stop()
+    assert Path(path).read_text() == CHAINS  # nothing saved
