@@ -12,12 +12,14 @@ beside the run's own wall time on the server. Also the turns of a drag: 20 moves
 apart (a 60 Hz pointer), where the server coalesces and the page draws the newest.
 
 With --gestures N: a diagram of `--chains` chains of `--length` blocks (a Constant, Gains, a
-Scope: 200 blocks by default), each gesture a real pointer drag of one block to another cell;
-the page measures the move of the block under the pointer (before the release) and the
-release to the server's new drawing with its port handles (the YAML edited, validated as
-`blocksim validate` does, laid out and written as SVG as `blocksim draw` draws it, each label
-typeset once: blocksim/present/vector.py). Then the same gesture's parts on the server, in
-this process: the edit of the text, its validation, the layout and label placement, the SVG.
+Scope: 200 blocks by default); N real pointer drags of one block to another cell, then N
+renames of a block typed in the side panel. The page measures the move of the block under
+the pointer (before the release), and each gesture to its redrawn canvas with its port
+handles (the YAML edited; validated as `blocksim validate` does, or for a move, which changes
+only a layout hint, not again; laid out as `blocksim draw` lays it out; sent as a patch of
+the drawing the page shows: blocksim/serve/canvas.py). Then the same gestures' parts on the
+server, in this process: the edit of the text, its validation, the layout and label
+placement, the SVG pieces, the patch and its JSON.
 """
 
 from __future__ import annotations
@@ -63,59 +65,90 @@ def gestures(args) -> None:
         path.write_text(chains(args.chains, args.length))
         server = Server(path)
         chrome = DevTools(folder / "profile")
+        ed = "window.blocksimEditor"
         try:
             chrome.open(server.url, 1400, 1050)
-            chrome.wait("window.blocksimEditor && window.blocksimEditor.geometry && "
+            chrome.wait(f"{ed} && {ed}.geometry && "
                         "!!document.querySelector('#diagram circle.port-handle')", timeout=600)
             home = chrome.center('#diagram g.block[data-block="g0_5"]')
             bottom = chrome.evaluate("document.querySelector('#diagram svg').getBoundingClientRect().bottom")
+
+            def made(before):
+                chrome.wait(f"{ed}.lastEdited && {ed}.lastEdited.seq > {before}"
+                            f" && {ed}.drawnSeq >= {ed}.lastEdited.seq", timeout=300)
+                time.sleep(0.3)  # as a user's next gesture comes: the page and server idle
+
             for k in range(args.gestures):  # to the free row under the drawing, and back
-                before = chrome.evaluate("window.blocksimEditor.lastEdited ? window.blocksimEditor.lastEdited.seq : 0")
+                before = chrome.evaluate(f"{ed}.lastEdited ? {ed}.lastEdited.seq : 0")
                 start = chrome.center('#diagram g.block[data-block="g0_5"]')
                 chrome.drag(start, (home[0], bottom - 20) if k % 2 == 0 else home)
-                chrome.wait(f"window.blocksimEditor.lastEdited && window.blocksimEditor.lastEdited.seq > {before}"
-                            " && window.blocksimEditor.drawnSeq >= window.blocksimEditor.lastEdited.seq", timeout=300)
-            timings = json.loads(chrome.evaluate("JSON.stringify(window.blocksimEditor.timings)"))
+                made(before)
+            name = "g1_7"
+            for k in range(args.gestures):  # a rename in the side panel, its wires with it
+                chrome.click(chrome.center(f'#diagram g.block[data-block="{name}"]'))
+                chrome.wait(f"document.querySelector('#block-info').dataset.block === '{name}'")
+                before = chrome.evaluate(f"{ed}.lastEdited.seq")
+                field = '#block-info input[data-key="(name)"]'
+                chrome.click(chrome.center(field))
+                chrome.evaluate(f"document.querySelector({json.dumps(field)}).select()")
+                name = f"renamed{k}"
+                chrome.call("Input.insertText", text=name)
+                chrome.call("Input.dispatchKeyEvent", type="keyDown", key="Enter", code="Enter",
+                            windowsVirtualKeyCode=13)
+                made(before)
+            timings = json.loads(chrome.evaluate(f"JSON.stringify({ed}.timings)"))
         finally:
             chrome.close()
             server.stop()
     blocks = args.chains * args.length
-    moves = sorted(t["ms"] for t in timings if t["op"] == "move_block")
     preview = sorted(t["ms"] for t in timings if t["op"] == "preview")
-    server_part = sorted(t["server"] for t in timings if t["op"] == "move_block")
-    print(f"{blocks} blocks, {len(moves)} drags of a block to another cell:")
+    print(f"{blocks} blocks, {args.gestures} drags of a block to another cell and {args.gestures} renames:")
     print(f"  the block under the pointer moved: median {statistics.median(preview):.2f} ms, "
           f"worst {preview[-1]:.2f} ms")
-    print(f"  release -> redrawn canvas: median {statistics.median(moves):.0f} ms, worst {moves[-1]:.0f} ms"
-          f" (release -> the edited text back: median {statistics.median(server_part):.0f} ms)")
+    for op in ("move_block", "rename_block"):
+        ms = sorted(t["ms"] for t in timings if t["op"] == op)
+        server_part = sorted(t["server"] for t in timings if t["op"] == op)
+        print(f"  {op}: gesture -> redrawn canvas: median {statistics.median(ms):.0f} ms, worst "
+              f"{ms[-1]:.0f} ms (-> the edited text back: median {statistics.median(server_part):.0f} ms)")
 
 
-def phases(args, repeats: int = 7) -> None:
-    """The server's parts of a gesture that moves a block, each the median of `repeats`."""
+def phases(args, repeats: int = 9) -> None:
+    """The server's parts of a move and of a rename, each the median of `repeats`."""
     from blocksim.present import vector
     from blocksim.present.draw import Picture, _style
-    from blocksim.serve import edits
-    from blocksim.serve.draft import examine
+    from blocksim.serve import canvas, edits
+    from blocksim.serve.draft import examine, moved
     text, file = chains(args.chains, args.length), "chains.yaml"
-    times = {"edit (ruamel.yaml spans)": [], "validate": [], "layout and labels": [], "SVG": []}
-    examine(text, file)
+    before = examine(text, file)
     with _style():
-        Picture(examine(text, file).diagram)  # every label typeset once, as a server has them
-        for k in range(repeats):
-            edits.prepare(text)  # the text composed, as after the gesture before
-            t0 = time.perf_counter()
-            new = edits.move_block(text, "g0_5", 3, 2 + k % 2)
-            t1 = time.perf_counter()
-            examined = examine(new, file)
-            t2 = time.perf_counter()
-            picture = Picture(examined.diagram)
-            t3 = time.perf_counter()
-            vector.svg(picture)
-            t4 = time.perf_counter()
-            for key, ms in zip(times, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
-                times[key].append(1000 * ms)
-    print(f"  on the server, in this process: " + ", ".join(
-        f"{key} {statistics.median(ms):.0f} ms" for key, ms in times.items()))
+        shown = vector.draw(Picture(before.diagram))  # every label typeset once, as a server has them
+        for gesture in ("move", "rename"):
+            times = {"edit": [], "validate": [], "layout and labels": [], "SVG pieces": [],
+                     "patch": [], "JSON": []}
+            for k in range(repeats):
+                edits.prepare(text)  # the text composed, as after the gesture before
+                t0 = time.perf_counter()
+                if gesture == "move":
+                    new = edits.move_block(text, "g0_5", 5, 10 + k % 2)
+                    t1 = time.perf_counter()
+                    examined = moved(before, new, "g0_5", 5, 10 + k % 2)
+                else:
+                    new = edits.rename_block(text, "g1_7", f"renamed{k % 2}")
+                    t1 = time.perf_counter()
+                    examined = examine(new, file)
+                t2 = time.perf_counter()
+                picture = Picture(examined.diagram)
+                t3 = time.perf_counter()
+                drawn = vector.draw(picture)
+                t4 = time.perf_counter()
+                fields = canvas.update(shown, drawn)
+                t5 = time.perf_counter()
+                json.dumps(fields, separators=(",", ":"))
+                t6 = time.perf_counter()
+                for key, ms in zip(times, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5)):
+                    times[key].append(1000 * ms)
+            print(f"  a {gesture} on the server, in this process: " + ", ".join(
+                f"{key} {statistics.median(ms):.1f} ms" for key, ms in times.items()))
 
 
 def main() -> None:

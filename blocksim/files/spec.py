@@ -122,7 +122,23 @@ class DiagramSpec:
     size: int = 0        # blocks with every subsystem expanded (a subsystem counts as one too)
 
 
-class _Loader(yaml.SafeLoader):
+class _Values:
+    """The constructors of a diagram loader: Marked mappings and MarkedLists (see below)."""
+
+    def construct_object(self, node, deep=False):
+        """As SafeLoader's; a value no constructor can make (an int of 5000 digits, the date
+        2001-13-45) is a DiagramError at its line."""
+        try:
+            return super().construct_object(node, deep)
+        except DiagramError:
+            raise
+        except (ArithmeticError, ValueError, TypeError) as exc:
+            what = shown(node.value) if isinstance(node.value, str) else node.tag
+            raise DiagramError(f"cannot read the value {what}: {str(exc).split(';')[0]}",
+                               line=node.start_mark.line + 1) from None
+
+
+class _Loader(_Values, yaml.SafeLoader):
     """SafeLoader that builds Marked mappings and MarkedLists, refuses duplicate keys, and stops
     composing after MAX_NODES values."""
 
@@ -136,17 +152,11 @@ class _Loader(yaml.SafeLoader):
                                hint="a diagram holds parameters, blocks and wires, not data sets")
         return super().compose_node(parent, index)
 
-    def construct_object(self, node, deep=False):
-        """As SafeLoader's; a value no constructor can make (an int of 5000 digits, the date
-        2001-13-45) is a DiagramError at its line."""
-        try:
-            return super().construct_object(node, deep)
-        except DiagramError:
-            raise
-        except (ArithmeticError, ValueError, TypeError) as exc:
-            what = shown(node.value) if isinstance(node.value, str) else node.tag
-            raise DiagramError(f"cannot read the value {what}: {str(exc).split(';')[0]}",
-                               line=node.start_mark.line + 1) from None
+
+# libyaml's parser, where PyYAML has it, composes a file ten times as fast (the editor checks
+# the whole file after every gesture); a file it does not read whole and within the bounds is
+# read again by _Loader, whose messages are the ones given
+_FastLoader = type("_FastLoader", (_Values, yaml.CSafeLoader), {}) if yaml.__with_libyaml__ else None
 
 
 class Errors(list):
@@ -189,8 +199,9 @@ def _construct_sequence(loader, node):
     return data
 
 
-_Loader.add_constructor("tag:yaml.org,2002:map", _construct_mapping)
-_Loader.add_constructor("tag:yaml.org,2002:seq", _construct_sequence)
+for _loader in filter(None, (_Loader, _FastLoader)):
+    _loader.add_constructor("tag:yaml.org,2002:map", _construct_mapping)
+    _loader.add_constructor("tag:yaml.org,2002:seq", _construct_sequence)
 
 
 def _expanded_size(node, sizes: dict[int, int]) -> int:
@@ -209,8 +220,30 @@ def _expanded_size(node, sizes: dict[int, int]) -> int:
     return sizes[key]
 
 
+def _fast(text: str) -> Any:
+    """The document as _FastLoader reads it, or None where it does not read it whole (nothing
+    is raised: _Loader says what is wrong)."""
+    if _FastLoader is None or yaml.reader.Reader.NON_PRINTABLE.search(text) or sum(
+            map(text.count, ",:-[{\n")) > MAX_NODES // 2:  # near the bound on values: _Loader's
+        return None
+    loader = _FastLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None or _expanded_size(node, {}) > MAX_NODES:
+            return None
+        return loader.construct_document(node)
+    except (yaml.YAMLError, DiagramError, ArithmeticError, ValueError, TypeError,
+            RecursionError, MemoryError):
+        return None
+    finally:
+        loader.dispose()
+
+
 def parse_yaml(text: str, file: str) -> Any:
     """The YAML document in `text`, with line marks; DiagramError on any problem."""
+    found = _fast(text)
+    if found is not None:
+        return found
     try:
         loader = _Loader(text)
     except yaml.reader.ReaderError as exc:
