@@ -65,8 +65,8 @@ def scene(picture) -> tuple[tuple, list[Mark], dict]:
             meta[mark.gid] = {"class": cls, "title": tooltip,
                               **{f"data-{k}": str(v) for k, v in data.items()}}
         if rect is not None:
-            meta[mark.gid]["data-bbox"] = " ".join(f"{v:.2f}" for v in (
-                (rect[0] - x0) * 72, (y1 - rect[3]) * 72, (rect[2] - x0) * 72, (y1 - rect[1]) * 72))
+            meta[mark.gid]["data-bbox"] = (f"{(rect[0] - x0) * 72:.2f} {(y1 - rect[3]) * 72:.2f} "
+                                           f"{(rect[2] - x0) * 72:.2f} {(y1 - rect[1]) * 72:.2f}")
 
     def text(x, y, words, size, gid, cls, tooltip, ink=INK, **data):
         style = {"ha": "center", "va": "center", "fontsize": SIZES[size], "color": ink,

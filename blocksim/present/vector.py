@@ -129,18 +129,8 @@ class Piece:
 
     __slots__ = ("static", "values", "slots")
 
-    def __init__(self):
-        self.static, self.values, self.slots = [""], [], []
-
-    def add(self, text: str) -> None:
-        self.static[-1] += text
-
-    def slot(self, element: int, name: str, value: str) -> None:
-        """` name="value"`, the value one that changes as the mark moves."""
-        self.static[-1] += f' {name}="'
-        self.values.append(value)
-        self.slots.append((element, name))
-        self.static.append('"')
+    def __init__(self, static: list, values: list, slots: tuple):
+        self.static, self.values, self.slots = static, values, slots
 
     def text(self) -> str:
         parts = [self.static[0]]
@@ -198,56 +188,61 @@ def draw(picture, snippets: Snippets = SNIPPETS) -> Drawing:
     pieces, used = [], set()
     for k in order:
         mark = marks[k]
-        piece, shape = Piece(), 0
-        if mark.gid:
+        if mark.gid:  # its <g>: its id, class, data- attributes (the box a value), its title
             info = meta[mark.gid]
+            items = tuple(info.items())  # scene gives the box last, if it gives one
+            if items[-1][0] == "data-bbox":
+                items = items[:-1]
             if mark.kind == "text":
                 markup, (bx0, by0, bx1, by1) = snippets.texts[keys_of[k]]
                 px, py = at(*mark.at)
-                info["data-bbox"] = " ".join(f"{v:.2f}" for v in (
-                    px + bx0, py - by1, px + bx1, py - by0))
-            head, tail = _opening(mark.gid, tuple(
-                (name, value) for name, value in info.items() if name != "data-bbox"))
-            piece.add(head)
+                info["data-bbox"] = (f"{px + bx0:.2f} {py - by1:.2f} {px + bx1:.2f} "
+                                     f"{py - by0:.2f}")
+            head, tail = _opening(mark.gid, items)
             if "data-bbox" in info:
-                piece.slot(0, "data-bbox", info["data-bbox"])
-            piece.add(tail)
+                static, values, slots = [head + ' data-bbox="', '"' + tail], [info["data-bbox"]], \
+                    [(0, "data-bbox")]
+            else:
+                static, values, slots = [head + tail], [], []
             shape = 2
+        else:
+            static, values, slots, shape = [""], [], [], 0
         if mark.kind == "text":
             if not mark.gid:
                 markup = snippets.texts[keys_of[k]][0]
                 px, py = at(*mark.at)
             used.update(_glyphs_of(markup))
-            piece.add("<g")
-            piece.slot(shape, "transform", f"translate({_number(px - ANCHOR)} "
-                       f"{_number(py - (SNIPPET_FIGURE * 72 - ANCHOR))})")
-            piece.add(f">{markup}</g>")
+            static[-1] += '<g transform="'
+            static.append(f'">{markup}</g>')
+            values.append(f"translate({_number(px - ANCHOR)} "
+                          f"{_number(py - (SNIPPET_FIGURE * 72 - ANCHOR))})")
+            slots.append((shape, "transform"))
         elif mark.kind == "rect":
             x, y, w, h = mark.at
             left, top = at(x, y + h)
-            piece.add("<rect")
-            piece.slot(shape, "x", _number(left))
-            piece.slot(shape, "y", _number(top))
-            piece.add(f' width="{_number(w * 72)}" height="{_number(h * 72)}" '
-                      f'style="{_paint(mark.style)}"/>')
+            static[-1] += '<rect x="'
+            static += ['" y="', f'" width="{_number(w * 72)}" height="{_number(h * 72)}" '
+                       f'style="{_paint(mark.style)}"/>']
+            values += (_number(left), _number(top))
+            slots += ((shape, "x"), (shape, "y"))
         elif mark.kind == "circle":
             cx, cy = at(*mark.at[:2])
-            piece.add("<circle")
-            piece.slot(shape, "cx", _number(cx))
-            piece.slot(shape, "cy", _number(cy))
-            piece.add(f' r="{_number(mark.at[2] * 72)}" style="{_paint(mark.style)}"/>')
+            static[-1] += '<circle cx="'
+            static += ['" cy="', f'" r="{_number(mark.at[2] * 72)}" style="{_paint(mark.style)}"/>']
+            values += (_number(cx), _number(cy))
+            slots += ((shape, "cx"), (shape, "cy"))
         elif mark.kind == "arrow":
-            _arrow(piece, shape, [at(*p) for p in mark.at], mark.style)
+            _arrow(static, values, slots, shape, [at(*p) for p in mark.at], mark.style)
         else:
-            piece.add("<polyline")
-            piece.slot(shape, "points", " ".join(f"{_number(x)},{_number(y)}"
-                                                 for x, y in (at(*p) for p in mark.at)))
-            piece.add(f' style="fill: none; stroke: {mark.style["color"]}; stroke-width: '
-                      f'{_number(mark.style["linewidth"])}; stroke-linecap: '
-                      f'{mark.style.get("solid_capstyle", "butt")}"/>')
+            static[-1] += '<polyline points="'
+            static.append(f'" style="fill: none; stroke: {mark.style["color"]}; stroke-width: '
+                          f'{_number(mark.style["linewidth"])}; stroke-linecap: '
+                          f'{mark.style.get("solid_capstyle", "butt")}"/>')
+            values.append(" ".join(f"{_number(x)},{_number(y)}" for x, y in (at(*p) for p in mark.at)))
+            slots.append((shape, "points"))
         if mark.gid:
-            piece.add("</g>")
-        pieces.append(piece)
+            static[-1] += "</g>"
+        pieces.append(Piece(static, values, tuple(slots)))
     glyphs = {glyph: snippets.glyphs[glyph] for glyph in sorted(used) if glyph in snippets.glyphs}
     return Drawing(_number(width), _number(height), [keys[k] for k in order], pieces, glyphs,
                    meta)
@@ -264,10 +259,11 @@ def _paint(style: dict) -> str:
     return css
 
 
-def _arrow(piece: Piece, element: int, points: list, style: dict) -> None:
+def _arrow(static: list, values: list, slots: list, element: int, points: list,
+           style: dict) -> None:
     """A wire's line and its filled head (SVG units, y down), as matplotlib's -|> draws it:
     the tip drawn back by half the line's width over the head's half angle, so that the
-    mitred outline ends at the port."""
+    mitred outline ends at the port; added to a piece's parts, each path's `d` a value."""
     length, half = (ARROW[key] * ARROW["mutation_scale"] for key in ("head_length", "head_width"))
     side = math.hypot(length, half)
     (ax, ay), (bx, by) = points[-2], points[-1]
@@ -285,10 +281,10 @@ def _arrow(piece: Piece, element: int, points: list, style: dict) -> None:
     def d(path):
         return " ".join(f"{'M' if k == 0 else 'L'} {_number(x)} {_number(y)}"
                         for k, (x, y) in enumerate(path))
-    piece.add("<path")
-    piece.slot(element, "d", d(line))
-    piece.add(f' style="fill: none; stroke: {ink}; stroke-width: {width}; '
-              f'stroke-linejoin: miter"/><path')
-    piece.slot(element + 1, "d", f"{d([wings[1], tip, wings[0]])} z")
-    piece.add(f' style="fill: {ink}; stroke: {ink}; stroke-width: {width}; '
-              f'stroke-linejoin: miter"/>')
+    static[-1] += '<path d="'
+    static += [f'" style="fill: none; stroke: {ink}; stroke-width: {width}; '
+               f'stroke-linejoin: miter"/><path d="',
+               f'" style="fill: {ink}; stroke: {ink}; stroke-width: {width}; '
+               f'stroke-linejoin: miter"/>']
+    values += (d(line), f"{d([wings[1], tip, wings[0]])} z")
+    slots += ((element, "d"), (element + 1, "d"))
