@@ -5,8 +5,8 @@ path from a source, after a depth-first search has marked the wires that close l
 in rows, row 0 being the forward path. A feedback block (memoryless, one input, whose output
 only goes back or to a sink, like FK) is drawn flipped, right to left, in a lane under the
 forward path. Wires run orthogonally: between neighbouring columns through the gap between
-them, otherwise through lanes above (signals fed forward) or below (signals fed back). Lanes
-are packed like intervals, shorter ones nearer the path, never letting a wire cross a block.
+them, otherwise through lanes above (signals fed forward) or below (signals fed back), which
+blocksim.present.routing packs and routes them through.
 """
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from .routing import MARGIN, Blocked, lanes, order_ports, route
+
 PORT_STEP = 0.22    # between two ports on one side of a box
 TRACK = 0.15        # between two vertical wires in a gap
-MARGIN = 0.16       # from a box to the first vertical wire beside it
-LANE_GAP = 0.5      # between lanes, and from the boxes to the first lane
 ROW_GAP = 0.8       # between rows of boxes
 MIN_GAP = 0.6       # the narrowest gap between columns
 LABEL_PAD = 0.34    # room around a wire's label on its segment
@@ -71,32 +71,6 @@ class Link:
         return (self.source, self.source_port)
 
 
-@dataclass
-class Item:
-    """What one lane level holds over [lo, hi]: wires of one signal, or a feedback chain."""
-
-    links: list
-    side: str
-    lo: float = 0.0
-    hi: float = 0.0
-    verticals: list = field(default_factory=list)
-    box: tuple | None = None
-    height: float = 0.0
-    chain: list | None = None
-    min_level: int = 0
-    level: int = 0
-    owner: "Item | None" = None
-    y: float = 0.0
-
-
-class _Blocked(Exception):
-    """No lane level fits an item; `blocks` are the flipped chains in its way."""
-
-    def __init__(self, blocks: set[str]):
-        super().__init__(sorted(blocks))
-        self.blocks = blocks
-
-
 class Layout:
     """Solve once: `nodes` get x, y and ports; `links` get points; `labels` their centres."""
 
@@ -124,12 +98,12 @@ class Layout:
             self._sides()
             self._place()
             try:
-                self.items = self._lanes()
+                self.items = lanes(self)
                 break
-            except _Blocked as blocked:   # a flipped chain stands in a wire's way: draw it upright
+            except Blocked as blocked:   # a flipped chain stands in a wire's way: draw it upright
                 self.upright |= blocked.blocks
-        self._ports()
-        self._route()
+        order_ports(self)
+        route(self)
 
     def _back_edges(self) -> set[int]:
         """Wires that close a loop, found depth first from the sources in file order."""
@@ -309,7 +283,7 @@ class Layout:
             return node.x + (node.w / 2 if side == "right" else -node.w / 2), node.y + step * PORT_STEP
         return node.x + step * PORT_STEP, node.y + (node.h / 2 if side == "top" else -node.h / 2)
 
-    def _set_ports(self, node: Node) -> None:
+    def set_ports(self, node: Node) -> None:
         node.ports = {}
         for side in node.sides:
             for entry, step in self._offsets(node, side).items():
@@ -332,7 +306,7 @@ class Layout:
             node.y = self.row_y[node.row] - zero
         columns = sorted(width)
         for node in self.forward:
-            self._set_ports(node)          # offsets only: x is set below
+            self.set_ports(node)          # offsets only: x is set below
         self.exits, self.entries = {}, {}
         for link in self.links:
             s, t = self.nodes[link.source], self.nodes[link.target]
@@ -358,7 +332,7 @@ class Layout:
         self.col_w = width
         for node in self.forward:
             node.x = self.col_x[node.column]
-            self._set_ports(node)
+            self.set_ports(node)
         for chain in self.chains:
             self._place_chain(chain)
 
@@ -400,172 +374,3 @@ class Layout:
         for node, gap in zip(chain, gaps + [0.0]):
             node.x = right - node.w / 2
             right -= node.w + gap
-
-    def _lanes(self) -> list[Item]:
-        """Group wires into lane items, then give each item the nearest level that fits."""
-        items, groups = [], {}
-        for link in self.links:
-            if link.kind in ("upper", "lower", "chain_far"):
-                key = (link.signal, link.kind)
-                if key not in groups:
-                    groups[key] = Item([], "up" if link.kind == "upper" else "down")
-                    items.append(groups[key])
-                groups[key].links.append(link)
-        chain_items = {}
-        for chain in self.chains:
-            links = [self.into[chain[0].name][0]] + [l for n in chain for l in self.out[n.name]
-                                                     if l.kind in ("chain_out", "chain_link")]
-            item = Item(links, "down", chain=chain, height=max(n.h for n in chain))
-            item.box = (min(n.x - n.w / 2 for n in chain), max(n.x + n.w / 2 for n in chain))
-            for node in chain:
-                chain_items[node.name] = item
-            items.append(item)
-        for item in items:
-            xs = []
-            for link in item.links:
-                if link.kind == "chain_far":
-                    tail = self.nodes[link.source]
-                    xs.append(tail.x - tail.w / 2 - MARGIN)
-                elif link.kind != "chain_link" and not self.nodes[link.source].feedback:
-                    xs.append(self.exit_x(link.signal))
-                if link.kind not in ("chain_in", "chain_link"):
-                    xs.append(self.entry_x(link))
-            item.verticals = xs
-            item.lo, item.hi = min(xs + list(item.box or ())), max(xs + list(item.box or ()))
-        ordered = sorted((i for i in items if i.links[0].kind != "chain_far"), key=lambda i: i.hi - i.lo)
-        ordered += sorted((i for i in items if i.links[0].kind == "chain_far"), key=lambda i: i.hi - i.lo)
-        placed: list[Item] = []
-        for item in ordered:
-            if item.links[0].kind == "chain_far":
-                item.owner = chain_items[item.links[0].source]
-                item.min_level = item.owner.level + 1
-            item.level = next((k for k in range(item.min_level, item.min_level + len(items) + 1)
-                               if self._fits(item, k, placed)), None)
-            if item.level is None:
-                chains = [i for i in placed + [item] if i.chain and (i is item or i is item.owner or any(
-                    i.box[0] <= v <= i.box[1] for v in item.verticals))]
-                blocks = {n.name for i in chains for n in i.chain}
-                if blocks - self.upright:
-                    raise _Blocked(blocks)
-                # every chain in its way is upright already: above the rest, not to loop forever
-                item.level = max([item.min_level - 1, *(i.level for i in placed)]) + 1
-            placed.append(item)
-            for link in item.links:
-                link.level = item.level
-        top = max((n.y + n.h / 2 for n in self.forward), default=0.0)
-        bottom = min((n.y - n.h / 2 for n in self.forward), default=0.0)
-        for side, start, sign in (("up", top, 1), ("down", bottom, -1)):
-            levels = sorted({i.level for i in items if i.side == side})
-            height = {k: max(i.height for i in items if i.side == side and i.level == k) for k in levels}
-            y, previous = start, 0.0
-            at = {}
-            for k in range(max(levels, default=-1) + 1):
-                h = height.get(k, 0.0)
-                y += sign * (previous / 2 + LANE_GAP + h / 2)
-                at[k], previous = y, h
-            for item in items:
-                if item.side == side:
-                    item.y = at[item.level]
-        for item in items:
-            for node in item.chain or ():
-                node.y = item.y
-                self._set_ports(node)
-        return items
-
-    def _fits(self, item: Item, level: int, placed: list[Item]) -> bool:
-        pad = 0.25
-        for other in placed:
-            if other.side != item.side or other is item.owner:
-                continue
-            if other.level == level and item.lo < other.hi + pad and other.lo < item.hi + pad:
-                return False
-            if other.box and other.level < level and any(
-                    other.box[0] - pad <= v <= other.box[1] + pad for v in item.verticals):
-                return False
-            if item.box and other.level > level and any(
-                    item.box[0] - pad <= v <= item.box[1] + pad for v in other.verticals):
-                return False
-        return True
-
-    def _ports(self) -> None:
-        """Top and bottom ports in the order that keeps lane wires from crossing there."""
-        for node in self.forward:
-            for side in ("top", "bottom"):
-                entries = node.sides.get(side)
-                if not entries or len(entries) < 2:
-                    continue
-                link = {e: next(l for l in self.into[node.name] if l.target_port == e[0]) for e in entries}
-
-                def key(entry):
-                    l = link[entry]
-                    other = (self.exit_x(l.signal) if l.kind in ("upper", "lower")
-                             else self.nodes[l.source].x)
-                    from_left = other < node.x
-                    return (not from_left, l.level if from_left else -l.level)
-                node.sides[side] = sorted(entries, key=key)
-            self._set_ports(node)
-
-    def _route(self) -> None:
-        lane = {id(l): item.y for item in self.items for l in item.links}
-        for link in self.links:
-            s, t = self.nodes[link.source], self.nodes[link.target]
-            sx, sy, _ = s.ports[(link.source_port, "out")]
-            tx, ty, _ = t.ports[(link.target_port, "in")]
-            if link.kind == "chain_link":
-                points = [(sx, sy), (tx, ty)]
-            elif link.kind in ("chain_out", "chain_far"):
-                y = sy if link.kind == "chain_out" else lane[id(link)]
-                points = [(sx, sy), (sx - MARGIN, sy), (sx - MARGIN, y)] + self._enter(link, y)
-            else:
-                xt = self.exit_x(link.signal) if s.column in self.exits and link.signal in self.exits[s.column] else None
-                start = [(sx, sy)] + ([(xt, sy)] if xt is not None else [])
-                if link.kind == "direct" and link.entry != "left":
-                    points = start + [(tx, sy), (tx, ty)]
-                elif link.kind == "direct":
-                    points = start + ([(xt, ty)] if xt is not None else []) + [(tx, ty)]
-                elif link.kind == "chain_in":
-                    points = start + [(xt, ty), (tx, ty)]
-                else:
-                    y = lane[id(link)]
-                    points = start + [(xt, y)] + self._enter(link, y)
-            link.points = [p for i, p in enumerate(points) if i == 0 or p != points[i - 1]]
-
-    def _enter(self, link: Link, y: float) -> list:
-        t = self.nodes[link.target]
-        tx, ty, side = t.ports[(link.target_port, "in")]
-        if side in ("top", "bottom"):
-            return [(tx, y), (tx, ty)]
-        xe = self.entry_x(link)
-        return [(xe, y), (xe, ty), (tx, ty)]
-
-    def segments(self):
-        """Every wire segment as (link, (x0, y0, x1, y1))."""
-        for link in self.links:
-            for a, b in zip(link.points, link.points[1:]):
-                yield link, (min(a[0], b[0]), min(a[1], b[1]), max(a[0], b[0]), max(a[1], b[1]))
-
-    def junctions(self) -> list[tuple[float, float]]:
-        """Where wires of one signal part: the first point where two of them go apart."""
-        found, of_signal = [], {}
-        for j, link in enumerate(self.links):
-            of_signal.setdefault(link.signal, []).append(j)
-        for i, a in enumerate(self.links):
-            for b in (self.links[j] for j in of_signal[a.signal] if j > i):
-                k = 0
-                while k < min(len(a.points), len(b.points)) and a.points[k] == b.points[k]:
-                    k += 1
-                if k == 0 or k >= min(len(a.points), len(b.points)):
-                    continue
-                point = a.points[k - 1]
-                for p, q in ((a, b), (b, a)):
-                    if _on(p.points[k], q.points[k - 1], q.points[k]):
-                        point = p.points[k]
-                if point != a.points[0] and point not in found:
-                    found.append(point)
-        return found
-
-
-def _on(p, a, b) -> bool:
-    """p lies on the axis-parallel segment a-b."""
-    return (min(a[0], b[0]) - 1e-9 <= p[0] <= max(a[0], b[0]) + 1e-9
-            and min(a[1], b[1]) - 1e-9 <= p[1] <= max(a[1], b[1]) + 1e-9)

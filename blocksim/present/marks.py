@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .routing import junctions
+
 SIZES = {"box": 12.5, "label": 12.5, "name": 7.5, "port": 7.5, "sign": 11, "title": 11}
 INK, NAME_INK = "#1b2437", "#6b7280"
 FILL = {"source": "#eaf4ea", "sink": "#f1f1f1", "feedback": "#fbefe2", "forward": "#e9f0fb"}
@@ -126,7 +128,7 @@ def scene(picture) -> tuple[tuple, list[Mark], dict]:
         text((rect[0] + rect[2]) / 2, (rect[1] + rect[3]) / 2, sign, "sign",
              f"sign-{name}-{port}", "sign", f"{name}.{port}: {sign[1]}", block=name, port=port,
              text=sign[1])
-    for k, (x, y) in enumerate(layout.junctions()):
+    for k, (x, y) in enumerate(junctions(layout.links)):
         add(Mark("circle", (x, y, DOT), {"facecolor": INK, "edgecolor": INK, "zorder": 2},
                  f"junction-{k}"), "junction", "branch point",
             (x - DOT, y - DOT, x + DOT, y + DOT))

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 from .layout import Layout, Link
+from .routing import segments
 
 CELL = 1.0  # inches, the side of a grid cell: about a box and its gap
 
@@ -52,7 +53,7 @@ def place_labels(layout: Layout, first: list, extra: list, lines=()) -> dict:
     `extra`: the first candidate that overlaps no box or placed label, and as few wires (and
     other `lines`, (x0, y0, x1, y1) each) as can be."""
     taken = Grid(n.rect() for n in layout.nodes.values())
-    wires = Grid([seg for _, seg in layout.segments()] + list(lines))
+    wires = Grid([seg for _, seg in segments(layout.links)] + list(lines))
     result = {}
 
     def best(candidates, w, h):
