@@ -12,7 +12,7 @@ import blocksim
 from blocksim.cli import main
 from blocksim.present.draw import Picture, svg
 from blocksim.errors import DiagramError
-from conftest import LECTURE
+from conftest import LECTURE, ROOT
 
 LECTURE_FILES = sorted(LECTURE.glob("*.yaml"))
 NS = "{http://www.w3.org/2000/svg}"
@@ -155,10 +155,18 @@ def _enters_circle(segment, node, eps=1e-6):
     return (nearest[0] ** 2 + nearest[1] ** 2) ** 0.5 < node.w / 2 - eps
 
 
-@pytest.mark.parametrize("make", DIAGRAMS)
+@pytest.mark.parametrize("make", DIAGRAMS + [
+    pytest.param(lambda p=path: blocksim.load(p), id=f"{path.parent.name}/{path.stem}")
+    for path in sorted((ROOT / "diagrams").rglob("*.yaml")) if path.parent != LECTURE])
 def test_wires_are_orthogonal_and_cross_no_block(make):
     layout = Picture(make()).layout
     for link in layout.links:
+        *_, before, end = link.points  # the last segment comes to the port from outside the box
+        side = layout.nodes[link.target].ports[(link.target_port, "in")][2]
+        outward = {"left": end[0] - before[0], "right": before[0] - end[0],
+                   "bottom": end[1] - before[1], "top": before[1] - end[1]}[side]
+        assert end == layout.nodes[link.target].ports[(link.target_port, "in")][:2] and outward > 0, (
+            link.source, link.target, side, before, end)
         segments = list(zip(link.points, link.points[1:]))
         assert segments, link
         for a, b in segments:

@@ -96,12 +96,12 @@ class Layout:
             self._rows()
             self._kinds()
             self._sides()
-            self._place()
             try:
+                self._place()
                 self.items = lanes(self)
                 break
-            except Blocked as blocked:   # a flipped chain stands in a wire's way: draw it upright
-                self.upright |= blocked.blocks
+            except Blocked as blocked:   # a flipped chain has no room, or stands in a wire's
+                self.upright |= blocked.blocks  # way: draw it upright
         order_ports(self)
         route(self)
 
@@ -371,6 +371,8 @@ class Layout:
         hinted = next((n for n in chain if n.column is not None and n.column in self.col_x), None)
         centre = self.col_x[hinted.column] if hinted else (lo + hi) / 2
         right = centre + total / 2
+        if right >= self.exit_x(head_in.signal):  # the wire into it would come down through it
+            raise Blocked({node.name for node in chain})
         for node, gap in zip(chain, gaps + [0.0]):
             node.x = right - node.w / 2
             right -= node.w + gap
