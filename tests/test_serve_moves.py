@@ -64,23 +64,17 @@ def test_a_move_that_adds_a_line_is_validated_again():
     assert moved(examine(BLOCK_STYLE, "d.yaml"), new, "fk", 5, 1) is None
 
 
-def piece(static: list, values: list, slots: list) -> Piece:
-    made = Piece()
-    made.static, made.values, made.slots = static, values, slots
-    return made
-
-
 def replayed(shown, patch: dict) -> str:
     """The SVG of the Drawing `shown` once `patch` is applied as the page applies it: each
     "set" puts its values at their slots, each "put" replaces the pieces with its texts,
     the glyphs are added and dropped, the size is the new one."""
-    pieces = [piece(list(p.static), list(p.values), list(p.slots)) for p in shown.pieces]
+    pieces = [Piece(list(p.static), list(p.values), list(p.slots)) for p in shown.pieces]
     for op in reversed(patch["ops"]):  # from the end: each op's indices are the shown ones
         if op[0] == "set":
             for element, name, value in op[2]:
                 pieces[op[1]].values[pieces[op[1]].slots.index((element, name))] = value
         else:
-            pieces[op[1]:op[2]] = [piece([text], [], []) for text in op[3]]
+            pieces[op[1]:op[2]] = [Piece([text], [], []) for text in op[3]]
     glyphs = {glyph: text for glyph, text in shown.glyphs.items() if glyph not in patch["drop"]}
     glyphs.update((text.split('id="')[1].split('"')[0], text) for text in patch["glyphs"])
     return Drawing(*patch["size"], [], pieces, dict(sorted(glyphs.items())), {}).text()
@@ -129,6 +123,9 @@ def test_a_move_is_sent_as_a_patch_and_not_run_again(tmp_path):
         session.want(seq=2, save=2)
         session.refresh()
         assert [m["type"] for m in sent[2:]] == ["saved", "result"]  # checked whole first
+        session.want(seq=3, redraw=True)  # a page that could not apply a patch
+        session.refresh()
+        assert sent[4]["type"] == "diagram" and sent[4]["svg"] == session._drawn[2].text()
     finally:
         worker.stop()
     assert examine(path.read_text(), path.name).diagram is not None

@@ -152,6 +152,7 @@ class Session:
         self._examined = None  # the Examined of the last text checked
         self._drawn = None     # (text, scope, Drawing, geometry, scope drawn) of the last drawn
         self._page = None      # the Drawing the page shows (None: not known)
+        self._redraw = False   # the page asks for its whole drawing again
         self._checked = None   # the last text checked
         self._scope = ()       # the subsystem the page has open, as of the last drawing
         self._good = None      # (text, spec, diagram, the text it runs as) of the last valid text
@@ -168,7 +169,7 @@ class Session:
         if "gesture" in request:
             self._gestures.append((request["seq"], *request.pop("gesture")))
         if request.pop("redraw", False):  # the page could not patch its drawing
-            self._page = self._checked = None
+            self._redraw = True
         with self._lock:
             self._wanted = {**self._wanted, **request}
         self.worker.schedule(self.refresh)
@@ -190,6 +191,8 @@ class Session:
     def _catch_up(self) -> None:
         if self._closed:
             return
+        if self._redraw:
+            self._redraw, self._page, self._checked = False, None, None
         with _uncollected():
             while self._gestures:
                 self._gesture(*self._gestures.popleft())

@@ -1,7 +1,8 @@
 // blocksim serve: the live explorer page. Plain ES2020, no framework, no build step, no network
 // beyond this page's own server (relative URLs only). The protocol is fixed by the serve plan:
-// the page sends "set", "edit", "gesture" and "save"; the server answers "diagram", "errors",
-// "running", "result", "saved", and "edited" or "refused" to a gesture. The canvas's editing
+// the page sends "set", "edit", "gesture", "open", "save" and "redraw"; the server answers
+// "diagram", "errors", "running", "result", "saved", and "edited" or "refused" to a gesture,
+// a drawing as its whole SVG or a patch of the one shown (serve/canvas.py). The canvas's editing
 // (palette, gestures, undo) is editor.js's, through `hooks`. Server text goes into the page as textContent only; the diagram's SVG
 // (the server drew it) is parsed as XML and imported, never run.
 "use strict";
