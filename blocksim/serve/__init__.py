@@ -84,8 +84,11 @@ def serve(path, host: str = "127.0.0.1", port: int = 8765, open_browser: bool = 
     explorer.port = listener.getsockname()[1]
     shown = f"[{host}]" if ":" in host else host
     url = f"http://{shown}:{explorer.port}/?token={explorer.token}"
+    # the websocket's messages not compressed: deflating a gesture's answer (a patch of the
+    # drawing) took 15 to 20 ms, for a page on this machine or on its network
     server = uvicorn.Server(uvicorn.Config(explorer.app(host), log_level="warning",
-                                           ws_max_size=MAX_MESSAGE, lifespan="off"))
+                                           ws_max_size=MAX_MESSAGE, lifespan="off",
+                                           ws_per_message_deflate=False))
     echo(url)
     if open_browser:
         threading.Timer(0.5, webbrowser.open, [url]).start()

@@ -36,6 +36,7 @@ from .messages import diagram_message, draft_message, errors_message, result_mes
 MAX_STEPS = 2_000_000  # of one run in the explorer; longer ones belong to `blocksim run`
 SETTINGS = ("t_final", "dt", "solver")
 OPS = {**GESTURES, "group": group}  # the gestures a page may ask for
+ANSWERED = 0.002  # s the worker waits after a gesture's answer, the GIL free for the loop to send it
 
 
 @contextmanager
@@ -302,6 +303,7 @@ class Session:
         self.send({"type": "edited", "seq": seq, "op": op, "text": new,  # drawn at once
                    "name": args.get("name") or args.get("new"),
                    **({"geometry": drawn[1], **drawn[2], **self._canvas(drawn[0])} if drawn else {})})
+        time.sleep(ANSWERED)  # the event loop sends the answer before the worker goes on
 
     def _values(self, values: dict) -> dict:
         """The page's values without those of parameters an edit has taken out of the text."""
