@@ -12,8 +12,9 @@ beside the run's own wall time on the server. Also the turns of a drag: 20 moves
 apart (a 60 Hz pointer), where the server coalesces and the page draws the newest.
 
 With --gestures N: a diagram of `--chains` chains of `--length` blocks (a Constant, Gains, a
-Scope: 200 blocks by default); N real pointer drags of one block to another cell, then N
-renames of a block typed in the side panel. The page measures the move of the block under
+Scope: 200 blocks by default); N real pointer drags of one block to another cell, N moves
+of another sent by the page without the pointer (no dragged block for the browser to
+repaint meanwhile), then N renames of a block typed in the side panel. The page measures the move of the block under
 the pointer (before the release), and each gesture to its redrawn canvas with its port
 handles (the YAML edited; validated as `blocksim validate` does, or for a move, which changes
 only a layout hint, not again; laid out as `blocksim draw` lays it out; sent as a patch of
@@ -83,6 +84,12 @@ def gestures(args) -> None:
                 start = chrome.center('#diagram g.block[data-block="g0_5"]')
                 chrome.drag(start, (home[0], bottom - 20) if k % 2 == 0 else home)
                 made(before)
+            for k in range(args.gestures):  # the same moves sent without the pointer: no preview
+                before = chrome.evaluate(f"{ed}.lastEdited ? {ed}.lastEdited.seq : 0")
+                chrome.evaluate(f"""(() => {{ const t0 = performance.now(); const seq = window.blocksim.send(
+                    {{type: "gesture", op: "move_block", args: {{block: "g0_6", column: 6,
+                    row: {10 if k % 2 == 0 else 0}}}}}); {ed}.pending.set(seq, {{op: "sent", t0}}); }})()""")
+                made(before)
             name = "g1_7"
             for k in range(args.gestures):  # a rename in the side panel, its wires with it
                 chrome.click(chrome.center(f'#diagram g.block[data-block="{name}"]'))
@@ -105,10 +112,10 @@ def gestures(args) -> None:
     print(f"{blocks} blocks, {args.gestures} drags of a block to another cell and {args.gestures} renames:")
     print(f"  the block under the pointer moved: median {statistics.median(preview):.2f} ms, "
           f"worst {preview[-1]:.2f} ms")
-    for op in ("move_block", "rename_block"):
+    for op in ("move_block", "sent", "rename_block"):
         ms = sorted(t["ms"] for t in timings if t["op"] == op)
         server_part = sorted(t["server"] for t in timings if t["op"] == op)
-        print(f"  {op}: gesture -> redrawn canvas: median {statistics.median(ms):.0f} ms, worst "
+        print(f"  {'move_block, no drag' if op == 'sent' else op}: gesture -> redrawn canvas: median {statistics.median(ms):.0f} ms, worst "
               f"{ms[-1]:.0f} ms (-> the edited text back: median {statistics.median(server_part):.0f} ms)")
 
 
