@@ -7,7 +7,9 @@ seen yet, and kept as its SVG snippet (`<use>` of shared glyph paths) with its b
 redrawn diagram reuses the snippets of its labels, so a gesture only typesets the texts it
 brings. Boxes, circles, glyph lines and arrows are written from the marks' geometry and
 style as matplotlib writes them, in its drawing order (by zorder, then as added), with the
-same ids, classes, `data-` attributes and titles as `blocksim draw`'s SVG.
+same ids, classes, `data-` attributes and titles as `blocksim draw`'s SVG. The drawing is
+kept as pieces, one a mark, each with the attribute values that move it apart, so that the
+editor can send the page what changed (blocksim/serve/canvas.py).
 """
 
 from __future__ import annotations

@@ -103,9 +103,8 @@ def moved(before: Examined, text: str, block: str, column: int, row: int) -> Exa
         return None
     old = spec.blocks[block]
     line = _first_change(before.text, text)  # the hint's line: the whole hint is on it
-    hint = old.params.get("layout")
     if "layout" in old.params and (old.params.lines.get("layout") != line or getattr(
-            hint, "line", None) != line):
+            old.params["layout"], "line", None) != line):  # a hint written over lines
         return None
     hint = _with(Marked(line=line), {"column": column, "row": row}, line)
     blocks = spec_module.Blocks(spec.blocks)
