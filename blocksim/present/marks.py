@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .routing import junctions
+
 SIZES = {"box": 12.5, "label": 12.5, "name": 7.5, "port": 7.5, "sign": 11, "title": 11}
 INK, NAME_INK = "#1b2437", "#6b7280"
 FILL = {"source": "#eaf4ea", "sink": "#f1f1f1", "feedback": "#fbefe2", "forward": "#e9f0fb"}
@@ -65,8 +67,8 @@ def scene(picture) -> tuple[tuple, list[Mark], dict]:
             meta[mark.gid] = {"class": cls, "title": tooltip,
                               **{f"data-{k}": str(v) for k, v in data.items()}}
         if rect is not None:
-            meta[mark.gid]["data-bbox"] = " ".join(f"{v:.2f}" for v in (
-                (rect[0] - x0) * 72, (y1 - rect[3]) * 72, (rect[2] - x0) * 72, (y1 - rect[1]) * 72))
+            meta[mark.gid]["data-bbox"] = (f"{(rect[0] - x0) * 72:.2f} {(y1 - rect[3]) * 72:.2f} "
+                                           f"{(rect[2] - x0) * 72:.2f} {(y1 - rect[1]) * 72:.2f}")
 
     def text(x, y, words, size, gid, cls, tooltip, ink=INK, **data):
         style = {"ha": "center", "va": "center", "fontsize": SIZES[size], "color": ink,
@@ -126,7 +128,7 @@ def scene(picture) -> tuple[tuple, list[Mark], dict]:
         text((rect[0] + rect[2]) / 2, (rect[1] + rect[3]) / 2, sign, "sign",
              f"sign-{name}-{port}", "sign", f"{name}.{port}: {sign[1]}", block=name, port=port,
              text=sign[1])
-    for k, (x, y) in enumerate(layout.junctions()):
+    for k, (x, y) in enumerate(junctions(layout.links)):
         add(Mark("circle", (x, y, DOT), {"facecolor": INK, "edgecolor": INK, "zorder": 2},
                  f"junction-{k}"), "junction", "branch point",
             (x - DOT, y - DOT, x + DOT, y + DOT))

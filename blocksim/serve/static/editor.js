@@ -304,6 +304,7 @@
   });
 
   ui.diagram.addEventListener("pointerdown", (event) => {
+    ed.suppressClick = false;  // a drag released off the block it moved made no click to swallow
     if (event.button !== 0 || !canvas()) return;
     const target = event.target instanceof Element ? event.target : null;
     const handle = target && target.closest("circle.port-handle");
@@ -521,7 +522,9 @@
   ed.drawn = (svg, message) => {
     ed.geometry = message.geometry || {blocks: {}, columns: {}, rows: {}};
     showScope(Array.isArray(message.scope) ? message.scope.map(String) : []);
-    if (svg && !svg.classList.contains("empty-canvas")) {
+    if (svg && !svg.classList.contains("empty-canvas")) {  // a new drawing, or one patched
+      for (const node of svg.querySelectorAll("#axes_1 > [transform]")) node.removeAttribute("transform");
+      for (const layer of svg.querySelectorAll("g.editor-ports")) layer.remove();
       widen(svg);
       portHandles(svg, ed.geometry);
     }
