@@ -7,6 +7,7 @@ import functools
 import time
 
 import pytest
+import yaml
 from click.testing import CliRunner
 
 from blocksim.cli import main
@@ -18,18 +19,26 @@ BASE = (LECTURE / "task_space_control.yaml").read_text()
 
 @functools.cache
 def budget() -> float:
-    """Two seconds of work where validating the lecture's file takes 10 ms: 200 such
-    validations measured here (CPU time, the fastest of five), so that a slower or busier
-    machine gets its own budget, with no floor in seconds (the heaviest refusal here, 3000
-    errors in 3000 lines, costs about 125 of them: a linear bound, not a timing)."""
+    """The work a refusal may cost, measured here (CPU time, the fastest of five), so that a
+    slower or busier machine gets its own budget and no floor in seconds applies: 200
+    validations of the lecture's file (the heaviest refusal by errors, 3000 in 3000 lines,
+    costs about 125), and three times PyYAML's pure-Python parser reading MAX_NODES values
+    (the parser a file at the value bound is read by, for its message). A linear bound, not
+    a timing."""
     runner, path = CliRunner(), str(LECTURE / "task_space_control.yaml")
     runner.invoke(main, ["validate", path])  # its imports out of the measure
+    values = "[" + ", ".join(["1"] * MAX_NODES) + "]"
+    return 200 * fastest(lambda: runner.invoke(main, ["validate", path])) + 3 * fastest(
+        lambda: yaml.load(values, Loader=yaml.SafeLoader))
+
+
+def fastest(work) -> float:
     times = []
     for _ in range(5):
         started = time.process_time()
-        runner.invoke(main, ["validate", path])
+        work()
         times.append(time.process_time() - started)
-    return 200 * min(times)
+    return min(times)
 
 
 def refused(path, *args, command="validate"):
