@@ -11,7 +11,8 @@ import yaml
 from click.testing import CliRunner
 
 from blocksim.cli import main
-from blocksim.files.spec import MAX_BYTES, MAX_NODES
+from blocksim.files.spec import MAX_BYTES
+from blocksim.files.yamltext import MAX_NODES
 from conftest import LECTURE
 
 BASE = (LECTURE / "task_space_control.yaml").read_text()

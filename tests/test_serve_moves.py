@@ -3,7 +3,7 @@
 checks reads), the page's canvas gets a patch of the drawing it shows
 (blocksim/serve/canvas.py), which rebuilds the whole drawing exactly, in Python here and in
 the page (headless Chromium), and a file is read by libyaml's parser where PyYAML has it, as
-PyYAML's own parser reads it (blocksim/files/spec.py)."""
+PyYAML's own parser reads it (blocksim/files/yamltext.py)."""
 
 import json
 import sys
@@ -16,7 +16,7 @@ from conftest import LECTURE, ROOT
 from serve_helpers import Server
 
 pytest.importorskip("ruamel.yaml", reason="blocksim[serve] is not installed")
-from blocksim.files import spec  # noqa: E402
+from blocksim.files import yamltext  # noqa: E402
 from blocksim.present.draw import _style  # noqa: E402
 from blocksim.present.vector import Drawing, Piece  # noqa: E402
 from blocksim.serve import canvas, edits  # noqa: E402
@@ -201,33 +201,33 @@ def test_the_page_patched_by_moves_and_a_rename_shows_the_whole_drawing(tmp_path
 
 def read(value):
     """A value as read, with the line of each mapping, sequence, key and item."""
-    if isinstance(value, spec.Marked):
+    if isinstance(value, yamltext.Marked):
         return ("mapping", value.line, dict(value.lines), {k: read(v) for k, v in value.items()})
-    if isinstance(value, spec.MarkedList):
+    if isinstance(value, yamltext.MarkedList):
         return ("list", value.line, list(value.lines), [read(v) for v in value])
     return type(value).__name__, value
 
 
-@pytest.mark.skipif(spec._FastLoader is None, reason="PyYAML without libyaml")
+@pytest.mark.skipif(yamltext._FastLoader is None, reason="PyYAML without libyaml")
 @pytest.mark.parametrize("path", sorted((ROOT / "diagrams").rglob("*.yaml")),
                          ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_libyaml_reads_each_diagram_as_pyyamls_parser_does(path):
     text = path.read_text()
-    slow = spec._Loader(text)
+    slow = yamltext._Loader(text)
     try:
-        assert read(spec._fast(text)) == read(slow.get_single_data())
+        assert read(yamltext._fast(text)) == read(slow.get_single_data())
     finally:
         slow.dispose()
 
 
 def test_a_file_libyaml_cannot_read_gets_pyyamls_message(monkeypatch):
     bad = "blocks:\n  a: {type: Gain\nwires: []\n"
-    assert spec._fast(bad) is None
-    with pytest.raises(spec.DiagramError) as caught:
-        spec.parse_yaml(bad, "bad.yaml")
-    monkeypatch.setattr(spec, "_FastLoader", None)  # PyYAML's parser alone
-    with pytest.raises(spec.DiagramError) as alone:
-        spec.parse_yaml(bad, "bad.yaml")
+    assert yamltext._fast(bad) is None
+    with pytest.raises(yamltext.DiagramError) as caught:
+        yamltext.parse_yaml(bad, "bad.yaml")
+    monkeypatch.setattr(yamltext, "_FastLoader", None)  # PyYAML's parser alone
+    with pytest.raises(yamltext.DiagramError) as alone:
+        yamltext.parse_yaml(bad, "bad.yaml")
     assert str(caught.value) == str(alone.value) == (
         "bad.yaml:3: YAML syntax error at column 6: expected ',' or '}', but got ':'; while "
         "parsing a flow mapping")
