@@ -18,7 +18,7 @@ import numpy as np
 from .. import solvers
 from ..errors import Interrupted, SimulationError
 from ..framework.events import Crossings
-from ..framework.plan import joined
+from ..framework.plan import call_lines, joined
 from ..simulation.divergence import Watch
 from ..simulation.result import Result
 from ..simulation.traces import Traces
@@ -184,20 +184,13 @@ def loop_function(plan, solver: str, grid, values: list, keep=(), held=(), break
             "    try:"]
     for n, step in enumerate(steps):
         rate = n >= len(plan.path)
-        call = f"{'rate' if rate else 'output'}{n}"
-        names[call] = step.derivative if rate else step.output
+        names[f"call{n}"] = step.derivative if rate else step.output
         names[f"state{n}"] = step.state
-        state = ("None" if step.state is None else "x" if step.state == whole
-                 else f"x[..., state{n}]")
         given = (tuple((p, k) for p, k in step.inputs if p not in step.block.event_inputs)
                  if rate else step.inputs if step.block.feedthrough else ())  # rules 15, 5
-        u = "{" + ", ".join(f"{port!r}: s{k}" for port, k in given) + "}"
-        code.append(f"        n = {n}")
-        if rate:
-            code.append(f"        d{n} = {call}(t, {state}, {u})")
-        else:
-            code.append(f"        out = {call}(t, {state}, {u})")
-            code += [f"        s{k} = out[{port!r}]" for port, k in step.outputs]
+        code += call_lines(n, step, given, f"d{n}" if rate else None,
+                           "x" if step.state == whole else None)
+        if not rate:
             code += [f"        values[{k}] = s{k}" for _, k in step.outputs if k in keep]
     rates = [f"d{n}" for n in range(len(plan.path), len(steps))]
     code += ["    except Exception as exc:",

@@ -16,7 +16,7 @@ from ..errors import SimulationError
 from ..solvers.events import (EITHER, FALLING, MAX_PER_STEP, RISING, Stopped, crossed,
                               sides, zeno)
 from .block import bound
-from .plan import joined
+from .plan import call_lines, joined
 
 DIRECTION = {"rising": RISING, "falling": FALLING, "either": EITHER}
 
@@ -85,17 +85,10 @@ class Crossings:
             guard = n >= len(plan.guard_path)
             names[f"call{n}"] = self.guards[n - len(plan.guard_path)] if guard else step.output
             names[f"state{n}"] = step.state
-            state = "None" if step.state is None else f"x[..., state{n}]"
             given = step.inputs if guard else tuple(  # rules 5 and 15, as the loop's
                 (p, k) for p, k in step.inputs if p not in step.block.event_inputs
             ) if step.block.feedthrough else ()
-            u = "{" + ", ".join(f"{port!r}: s{k}" for port, k in given) + "}"
-            code.append(f"        n = {n}")
-            if guard:
-                code.append(f"        g{n} = call{n}(t, {state}, {u})")
-            else:
-                code.append(f"        out = call{n}(t, {state}, {u})")
-                code += [f"        s{k} = out[{port!r}]" for port, k in step.outputs]
+            code += call_lines(n, step, given, f"g{n}" if guard else None)
         code += ["    except SimulationError as exc:",  # a block's own: named by failure
                  f"        if n >= {len(plan.guard_path)}:",
                  "            raise",

@@ -180,6 +180,20 @@ class Plan:
         return error
 
 
+def call_lines(n: int, step, given, result: str | None = None, state: str | None = None):
+    """The generated lines (in a `try:`) of step n's call in a straight line of block calls,
+    as the engines write them (slot numbers and port names only): `call{n}` on the state
+    `x[..., state{n}]` (or `state`) and the inputs `given` (port, slot), its outputs into
+    s<slot>, or its value into `result`."""
+    if state is None:
+        state = "None" if step.state is None else f"x[..., state{n}]"
+    u = "{" + ", ".join(f"{port!r}: s{k}" for port, k in given) + "}"
+    if result is not None:
+        return [f"        n = {n}", f"        {result} = call{n}(t, {state}, {u})"]
+    return [f"        n = {n}", f"        out = call{n}(t, {state}, {u})",
+            *(f"        s{k} = out[{port!r}]" for port, k in step.outputs)]
+
+
 def joined(parts) -> np.ndarray:
     """The blocks' derivatives side by side on the last axis, their batch axes broadcast."""
     leading = [np.shape(p)[:-1] for p in parts]
