@@ -8,13 +8,13 @@ import signal
 import sys
 import threading
 import time
-import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
 import click
 
 from .errors import BlocksimError, DiagramError, DiagramErrors, Interrupted, SimulationError
+from .progress import Progress, bar, shown_once
 
 ENGINE = ("the engine: auto (the compiled fused loop where it is exact and pays, else "
           "numpy), numpy, or fused (euler, rk4; compiled), the same results to 1e-12")
@@ -56,55 +56,6 @@ def _engine(engine: str, fused: bool) -> str:
         raise DiagramError(f"--fused and --engine {engine}: give one",
                            hint="--fused is --engine fused")
     return "fused" if fused else engine
-
-
-@contextmanager
-def _warnings(bars):
-    """The warnings of a run (a stiff system, an engine fallback) as one `warning: ...` line
-    on stderr each, the first of each kind only, and in the progress line (`bars()`: the
-    bars shown)."""
-    shown = set()
-
-    def show(message, category, filename, lineno, file=None, line=None):
-        if category in shown:
-            return
-        shown.add(category)
-        click.echo(f"warning: {message}", err=True)
-        for bar in bars():
-            if bar is not None and getattr(message, "short", None):
-                bar.set_postfix_str(message.short, refresh=False)
-
-    with warnings.catch_warnings():
-        warnings.showwarning = show
-        yield
-
-
-class _Progress:
-    """A run's progress: a tqdm bar with the time left (see _bar), made once the run has gone
-    on for DELAY s, so that a short run never imports tqdm. Called with (step, steps)."""
-
-    def __init__(self, total_hint: int | None):
-        self.total, self.bar, self.started = total_hint, None, time.perf_counter()
-        self.postfix = ""
-
-    def __call__(self, k, total):
-        if k % 1000 and k != total:
-            return
-        if self.bar is None and time.perf_counter() - self.started >= DELAY:
-            self.bar = _bar(self.total, "sample", delay=0.0, initial=k)
-            self.bar.set_postfix_str(self.postfix, refresh=False)
-        if self.bar is not None:
-            self.bar.update(k - self.bar.n)
-
-    def set_postfix_str(self, text: str, refresh: bool = False) -> None:
-        """`text` after the rate, in the bar shown now or later (a warning's short form)."""
-        self.postfix = text
-        if self.bar is not None:
-            self.bar.set_postfix_str(text, refresh=refresh)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
 
 
 def _interrupt(signum, frame):
@@ -166,10 +117,10 @@ def main():
 def _simulate(model, t_final, dt, solver, log_every, force, engine):
     """The run's Result and its SimulationError (None if it did not fail), said on stderr."""
     steps = (t_final or model.settings.t_final) / (dt or model.settings.dt)
-    progress = _Progress(round(steps) if 0 < steps < 2 ** 52 else None)
+    progress = Progress(round(steps) if 0 < steps < 2 ** 52 else None)
     failure = None
     try:
-        with _interruptible(), _warnings(lambda: [progress]):
+        with _interruptible(), shown_once(lambda: [progress]):
             result = model.run(t_final=t_final, dt=dt, solver=solver, log_every=log_every,
                                progress=progress, force=force, engine=engine)
     except SimulationError as error:
@@ -409,18 +360,18 @@ def sweep(diagram, grids, out, sets, t_final, dt, solver, metric_signal, keep_tr
 
     def progress(done, total, unit):
         if unit not in bars:
-            bars[unit] = _bar(total, unit)
+            bars[unit] = bar(total, unit)
         if bars[unit] is not None and (done % 1000 == 0 or done == total or unit == "variant"):
             bars[unit].update(done - bars[unit].n)
     try:
-        with _warnings(lambda: list(bars.values())):
+        with shown_once(lambda: list(bars.values())):
             swept = run_sweep(model, grids, {"t_final": t_final, "dt": dt, "solver": solver,
                                              "engine": engine},
                               metric_signal, keep_traces, chunk, address, workers, progress)
     finally:
-        for bar in bars.values():
-            if bar is not None:
-                bar.close()
+        for shown in bars.values():
+            if shown is not None:
+                shown.close()
     write(out, swept["table"], swept["traces"], swept["info"])
     info = swept["info"]
     click.echo(f"{Path(diagram).name}: {info['variants']} variants "
@@ -459,7 +410,7 @@ def tune(diagram, varies, minimize, constraints, method, max_evals, seed, out, s
     from .present.tuning import convergence
     model = _load(diagram, _overrides(sets))
     out = Path(out) if out else Path("runs") / f"{Path(diagram).stem}-tune"
-    with _warnings(lambda: []):
+    with shown_once(lambda: []):
         tuned = run_tune(model, varies, minimize, constraints, method, max_evals,
                          {"t_final": t_final, "dt": dt, "solver": solver}, seed)
     write(out, model, tuned)
@@ -471,37 +422,3 @@ def tune(diagram, varies, minimize, constraints, method, max_evals, seed, out, s
                f"{out}/tune.json")
 
 
-DELAY = 2.0          # seconds of work before a progress bar shows
-LOG_INTERVAL = 20.0  # seconds between the progress lines written where stderr is no terminal
-
-
-class _Lines:
-    """A stream for tqdm where stderr is not a terminal (a log, CI): each refresh on a line of
-    its own instead of redrawn with carriage returns."""
-
-    def __init__(self, stream):
-        self.stream = stream
-
-    def write(self, text: str) -> None:
-        text = text.replace("\r", "").strip()
-        if text:
-            self.stream.write(f"{text}\n")
-
-    def flush(self) -> None:
-        self.stream.flush()
-
-
-def _bar(total: int, unit: str, delay: float | None = None, initial: int = 0):
-    """A tqdm bar with the time left, shown once the work has run for `delay` s: redrawn on a
-    terminal, else one line every LOG_INTERVAL s; `initial` of `total` done."""
-    from tqdm import tqdm
-    delay = DELAY if delay is None else delay
-    tqdm.monitor_interval = 0  # no monitor thread: the bars are updated often, and plots fork
-    tqdm.set_lock(threading.RLock())  # one process's bars: no multiprocessing lock to import
-    if sys.stderr.isatty():
-        return tqdm(total=total, initial=initial, delay=delay, unit=unit, unit_scale=True,
-                    leave=False)
-    return tqdm(total=total, initial=initial, delay=delay, unit=unit, unit_scale=True,
-                leave=False, ascii=True,
-                file=_Lines(sys.stderr), mininterval=LOG_INTERVAL, maxinterval=LOG_INTERVAL,
-                ncols=100)  # room for a warning after the rate

@@ -69,9 +69,9 @@ def test_default_output_folder_is_runs_slash_stem(tmp_path, monkeypatch):
 
 def test_progress_where_stderr_is_no_terminal_is_lines_with_the_time_left(tmp_path, monkeypatch):
     """A log (CI, a file) gets whole lines, with the samples done, the rate and the time left."""
-    from blocksim import cli
-    monkeypatch.setattr(cli, "DELAY", 0.0)
-    monkeypatch.setattr(cli, "LOG_INTERVAL", 0.0)
+    from blocksim import progress
+    monkeypatch.setattr(progress, "DELAY", 0.0)
+    monkeypatch.setattr(progress, "LOG_INTERVAL", 0.0)
     result = CliRunner().invoke(main, ["run", str(LECTURE / "joint_space_control.yaml"), "-o",
                                        str(tmp_path / "out"), "--no-plots", "--engine", "numpy"])
     assert result.exit_code == 0, result.output

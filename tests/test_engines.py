@@ -350,9 +350,9 @@ def test_a_stiff_run_says_so_once_early_and_in_the_progress_line(tmp_path, monke
     """tqdm's clock a microsecond a reading: its rate reads "sample/s" on any machine (a slow
     one's real clock gives "s/sample")."""
     import tqdm.std
-    from blocksim import cli
-    monkeypatch.setattr(cli, "DELAY", 0.0)
-    monkeypatch.setattr(cli, "LOG_INTERVAL", 0.0)
+    from blocksim import progress
+    monkeypatch.setattr(progress, "DELAY", 0.0)
+    monkeypatch.setattr(progress, "LOG_INTERVAL", 0.0)
     ticks = itertools.count()
     monkeypatch.setattr(tqdm.std, "time", lambda: next(ticks) * 1e-6)
     result = CliRunner().invoke(main, ["run", str(TASK), "-o", str(tmp_path), "--no-plots",

@@ -15,7 +15,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "blocksim"
 LAYOUT = PACKAGE.parent / "docs" / "internals.md"
 LAYERS = [("errors", "atomic", "version"), ("solvers",), ("simulation",), ("framework",),
           ("backends",), ("robotics",), ("library",), ("files",), ("analysis",), ("present",),
-          ("serve",), ("cli",), ("__init__",)]
+          ("serve",), ("progress",), ("cli",), ("__init__",)]
 LEVEL = {name: level for level, names in enumerate(LAYERS) for name in names}
 UPWARD = {  # lazy imports of an engine, an analysis or a picture: the only ones that point up
     ("blocksim.framework.diagram", "blocksim.backends.engine"),

@@ -43,13 +43,13 @@ def test_a_run_without_plots_needs_neither_networkx_nor_matplotlib(tmp_path):
 
 def test_the_progress_bar_is_made_once_the_run_has_lasted_and_shows_an_earlier_warning(
         monkeypatch):
-    from blocksim import cli
-    monkeypatch.setattr(cli, "DELAY", 1e9)  # not yet
-    progress = cli._Progress(5000)
+    from blocksim import progress as shown
+    monkeypatch.setattr(shown, "DELAY", 1e9)  # not yet
+    progress = shown.Progress(5000)
     progress(0, 5000)
     progress.set_postfix_str("stiff: ~2,000 steps/sample, try radau")
     assert progress.bar is None
-    monkeypatch.setattr(cli, "DELAY", 0.0)  # the run has lasted DELAY s
+    monkeypatch.setattr(shown, "DELAY", 0.0)  # the run has lasted DELAY s
     progress(1000, 5000)
     assert (progress.bar.n, progress.bar.total) == (1000, 5000)
     assert progress.bar.postfix == "stiff: ~2,000 steps/sample, try radau"
