@@ -22,9 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import SimulationError
-from ..framework.block import bound
 from ..framework.events import DIRECTION
-from .emit import Emitter
 from .numpy import chunk
 from .search import search
 from .stage import elements
@@ -81,11 +79,8 @@ class Events:
             if any(k in reads for _, k in step.outputs):
                 staged.add(step.name)
                 reads.update(k for _, k in step.inputs)
-        probe = Emitter(plan.batch)
         for step in plan.timed:
-            if step.name in staged and bound(step.block.fused, step.sig)(probe, None, {
-                    port: [f"u{m}" for m in range(elements(plan.signals[k].shape))]
-                    for port, k in step.inputs}) is None:
+            if step.name in staged and not program.has_fused_form(step):
                 raise program.unfused(step)
         return [s for s in plan.timed if s.name in staged]
 

@@ -134,11 +134,9 @@ class Program:
         """The swept blocks of time alone computed in the stage from its time t (rule 12):
         those with a fused form whose outputs no block of time alone left to numpy reads, nor
         a block at a hit. (numpy would evaluate them for every variant at every stage time.)"""
-        plan, probe = self.plan, Emitter(self.plan.batch)
+        plan = self.plan
         staged = [s for s in plan.timed if any(k in swept for _, k in s.outputs)
-                  and bound(s.block.fused, s.sig)(probe, None, {
-                      port: [f"u{m}" for m in range(elements(plan.signals[k].shape))]
-                      for port, k in s.inputs}) is not None]
+                  and self.has_fused_form(s)]
         hit_reads = {k for s in self.hit_steps for _, k in s.inputs}
         while True:
             names = {s.name for s in staged}
@@ -147,6 +145,12 @@ class Program:
             if len(kept) == len(staged):
                 return kept
             staged = kept
+
+    def has_fused_form(self, step) -> bool:
+        """Whether a block of time alone has a fused form (tried on names that are not used)."""
+        return bound(step.block.fused, step.sig)(Emitter(self.plan.batch), None, {
+            port: [f"u{m}" for m in range(elements(self.plan.signals[k].shape))]
+            for port, k in step.inputs}) is not None
 
     def _tabled(self) -> list:
         """The blocks of time alone that numpy evaluates ahead of the loop: those not staged,

@@ -2,7 +2,10 @@
 numpy engine's steps (blocksim.solvers.fixed._span, events.locate, and
 blocksim.framework.events.Crossings' fire and at), in the same order of operations, on one
 variant j, and run(), the solver's steps over a chunk of the grid variant by variant. It
-calls the generated stage(), hit(), guard(), act() and begin().
+calls the generated stage(), hit(), guard(), act() and begin(). Its step (advance) is the
+tableau's, as blocksim.backends.fused writes it for a loop without events, but on one
+variant and any length of step (a re-integration), where that loop steps BLOCK variants a
+stage call on the grid.
 """
 
 from __future__ import annotations
