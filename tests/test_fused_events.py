@@ -263,3 +263,25 @@ def test_generated_hybrid_loops_run_fused_as_numpy_single_and_swept(mapping):
             assert str(fused.value) == str(error)
             continue
         assert_same(diagram.run(engine="fused", **given), numpy_)
+
+
+def test_an_interrupted_fused_run_keeps_the_events_of_its_traces(monkeypatch):
+    from blocksim.backends import fused
+    from blocksim.errors import Interrupted
+    diagram = blocksim.load(HYBRID / "bouncing_ball.yaml")
+    whole = diagram.run(engine="fused")
+    monkeypatch.setattr(fused, "WORK", 500)  # 500 steps per compiled call
+
+    def progress(k, total):
+        if k >= 2500:
+            raise KeyboardInterrupt
+
+    with pytest.raises(Interrupted) as caught:
+        diagram.run(engine="fused", progress=progress)
+    partial = caught.value.partial
+    assert partial.engine == "fused" and len(partial.t) == 2500
+    kept = [e for e in whole.events if e["t"] <= partial.t[-1]]
+    assert 0 < len(kept) < len(whole.events)
+    assert partial.events == kept
+    for name in whole.names:
+        np.testing.assert_array_equal(partial[name], whole[name][:2500], err_msg=name)

@@ -255,7 +255,7 @@ def _fused(diagram, program, settings, kept, progress, engine: str = "auto") -> 
         return Result(diagram, settings, traces, time.perf_counter() - started, engine="fused",
                       events=events, stopped=stopped)
     error.partial = Result(diagram, settings, traces, time.perf_counter() - started, error,
-                           engine="fused")
+                           engine="fused", events=getattr(error, "events", ()))
     raise error
 
 

@@ -323,7 +323,8 @@ class Program:
     def run(self, settings, traces, progress=None) -> tuple[list, float | None]:
         """Fill `traces`: the events that fired, and the time a terminal one ended the run at
         (None); SimulationError (the caller then runs the numpy loop) when a variant fails,
-        Interrupted with the traces so far on Ctrl-C (between compiled calls)."""
+        Interrupted with the traces and the events so far on Ctrl-C (between compiled
+        calls)."""
         grid = settings.grid()
         run, every, last = load(self.source).run, settings.log_every, len(grid) - 1
         memory = self._memory(grid, settings)
@@ -356,8 +357,10 @@ class Program:
                         break
         except KeyboardInterrupt:
             self._fill(traces, log, count)
-            raise Interrupted("interrupted", time=float(traces.times[count - 1])
-                              if count else None) from None
+            end = float(traces.times[count - 1]) if count else None
+            interrupted = Interrupted("interrupted", time=end)
+            interrupted.events = [e for e in records if end is not None and e["t"] <= end]
+            raise interrupted from None
         stopped = None
         if self.events and np.isfinite(memory[-1]).all():
             stopped = float(memory[-1].max())
