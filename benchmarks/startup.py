@@ -5,9 +5,13 @@
 Each round runs, in turn: `blocksim run` of the task-space diagram with every plot and with
 `--no-plots` (the default engine, its machine code from the cache after the first round, as
 a user's second run finds it: case A's cached start), the Python-float hand loop of the same
-diagram in a process of its own (Python, numpy, the loop), `blocksim --help`, and
-`python -c pass`. The figures are medians over the rounds, so a busy machine slows every
-case alike; the load average is printed beside them. benchmarks/run.py takes these too.
+diagram in a process of its own (Python, numpy, the loop), `blocksim --help`,
+`python -c pass`, and case A's floor: a process that imports only the libraries case A cannot
+start without (click, numpy, PyYAML, llvmlite.binding, to load its machine code) and writes a
+table of its size (10,001 rows of 19 numbers) as traces.csv (`%.17g`, as blocksim writes it)
+and traces.npz: what no change inside blocksim can undercut. The figures are medians over
+the rounds, so a busy machine slows every case alike; the load average is printed beside
+them. benchmarks/run.py takes these too.
 The processes write and read Python's bytecode cache as a user's do: PYTHONDONTWRITEBYTECODE
 (which this project's machines set) is left out of their environment, or every start would
 compile blocksim's modules anew (a third of a second).
@@ -32,6 +36,17 @@ HERE = Path(__file__).resolve().parent
 TASK = HERE.parent / "diagrams" / "lecture38" / "task_space_control.yaml"
 FLOAT_LOOP = f"import sys; sys.path.insert(0, {str(HERE)!r}); import reference; " \
              "reference.task_space_scalar()"
+FLOOR = """\
+import click, numpy, yaml, llvmlite.binding
+table = numpy.random.default_rng(0).standard_normal((10001, 19))
+line = ",".join(["%.17g"] * 19) + "\\n"
+with open(OUT + "/floor.csv", "w", newline="") as handle:
+    handle.write(",".join(f"c{i}" for i in range(19)) + "\\n")
+    for start in range(0, len(table), 1000):
+        rows = table[start:start + 1000]
+        handle.write(line * len(rows) % tuple(rows.ravel().tolist()))
+numpy.savez(OUT + "/floor.npz", table=table)
+"""  # case A's floor: the libraries it cannot start without, and its two trace files written
 
 
 def wall(command: list[str], env: dict | None = None) -> tuple[float, float]:
@@ -59,6 +74,7 @@ def measure(rounds: int, before: Path | None = None) -> dict:
         "plots": lambda out: blocksim + ["run", str(TASK), "-o", out],
         "no plots": lambda out: blocksim + ["run", str(TASK), "--no-plots", "-o", out],
         "float loop process": lambda out: [sys.executable, "-c", FLOAT_LOOP],
+        "floor": lambda out: [sys.executable, "-c", f"OUT = {out!r}\n" + FLOOR],
         "help": lambda out: blocksim + ["--help"],
         "python": lambda out: [sys.executable, "-c", "pass"],
     }
@@ -151,6 +167,13 @@ def report(figures: dict) -> list[str]:
         f"case A as a command, `blocksim run --no-plots`, fresh process: {figures['no plots']:.3f} s, "
         f"{figures['no plots'] / figures['float loop process']:.2f}x the Python-float loop's "
         f"process {figures['float loop process']:.3f} s (target <= 0.4 s)",
+        f"case A's floor, a process that imports what it cannot start without (click, numpy, "
+        f"PyYAML, llvmlite.binding) and writes a table of its size as traces.csv and "
+        f"traces.npz: {figures['floor']:.3f} s",
+        f"a run with every plot does {figures['cpu']['plots']:.2f} s of processor work: on "
+        f"{figures['cores']} cores no less than {figures['cpu']['plots'] / figures['cores']:.2f} s "
+        f"of wall, {figures['cpu']['plots'] / figures['cores'] / figures['no plots']:.2f}x "
+        "--no-plots",
         f"`blocksim --help`: {figures['help']:.3f} s (target < 0.2 s); `python -c pass` "
         f"{figures['python']:.3f} s",
         "processor time (user and system, the processes waited for included): "

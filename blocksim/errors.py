@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import difflib
-
 
 class BlocksimError(Exception):
     """Base of every error blocksim reports, as `FILE:LINE: what is wrong; hint`."""
@@ -93,6 +91,7 @@ class ShapeError(DiagramError):
 def suggest(name: str, choices, cutoff: float = 0.6) -> str | None:
     """`did you mean 'X'?` for the closest of `choices`, or None; letters' case aside (`kd`
     for `Kd`), then as written."""
+    import difflib  # here: only a wrong name needs it
     choices = [str(c) for c in choices]
     lower = {}
     for choice in choices:

@@ -35,7 +35,6 @@ import math
 import mmap
 import os
 import sys
-from concurrent.futures import ThreadPoolExecutor
 from contextlib import nullcontext
 
 import numpy as np
@@ -335,7 +334,7 @@ class Program:
         buffer = _mapped((self.variants, min(chunk, last) // every + 2, self.log_width))
         count, parts, watch = 0, self._parts(), SignalWatch(every)
         try:
-            with ThreadPoolExecutor(len(parts)) if len(parts) > 1 else nullcontext() as pool:
+            with _pool(len(parts)) as pool:
                 for k0 in range(0, last, chunk):
                     k1 = min(last, k0 + chunk)
                     final = k1 == last and last % every == 0
@@ -497,6 +496,16 @@ def _threads() -> int:
     processors = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                   else os.cpu_count() or 1)
     return int(os.environ.get("NUMBA_NUM_THREADS") or processors)
+
+
+
+def _pool(count: int):
+    """Threads for the `count` parts of a run, or none for one part: concurrent.futures is
+    imported only then (the usual run, of one part, needs none)."""
+    if count < 2:
+        return nullcontext()
+    from concurrent.futures import ThreadPoolExecutor
+    return ThreadPoolExecutor(count)
 
 
 __all__ = ["Program"]

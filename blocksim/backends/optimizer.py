@@ -18,7 +18,6 @@ import contextlib
 import os
 import signal
 import struct
-import subprocess
 import sys
 import threading
 
@@ -59,6 +58,7 @@ class Worker:
         if self.process is not None and self.owner == os.getpid() and \
                 self.process.poll() is None:
             return
+        import subprocess  # here: a start whose machine code is cached compiles nothing
         try:
             self.process = subprocess.Popen([sys.executable, "-c", _START, __file__],
                                             stdin=subprocess.PIPE, stdout=subprocess.PIPE)

@@ -17,7 +17,6 @@ import heapq
 import itertools
 import math
 from dataclasses import dataclass
-from fractions import Fraction
 
 import numpy as np
 
@@ -189,6 +188,7 @@ def nonfinite_hint(u) -> str:
 
 def valid_dt(values, dt: float) -> float:
     """The step nearest `dt` of which every one of `values` is a whole multiple."""
+    from fractions import Fraction  # here: only a diagram with sample times needs it
     unit = Fraction(0)
     for value in values:
         if value:
