@@ -328,6 +328,19 @@ def test_a_run_that_goes_out_of_bounds_in_compiled_code_is_an_index_error():
         Module("import numpy as np\n\ndef run(n):\n    y = np.zeros(n)\n").run(-2)
 
 
+def test_a_read_out_of_bounds_that_decides_a_branch_is_still_an_index_error():
+    """The scratch element (the caller's word after the status word) holds a defined value,
+    so the branch it decides is no grounds for LLVM to assume the read in bounds."""
+    source = ("def run(x, i, out):\n    if x[i] > 0.0:\n        out[0] = 1.0\n"
+              "    else:\n        out[0] = 2.0\n    out[1] = x[i] * 0.0 + 3.0\n")
+    out = np.zeros(2)
+    Module(source).run(np.array([1.0, -1.0]), 1, out)
+    np.testing.assert_array_equal(out, [2.0, 3.0])
+    for i in (2, -3):
+        with pytest.raises(IndexError, match="index out of bounds in compiled code"):
+            Module(source).run(np.array([1.0, -1.0]), i, out)
+
+
 def test_a_compiler_switch_in_one_process_loads_each_compilers_module(tmp_path, monkeypatch):
     pytest.importorskip("numba")
     monkeypatch.setenv("BLOCKSIM_CACHE", str(tmp_path))

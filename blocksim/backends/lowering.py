@@ -8,7 +8,12 @@ pointer and its shape. Python's semantics hold where they differ from C's: its o
 lazily, arrays made in a function freed when replaced or at the return, a negative index
 counted from the end. An index out of bounds (or a negative size) reads and writes a scratch
 element instead and marks the call's status word (subset.FAULTS), which the caller raises as
-Python would: the compiled code never touches memory that is not its own.
+Python would: the compiled code never touches memory that is not its own. Each indexing has
+its scratch element of its own, a word of the caller's after the status word: not a stack slot
+(one never written reads as undefined, and LLVM may then drop the fault; one written first has
+O3 split every indexed read into branches, three times slower), and not one for all (a store
+through any indexing might then be any other's, and LLVM's instruction selection slows down
+with the square of a block's stores: 50 s for the stage of a loop of 500 Gains).
 """
 
 from __future__ import annotations
@@ -41,6 +46,7 @@ class Lowering:
 
     def __init__(self, source: Source, module: ir.Module):
         self.source, self.module, self.lowered, self.declared = source, module, {}, {}
+        self.scratch_words = 0  # the indexings' scratch elements (Body.element)
 
     def function(self, name: str, signature: tuple) -> ir.Function:
         key = (name, signature)
@@ -93,7 +99,7 @@ class Body:
         self.slots = ir.IRBuilder(function.append_basic_block("slots"))
         self.b = ir.IRBuilder(function.append_basic_block("body"))
         self.variables, self.arrays, self.owned, self.loops = {}, {}, {}, []
-        self.status, self.scratch = function.args[-1], {}
+        self.status = function.args[-1]
         self.fault = self.slots.alloca(INT, name="fault")
         self.slots.store(ir.Constant(INT, 0), self.fault)
         parameters = iter(function.args[:-1])
@@ -290,11 +296,10 @@ class Body:
             inside = within if inside is None else self.b.and_(inside, within)
             flat = value if flat is None else self.b.add(self.b.mul(flat, size), value)
         self.flag(self.b.not_(inside), 1)
-        if array.dtype not in self.scratch:  # 0 first: a read of it is defined
-            self.scratch[array.dtype] = self.slots.alloca(STORAGE[array.dtype])
-            self.slots.store(ir.Constant(STORAGE[array.dtype], 0), self.scratch[array.dtype])
-        return self.b.select(inside, self.b.gep(array.data, [flat]),
-                             self.scratch[array.dtype]), array.dtype
+        self.lowering.scratch_words += 1
+        scratch = self.b.bitcast(self.b.gep(self.status, [
+            ir.Constant(INT, self.lowering.scratch_words)]), STORAGE[array.dtype].as_pointer())
+        return self.b.select(inside, self.b.gep(array.data, [flat]), scratch), array.dtype
 
     def store(self, pointer, dtype: str, node):
         value = self.value(node, dtype)

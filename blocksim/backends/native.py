@@ -81,7 +81,8 @@ class Module:
 class Function:
     """One function of a Module, called with numpy arrays and Python scalars: each
     argument packed into 64-bit words (an array: its address and its shape), then the
-    status word, which says whether the call went out of bounds (subset.FAULTS)."""
+    status word, which says whether the call went out of bounds (subset.FAULTS), and the
+    scratch words an index out of bounds reads and writes instead (blocksim.backends.lowering)."""
 
     def __init__(self, module: Module, name: str):
         self.module, self.name, self.compiled = module, name, {}
@@ -119,13 +120,18 @@ class Function:
 
     def _lower(self, signature: tuple, name: str) -> ir.Module:
         """The function for `signature`, and an entry `name` that unpacks the words and
-        calls it, the status word last. (The compiler's front end is imported here: a start
+        calls it, the status word last (the scratch words after it, as many as the global
+        `name`_scratch says). (The compiler's front end is imported here: a start
         whose machine code is on disk needs none of it.)"""
         from llvmlite import ir
 
         from .lowering import BIT, DOUBLE, INT, STORAGE, Lowering
         module = ir.Module(name=name)
-        inner = Lowering(self.module.source, module).function(self.name, signature)
+        lowering = Lowering(self.module.source, module)
+        inner = lowering.function(self.name, signature)
+        scratch = ir.GlobalVariable(module, INT, f"{name}_scratch")
+        scratch.global_constant, scratch.initializer = True, ir.Constant(
+            INT, lowering.scratch_words)
         entry = ir.Function(module, ir.FunctionType(ir.VoidType(), [INT.as_pointer()]), name)
         builder = ir.IRBuilder(entry.append_basic_block())
         at = itertools.count()
@@ -156,10 +162,11 @@ class Entry:
     def __init__(self, library, name: str, signature: tuple):
         self.library, self.signature = library, signature
         self.call = ctypes.CFUNCTYPE(None, ctypes.c_void_p)(library[name])
+        self.scratch = ctypes.c_int64.from_address(library[f"{name}_scratch"]).value
 
     def __call__(self, *args) -> None:
         """An array's address and its shape, a float's bits, an int or a bool; then the
-        status word: what went wrong raised as Python would have."""
+        status word and the scratch words: what went wrong raised as Python would have."""
         words = []
         for value, type_ in zip(args, self.signature):
             if isinstance(type_, Array):
@@ -168,9 +175,10 @@ class Entry:
                 words.append(int(np.float64(value).view(np.int64)))
             else:
                 words.append(int(value))
-        packed = np.array(words + [0], dtype=np.int64)
+        packed = np.zeros(len(words) + 1 + self.scratch, dtype=np.int64)
+        packed[:len(words)] = words
         self.call(packed.ctypes.data)
-        status = int(packed[-1])
+        status = int(packed[len(words)])
         if status:
             error, message = FAULTS[min(code for code in FAULTS if status & code)]
             raise error(f"{message} in compiled code")
@@ -218,7 +226,8 @@ class Machine:
         number = next(self.names)
         if number % LINKS == 0:  # the JIT before lives while a library it linked does
             self.jit = self.llvm.create_lljit_compiler(self.target, suppress_errors=True)
-        builder = self.llvm.JITLibraryBuilder().add_object_img(code).export_symbol(entry)
+        builder = (self.llvm.JITLibraryBuilder().add_object_img(code).export_symbol(entry)
+                   .export_symbol(f"{entry}_scratch"))
         for name, address in self.symbols.items():
             builder.import_symbol(name, address)
         try:
