@@ -135,11 +135,28 @@ def test_a_move_is_sent_as_a_patch_and_not_run_again(tmp_path):
 def whole(chrome, file: str) -> None:
     """The page's canvas is the drawing of its text drawn whole (as `drawDiagram` makes it of
     the server's SVG), element for element: the editor's port handles and selection marks
-    aside, its viewBox widened by the room for new columns and rows."""
+    aside, its viewBox widened by the room for new columns and rows; and its port handles
+    are those of the text's geometry, each once, where the geometry puts it."""
     page = chrome.evaluate("document.querySelector('#editor').value")
     scope = json.loads(chrome.evaluate("JSON.stringify(window.blocksimEditor.scope)"))
     with _style():
-        svg = drawing(examine(page, file), tuple(scope))[0].text()
+        drawn, geometry, _ = drawing(examine(page, file), tuple(scope))
+    svg = drawn.text()
+    fed = {info["data-target"] for info in drawn.meta.values() if info["class"] == "wire"}
+
+    def handle(name: str, port: dict) -> list:
+        """A port handle as the page draws it: its coordinates as JavaScript writes them,
+        an input no wire feeds marked free, no transform of its own."""
+        free = port["io"] == "in" and f"{name}.{port['port']}" not in fed
+        return [name, port["port"], port["io"], *(str(port[c]).removesuffix(".0") for c in "xy"),
+                f"port-handle {port['io']}" + " free" * free, False]
+    want = sorted(handle(name, port) for name, block in geometry["blocks"].items()
+                  for port in block["ports"])
+    handles = json.loads(chrome.evaluate("""JSON.stringify(Array.from(
+        document.querySelectorAll('#diagram g.editor-ports > circle.port-handle'), (h) => [
+        h.dataset.block, h.dataset.port, h.dataset.io, h.getAttribute('cx'), h.getAttribute('cy'),
+        h.getAttribute('class'), h.hasAttribute('transform')]))"""))
+    assert sorted(handles) == want  # moved where they were, made where new, none left over
     found = chrome.evaluate(f"""(() => {{
         const live = document.querySelector('#diagram svg').cloneNode(true);
         live.querySelectorAll('g.editor-ports, line.wire-draft').forEach((n) => n.remove());
