@@ -39,8 +39,9 @@ NUMPY_STEP = 1e-5        # the solver's own arithmetic in a step of the numpy lo
 FUSED_LINE = 6e-10       # a line of the fused stage, per variant and stage, on one core
 FUSED_LANES = 2          # faster written for four lanes (blocksim.backends.lanes)
 NATIVE_CACHED = 0.05     # the native compiler (blocksim.backends.native): loading a module,
-NATIVE_COMPILE = 0.35    # compiling one: about this, and this per line as written (the
-NATIVE_LINE = 6e-4       # shipped diagrams: 0.4 to 0.6 s under 400 lines, 2.9 s for 4798)
+NATIVE_COMPILE = 0.12    # compiling one: this, and this per line as written (less than
+NATIVE_LINE = 5e-4       # the 0.4 to 0.6 s measured under 400 lines: a module compiled
+                         # once is loaded after, so auto leans to compiling)
 NUMBA_START = 0.6        # importing numba and its first use in a process
 CACHED = 0.06            # loading a module's machine code from numba's cache
 COMPILE = 1.0            # compiling a module: about this, and this per line of stage and hit
