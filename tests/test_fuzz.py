@@ -14,6 +14,7 @@ of `test_what_the_fuzzer_found`.
 import copy
 import math
 import re
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -25,6 +26,7 @@ import blocksim
 from blocksim.files import spec
 from blocksim.cli import main
 from blocksim.files.batch import single_run
+from blocksim.simulation import traces
 from blocksim.errors import BlockFailure, DiagramError, DiagramErrors, SimulationError
 from conftest import LECTURE
 
@@ -454,13 +456,27 @@ def test_mutated_lecture_files_load_or_raise_a_diagram_error(data):
     load(mutated(data), "fuzz.yaml")
 
 
+@pytest.fixture(scope="module")
+def memory():
+    """4 GB of memory available, whatever the machine has: what a check of a run's memory
+    refuses depends on no machine (nor on what other tests hold at the time)."""
+    with mock.patch.object(traces, "available_memory", lambda: 4 * 2 ** 30):
+        yield
+
+
 @fuzz(300)
 @given(st.data())
-def test_mutated_lecture_files_through_the_cli(folder, data):
+def test_mutated_lecture_files_through_the_cli(folder, memory, data):
     """`validate` and a short `run` agree with the API and exit 0, 1 or 2 with a message."""
     path = folder / "fuzz.yaml"
     path.write_text(mutated(data), encoding="utf-8")
     diagram = load(path, str(path))
+    if diagram is not None:
+        try:  # what validate checks besides loading: a run's settings and its memory
+            diagram.check()
+        except DiagramError as error:
+            check_reported(error, str(path))
+            diagram = None
     runner = CliRunner()
     checked = runner.invoke(main, ["validate", str(path)])
     assert checked.exit_code == (0 if diagram is not None else 2), checked.output
