@@ -12,8 +12,8 @@ Python would: the compiled code never touches memory that is not its own. Each i
 its scratch element of its own, a word of the caller's after the status word: not a stack slot
 (one never written reads as undefined, and LLVM may then drop the fault; one written first has
 O3 split every indexed read into branches, three times slower), and not one for all (a store
-through any indexing might then be any other's, and LLVM's instruction selection slows down
-with the square of a block's stores: 50 s for the stage of a loop of 500 Gains).
+through any indexing might then be any other's, and LLVM's instruction selection took 50 s
+for the stage of a loop of 500 Gains, which now compiles in 2 s).
 """
 
 from __future__ import annotations
