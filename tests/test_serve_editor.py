@@ -118,9 +118,12 @@ def palette_item(chrome, type_name: str) -> tuple[float, float]:
 
 
 def type_into(chrome, selector: str, value: str, enter: bool = False) -> None:
-    """Click the field, select what it holds, type `value` over it."""
+    """Click the field, select what it holds, type `value` over it: typed once the field
+    holds the focus, which a late answer redrawing the panel may have moved from under
+    the click's point."""
     chrome.click(chrome.center(selector))
-    chrome.evaluate(f"document.querySelector({json.dumps(selector)}).select()")
+    chrome.wait(f"(() => {{ const e = document.querySelector({json.dumps(selector)}); "
+                "e.select(); return document.activeElement === e; })()")
     chrome.call("Input.insertText", text=value)
     if enter:
         chrome.key("Enter", "Enter", keycode=13)
