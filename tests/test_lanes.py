@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import blocksim
-from blocksim.backends import fused, lanes
+from blocksim.backends import lanes, threads
 from conftest import LECTURE
 
 vector = pytest.mark.skipif(not lanes.available(), reason="no AVX2 or no libmvec here")
@@ -102,18 +102,18 @@ def test_the_variants_parts_are_whole_blocks_one_a_thread(monkeypatch):
     swept = blocksim.load(TASK).run(set={"gamma.gain": np.linspace(1, 2, 1000)},
                                     engine="fused", t_final=0.01)
     program, = swept.diagram._programs.values()
-    monkeypatch.setattr(fused, "_threads", lambda: 3)
-    assert program._parts() == [(0, 336), (336, 672), (672, 1000)]
-    monkeypatch.setattr(fused, "_threads", lambda: 1)
-    assert program._parts() == [(0, 1000)]
+    monkeypatch.setattr(threads, "count", lambda: 3)
+    assert threads.parts(program.variants) == [(0, 336), (336, 672), (672, 1000)]
+    monkeypatch.setattr(threads, "count", lambda: 1)
+    assert threads.parts(program.variants) == [(0, 1000)]
 
 
 def test_a_sweep_on_three_threads_equals_it_on_one_to_the_bit(monkeypatch):
     diagram = blocksim.load(TASK)
     sweep = {"gamma.gain": np.linspace(1.0, 20.0, 70)}  # five blocks of 16, the last short
     runs = []
-    for threads in (1, 3):
-        monkeypatch.setattr(fused, "_threads", lambda threads=threads: threads)
+    for count in (1, 3):
+        monkeypatch.setattr(threads, "count", lambda count=count: count)
         runs.append(diagram.run(set=sweep, engine="fused", t_final=0.5))
     for name in runs[0].names:
         np.testing.assert_array_equal(runs[1][name], runs[0][name], err_msg=name)

@@ -8,7 +8,7 @@ step (and, at a sample, the kept signals into the log); hit(), the blocks with a
 time at a hit (blocksim.simulation.hits); run(), the solver's steps over a chunk of the
 grid for the variants it is given, taken from the method's tableau
 (blocksim.solvers.tableau), the same arithmetic as the numpy loop's. A sweep's variants are
-shared among threads, each calling run() on its part (it releases the GIL), and a stage
+shared among threads (blocksim.backends.threads), each calling run() on its part, and a stage
 with sin or cos takes four variants a call where the processor can
 (blocksim.backends.lanes). Signals of time alone still come from numpy, vectorised over the
 stage times of a chunk of steps; parameters are arrays the compiled code reads, so one
@@ -30,12 +30,8 @@ engine, which names the block, the signal and the time exactly as always.
 
 from __future__ import annotations
 
-import itertools
 import math
 import mmap
-import os
-import sys
-from contextlib import nullcontext
 
 import numpy as np
 
@@ -43,7 +39,7 @@ from ..errors import DiagramError, Interrupted, SimulationError
 from ..framework.block import bound
 from ..simulation.divergence import SignalWatch
 from ..solvers import TABLEAUX
-from . import lanes
+from . import lanes, threads
 from .crossings import Events
 from .emit import Emitter
 from .modules import load, native, status, used
@@ -57,9 +53,6 @@ WIDE = {"native": 1000,  # lines of a stage at most written for four variants a 
         "numba": 150}   # by compiler: numba's compile time grows faster than the lines (1054
                         # lines: 14 s, widened 98 s); the native compiler's, about linearly
 MAPPED = 1 << 24  # bytes of an array from which it is mapped in small pages (_mapped)
-BLOCK = 16       # variants a thread steps together: their stages' chains of dependent
-                 # operations overlap in the processor (1.4x faster than one by one)
-assert BLOCK % lanes.WIDTH == 0  # a stage's four lanes never reach into the next BLOCK
 STAGE = "j, r, i, q, log, t, x, W, Z, P, Q, T, U, L, S, s"  # what stage() reads,
 PARTS = "j, r, i, q, t, x, W, Z, P, Q, T, U, L, S, s"       # its parts
 HIT = "j, r, t, x, W, Z, G, P, Q, T, U, S"                   # and hit() and its parts
@@ -233,8 +226,8 @@ class Program:
                 f"    y = np.empty((X.shape[0], {n}))",
                 f"    s = np.empty((X.shape[0], {stages}, {n}))",
                 f"    S = np.empty((X.shape[0], {self.scratch}))",
-                f"    for j0 in range(0, X.shape[0], {BLOCK}):",
-                f"        j1 = min(X.shape[0], j0 + {BLOCK})",
+                f"    for j0 in range(0, X.shape[0], {threads.BLOCK}):",
+                f"        j1 = min(X.shape[0], j0 + {threads.BLOCK})",
                 f"        G = np.zeros({len(self.hits.rates)}, dtype=np.bool_)",
                 "        ok = True",
                 "        for k in range(k0, k1 + last):",
@@ -332,9 +325,9 @@ class Program:
         log = _mapped((samples, self.variants, self.log_width))  # the traces keep views of it
         chunk = max(1, WORK // self.variants)
         buffer = _mapped((self.variants, min(chunk, last) // every + 2, self.log_width))
-        count, parts, watch = 0, self._parts(), SignalWatch(every)
+        count, parts, watch = 0, threads.parts(self.variants), SignalWatch(every)
         try:
-            with _pool(len(parts)) as pool:
+            with threads.pool(len(parts)) as pool:
                 for k0 in range(0, last, chunk):
                     k1 = min(last, k0 + chunk)
                     final = k1 == last and last % every == 0
@@ -383,16 +376,6 @@ class Program:
         return [self._per_variant(plan.x0), self._per_variant(memory.held),
                 self._per_variant(states), *lattice,
                 *(self.events.memory(self.variants, settings.max_events) if self.events else [])]
-
-    def _parts(self) -> list[tuple[int, int]]:
-        """The variants v0 .. v1-1 of each thread: whole BLOCKs, as many parts as there are
-        threads (_threads) and blocks."""
-        blocks = -(-self.variants // BLOCK)
-        if blocks == 1:
-            return [(0, self.variants)]
-        threads = min(blocks, _threads())
-        edges = [min(self.variants, BLOCK * (blocks * t // threads)) for t in range(threads + 1)]
-        return list(itertools.pairwise(edges))
 
     def _call(self, run, grid, k0, k1, every, i0, rows, final, buffer, memory, tol, log=None,
               pool=None, parts=None):
@@ -485,27 +468,6 @@ def _mapped(shape: tuple) -> np.ndarray:
     if size < MAPPED:
         return np.empty(shape)
     return np.frombuffer(mmap.mmap(-1, size), dtype=np.float64).reshape(shape)
-
-
-def _threads() -> int:
-    """numba's number of threads (NUMBA_NUM_THREADS, numba.set_num_threads) where numba is
-    imported, else $NUMBA_NUM_THREADS or the processors this process may run on."""
-    numba = sys.modules.get("numba")
-    if numba is not None and hasattr(numba, "get_num_threads"):
-        return numba.get_num_threads()
-    processors = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-                  else os.cpu_count() or 1)
-    return int(os.environ.get("NUMBA_NUM_THREADS") or processors)
-
-
-
-def _pool(count: int):
-    """Threads for the `count` parts of a run, or none for one part: concurrent.futures is
-    imported only then (the usual run, of one part, needs none)."""
-    if count < 2:
-        return nullcontext()
-    from concurrent.futures import ThreadPoolExecutor
-    return ThreadPoolExecutor(count)
 
 
 __all__ = ["Program"]
