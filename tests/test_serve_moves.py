@@ -17,8 +17,8 @@ from serve_helpers import Server
 
 pytest.importorskip("ruamel.yaml", reason="blocksim[serve] is not installed")
 from blocksim.files import yamltext  # noqa: E402
-from blocksim.present.draw import _style  # noqa: E402
-from blocksim.present.vector import Drawing, Piece  # noqa: E402
+from blocksim.present.draw import Picture, _style  # noqa: E402
+from blocksim.present.vector import Drawing, Piece, Snippets, draw  # noqa: E402
 from blocksim.serve import canvas, edits  # noqa: E402
 from blocksim.serve.draft import drawing, examine, moved  # noqa: E402
 from blocksim.serve.folder import Folder  # noqa: E402
@@ -248,3 +248,27 @@ def test_a_file_libyaml_cannot_read_gets_pyyamls_message(monkeypatch):
     assert str(caught.value) == str(alone.value) == (
         "bad.yaml:3: YAML syntax error at column 6: expected ',' or '}', but got ':'; while "
         "parsing a flow mapping")
+
+
+def test_a_drawing_of_kept_pieces_is_the_drawing_made_afresh():
+    """vector.draw keeps each mark's piece, since a gesture moves few marks: each drawing of
+    a run of gestures, with the pieces of those before, is the drawing made afresh (text and
+    metadata); and where a move keeps the frame (the last Scope to a free row), every piece
+    it did not change is the one drawn before."""
+    text, kept = CHAINS, Snippets()
+    with _style():
+        before = draw(Picture(examine(text, "d.yaml").diagram), kept)
+        for op, args, framed in (("move_block", ("s2", 5, 4), True),
+                                 ("move_block", ("s2", 5, 2), True),
+                                 ("move_block", ("g0_2", 2, 4), False),
+                                 ("rename_block", ("g1_3", "renamed"), False)):
+            text = edits.GESTURES[op](text, *args)
+            picture = Picture(examine(text, "d.yaml").diagram)
+            drawn, fresh = draw(picture, kept), draw(picture, Snippets())
+            assert drawn.text() == fresh.text() and drawn.meta == fresh.meta
+            if framed:
+                same = [k for k, piece in enumerate(fresh.pieces)
+                        if piece.text() == before.pieces[k].text()]
+                assert len(same) > len(fresh.pieces) / 2
+                assert all(drawn.pieces[k] is before.pieces[k] for k in same)
+            before = drawn

@@ -40,14 +40,17 @@ def _patch(old, new) -> dict | None:
     ["set", i, [[element, attribute, value], ...]] and ["put", i, j, [svg, ...]] (the pieces
     i to j replaced by these); None when they would carry most of the drawing as text."""
     ops, written, budget = [], 0, WHOLE * len(new.pieces)
-    matcher = SequenceMatcher(None, old.keys, new.keys, autojunk=False)
-    for tag, i1, i2, j1, j2 in matcher.get_opcodes():
+    same = [("equal", 0, len(old.keys), 0, len(new.keys))]  # a move: the same pieces, moved
+    for tag, i1, i2, j1, j2 in same if old.keys == new.keys else SequenceMatcher(
+            None, old.keys, new.keys, autojunk=False).get_opcodes():
         if tag != "equal":
             ops.append(["put", i1, i2, [piece.text() for piece in new.pieces[j1:j2]]])
             written += j2 - j1
         else:
             for i, j in zip(range(i1, i2), range(j1, j2)):
                 a, b = old.pieces[i], new.pieces[j]
+                if a is b:  # the same mark drawn at the same place (vector.draw keeps them)
+                    continue
                 if a.static != b.static or a.slots != b.slots:
                     ops.append(["put", i, i + 1, [b.text()]])
                     written += 1
