@@ -177,24 +177,36 @@
     return svg;
   };
 
+  // the port handles of the geometry, in a layer over the drawing: kept from the drawing
+  // before where a port stays (moved where it moved), made where new, none left over
   function portHandles(svg, geometry) {
-    const layer = svgNode("g", {class: "editor-ports"});
+    let layer = svg.querySelector(":scope > g.editor-ports");
+    if (!layer) layer = svg.appendChild(svgNode("g", {class: "editor-ports"}));
+    const kept = new Map(Array.from(layer.children, (h) => [h.dataset.key, h]));
     const fed = new Set(Array.from(svg.querySelectorAll("g.wire[data-target]"), (w) => w.dataset.target));
     for (const [name, block] of Object.entries(geometry.blocks || {})) {
       for (const port of block.ports) {
         const signal = `${name}.${port.port}`;
-        const handle = svgNode("circle", {cx: port.x, cy: port.y, r: 4.5,
-                                          class: `port-handle ${port.io}${port.io === "in" && !fed.has(signal) ? " free" : ""}`});
-        handle.dataset.block = name;
-        handle.dataset.port = port.port;
-        handle.dataset.io = port.io;
-        const title = svgNode("title", {});
-        title.textContent = `${signal} (${port.io === "in" ? "input" : "output"})`;
-        handle.append(title);
-        layer.append(handle);
+        const key = `${signal} ${port.io}`;
+        const attributes = {cx: String(port.x), cy: String(port.y),
+                            class: `port-handle ${port.io}${port.io === "in" && !fed.has(signal) ? " free" : ""}`};
+        let handle = kept.get(key);
+        kept.delete(key);
+        if (!handle) {
+          handle = svgNode("circle", {r: 4.5});
+          Object.assign(handle.dataset, {key, block: name, port: port.port, io: port.io});
+          const title = svgNode("title", {});
+          title.textContent = `${signal} (${port.io === "in" ? "input" : "output"})`;
+          handle.append(title);
+          layer.append(handle);
+        }
+        for (const [attribute, value] of Object.entries(attributes)) {
+          if (handle.getAttribute(attribute) !== value) handle.setAttribute(attribute, value);
+        }
+        handle.removeAttribute("transform");
       }
     }
-    svg.append(layer);
+    for (const handle of kept.values()) handle.remove();
   }
 
   function markSelection() {
@@ -524,7 +536,6 @@
     showScope(Array.isArray(message.scope) ? message.scope.map(String) : []);
     if (svg && !svg.classList.contains("empty-canvas")) {  // a new drawing, or one patched
       for (const node of svg.querySelectorAll("#axes_1 > [transform]")) node.removeAttribute("transform");
-      for (const layer of svg.querySelectorAll("g.editor-ports")) layer.remove();
       widen(svg);
       portHandles(svg, ed.geometry);
     }

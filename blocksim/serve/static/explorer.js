@@ -353,13 +353,18 @@
     ui.editor.value = message.text;
     lastEdit = message.text;
     editorTouched = true;
+    const T = [performance.now()];
     updateGutter();
+    T.push(performance.now());
     updateModified();
     if (hooks.edited) hooks.edited(message, before);
     if (message.geometry) {  // the gesture's drawing, before its "diagram"
       const fresh = showDrawing(message);
+      T.push(performance.now());
       if (hooks.drawn) hooks.drawn(fresh ? ui.diagram.querySelector("svg") : null, message);
+      T.push(performance.now());
     }
+    (bs.parts = bs.parts || []).push(T.slice(1).map((t, i) => +(t - T[i]).toFixed(1)));
   }
 
   bs.send = (message) => send(message);
@@ -870,7 +875,16 @@
       while (have > want) { spacer.previousElementSibling.remove(); have -= 1; }
     }
     applyMarks();
-    ui.gutter.scrollTop = ui.editor.scrollTop;
+    scrollGutter();
+  }
+
+  // the gutter scrolled with the text on the next frame: the editor's scrollTop read now,
+  // after a new value, would lay the page out at once, and again once the canvas is drawn
+  let scrolling = false;
+  function scrollGutter() {
+    if (scrolling) return;
+    scrolling = true;
+    requestAnimationFrame(() => { scrolling = false; ui.gutter.scrollTop = ui.editor.scrollTop; });
   }
 
   function applyMarks() {
