@@ -96,6 +96,7 @@ class Layout:
             self._rows()
             self._kinds()
             self._sides()
+            self._steps = {}  # (block, side) -> each port's offset there (_offsets)
             try:
                 self._place()
                 self.items = lanes(self)
@@ -264,13 +265,16 @@ class Layout:
         return -2 if link.kind == "upper" else 2
 
     def _offsets(self, node: Node, side: str) -> dict:
-        """Each port's offset along a side: the one going straight at the middle."""
+        """Each port's offset along a side: the one going straight at the middle (at the left
+        and right, reckoned once a solve: the sides' order and the rows are set by then)."""
         entries = node.sides.get(side, [])
-        if side in ("top", "bottom"):
+        if side in ("top", "bottom"):  # ordered again by routing.order_ports
             return {e: (i - (len(entries) - 1) / 2) for i, e in enumerate(entries)}
-        keys = [self._key(node, port, io) for port, io in entries]
-        centre = keys.index(0) if 0 in keys else (len(entries) - 1) / 2
-        return {e: centre - i for i, e in enumerate(entries)}
+        if (node.name, side) not in self._steps:
+            keys = [self._key(node, port, io) for port, io in entries]
+            centre = keys.index(0) if 0 in keys else (len(entries) - 1) / 2
+            self._steps[node.name, side] = {e: centre - i for i, e in enumerate(entries)}
+        return self._steps[node.name, side]
 
     def _port_xy(self, node: Node, side: str, step: float):
         if node.circle:

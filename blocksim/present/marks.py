@@ -20,7 +20,7 @@ ARROW = {"head_length": 0.55, "head_width": 0.22, "mutation_scale": 13}  # a wir
 DOT = 0.035  # inches, a junction's radius
 
 
-@dataclass
+@dataclass(slots=True)
 class Mark:
     """One thing drawn: `kind` rect (x, y, w, h), circle (x, y, r), line or arrow (points),
     text (x, y) with its `text`; `style` in matplotlib's keywords; `gid` its SVG id."""

@@ -7,7 +7,7 @@ against all of them: placing a label costs the same in a diagram of 20 blocks or
 
 from __future__ import annotations
 
-import math
+from math import floor
 
 from .layout import Layout, Link
 from .routing import segments
@@ -28,24 +28,34 @@ class Grid:
         for rect in rects:
             self.add(rect)
 
-    @staticmethod
-    def _span(rect, pad: float):
-        return (range(math.floor((rect[0] - pad) / CELL), math.floor((rect[2] + pad) / CELL) + 1),
-                range(math.floor((rect[1] - pad) / CELL), math.floor((rect[3] + pad) / CELL) + 1))
-
     def add(self, rect) -> None:
         index = len(self.rects)
         self.rects.append(rect)
-        columns, rows = self._span(rect, 0.0)
-        for i in columns:
-            for j in rows:
-                self.cells.setdefault((i, j), []).append(index)
+        cells = self.cells
+        for i in range(floor(rect[0] / CELL), floor(rect[2] / CELL) + 1):
+            for j in range(floor(rect[1] / CELL), floor(rect[3] / CELL) + 1):
+                if (i, j) in cells:
+                    cells[i, j].append(index)
+                else:
+                    cells[i, j] = [index]
 
     def count(self, box, pad: float) -> int:
         """How many of the rectangles overlap `box`, or come nearer than `pad`."""
-        columns, rows = self._span(box, pad)
-        near = {k for i in columns for j in rows for k in self.cells.get((i, j), ())}
-        return sum(overlap(box, self.rects[k], pad) for k in near)
+        x0, y0, x1, y1 = box
+        i0, i1 = floor((x0 - pad) / CELL), floor((x1 + pad) / CELL)
+        j0, j1 = floor((y0 - pad) / CELL), floor((y1 + pad) / CELL)
+        cells, rects = self.cells, self.rects
+        if i0 == i1 and j0 == j1:  # most boxes: within one cell, each rectangle there once
+            near = cells.get((i0, j0), ())
+        else:
+            near = {k for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)
+                    for k in cells.get((i, j), ())}
+        found = 0
+        for k in near:
+            r = rects[k]
+            if x0 < r[2] + pad and r[0] < x1 + pad and y0 < r[3] + pad and r[1] < y1 + pad:
+                found += 1  # overlap(box, r, pad)
+        return found
 
 
 def place_labels(layout: Layout, first: list, extra: list, lines=()) -> dict:
