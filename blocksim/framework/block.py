@@ -76,6 +76,8 @@ import copy
 import functools
 import inspect
 import math
+import types
+import weakref
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -290,7 +292,20 @@ class Block:
 
 
 def wants_sig(method) -> bool:
-    """Whether a block method takes the resolved Signature (rule 4)."""
+    """Whether a block method takes the resolved Signature (rule 4); known once a function
+    (a plan of 200 blocks asks 800 times, and inspect.signature took half its building)."""
+    function = getattr(method, "__func__", method)
+    if not isinstance(function, types.FunctionType):
+        return _takes_sig(method)
+    if function not in _WANTS_SIG:
+        _WANTS_SIG[function] = _takes_sig(method)
+    return _WANTS_SIG[function]
+
+
+_WANTS_SIG = weakref.WeakKeyDictionary()  # function -> wants_sig
+
+
+def _takes_sig(method) -> bool:
     try:
         return "sig" in inspect.signature(method).parameters
     except (TypeError, ValueError):

@@ -60,7 +60,8 @@ def block_order(blocks: dict, wires, file: str) -> list[str]:
     names = list(blocks)
     feeds = {name: [] for name in names}
     waits = dict.fromkeys(names, 0)
-    for wire in {(w.source, w.target) for w in wires if blocks[w.target].feedthrough}:
+    through = {name: block.feedthrough for name, block in blocks.items()}
+    for wire in {(w.source, w.target) for w in wires if through[w.target]}:
         feeds[wire[0]].append(wire[1])
         waits[wire[1]] += 1
     index = {name: i for i, name in enumerate(names)}
