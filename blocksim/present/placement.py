@@ -87,12 +87,12 @@ def place_labels(layout: Layout, first: list, extra: list, lines=()) -> dict:
     for link in layout.links:
         by_signal.setdefault(link.signal, []).append(link)
     for key, w, h, candidates in first:
-        result[key] = best([(x, y, 0) for x, y in candidates], w, h)
+        result[key] = best(((x, y, 0) for x, y in candidates), w, h)
     for link in layout.links:
         siblings = [l for l in by_signal[link.signal] if l is not link]
         result[link.index] = best(_along(link, siblings), link.label_w, link.label_h)
     for key, w, h, candidates in extra:
-        result[key] = best([(x, y, 0) for x, y in candidates], w, h)
+        result[key] = best(((x, y, 0) for x, y in candidates), w, h)
     return result
 
 
@@ -111,12 +111,13 @@ def _pieces(a, b, others) -> list:
     return pieces + ([(x, hi)] if hi > x + 1e-9 else [])
 
 
-def _along(link: Link, siblings: list) -> list:
-    """Places beside a wire for its label: above, then below its horizontal segments (its
-    own parts before those it shares with wires of the same signal, the last segment first,
-    long ones before short), then beside its vertical segments."""
+def _along(link: Link, siblings: list):
+    """Places beside a wire for its label, in turn (the first free one is taken, so most
+    are never reckoned): above, then below its horizontal segments (its own parts before
+    those it shares with wires of the same signal, the last segment first, long ones before
+    short), then beside its vertical segments."""
     w, h = link.label_w, link.label_h
-    spots, pairs = [], list(zip(link.points, link.points[1:]))
+    pairs = list(zip(link.points, link.points[1:]))
     spans = []
     for a, b in reversed(pairs):
         if abs(a[1] - b[1]) < 1e-9:
@@ -130,10 +131,9 @@ def _along(link: Link, siblings: list) -> list:
             if not short:
                 cx = min(max(cx, lo + w / 2 + 0.06), hi - w / 2 - 0.06)
             for dy in (1, -1):
-                spots.append((cx, y + dy * (h / 2 + 0.05), short))
+                yield cx, y + dy * (h / 2 + 0.05), short
     for a, b in pairs:
         if abs(a[0] - b[0]) < 1e-9:
             cy = (a[1] + b[1]) / 2
             for dx in (1, -1):
-                spots.append((a[0] + dx * (w / 2 + 0.06), cy, 1))
-    return spots
+                yield a[0] + dx * (w / 2 + 0.06), cy, 1
