@@ -38,8 +38,9 @@ def test_a_run_without_plots_needs_neither_networkx_nor_matplotlib(tmp_path):
                         "except SystemExit:\n    pass")
     assert "numpy" in found and "yaml" in found
     assert not found & {"networkx", "matplotlib", "tqdm"}  # tqdm: once a run lasts 2 s
-    # the compiler's process, a pool of threads, sample times' arithmetic: not this run's
-    assert not found & {"subprocess", "concurrent", "fractions"}
+    # the compiler's process, a pool of threads, sample times' arithmetic, a URDF's XML
+    # parser: not this run's
+    assert not found & {"subprocess", "concurrent", "fractions", "xml"}
     assert (tmp_path / "run.json").exists()
 
 

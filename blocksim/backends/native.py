@@ -27,6 +27,7 @@ import functools
 import hashlib
 import itertools
 import os
+import re
 import threading
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -62,8 +63,16 @@ class Module:
     cannot be compiled for its arguments is `fallback(reason)`'s."""
 
     def __init__(self, text: str, fallback=None, cache: Path | None = None):
-        self.source, self.fallback, self.cache = Source(text), fallback, cache
+        self.text, self.fallback, self.cache = text, fallback, cache
         self.key = key(text)
+        if cache is None or not any(cache.glob(f"native_{self.key}_*.o")):
+            self.source  # noqa: B018 (checked now: Unsupported here)
+
+    @functools.cached_property
+    def source(self) -> Source:
+        """The text parsed and checked against the subset: when the module is made, unless
+        machine code of it is kept (it was checked then; a cached start parses nothing)."""
+        return Source(self.text)
 
     def path(self, name: str, signature: tuple) -> Path | None:
         """Where the machine code of `name` for `signature` is kept."""
@@ -71,8 +80,8 @@ class Module:
             self.cache / f"native_{self.key}_{name}_{_hash(repr(signature))}.o")
 
     def __getattr__(self, name: str):
-        if name not in self.__dict__["source"].functions:
-            raise AttributeError(name)
+        if not re.search(rf"^def {re.escape(name)}\(", self.__dict__["text"], re.MULTILINE):
+            raise AttributeError(name)  # (a function of the generated text, as Source reads it)
         function = Function(self, name)
         setattr(self, name, function)
         return function

@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import BlocksimError, ParameterError
-from . import urdf
 from .dynamics import Inertials
 from .presets import PRESETS, preset, tensor
 from .robots import TASKS, Planar, Robot, _choice_hint
@@ -264,6 +263,7 @@ def _make_urdf(spec: dict, evaluate, folder=None) -> Chain:
     if not path.is_relative_to(inside):
         raise ParameterError("file", f"file '{spec['file']}' is outside the diagram's folder",
                              hint="give a path relative to the diagram, inside its folder")
+    from . import urdf  # (its XML parser imported only for a URDF robot)
     chain = urdf.read(path, spec["base"], spec["tip"])
     options = _options({k: v for k, v in spec.items() if k != "base"}, evaluate, len(chain.joints))
     options.setdefault("qlim", chain.qlim)
