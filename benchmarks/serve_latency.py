@@ -12,7 +12,9 @@ beside the run's own wall time on the server. Also the turns of a drag: 20 moves
 apart (a 60 Hz pointer), where the server coalesces and the page draws the newest.
 
 With --gestures N: a diagram of `--chains` chains of `--length` blocks (a Constant, Gains, a
-Scope: 200 blocks by default); N real pointer drags of one block to another cell, N moves
+Scope: 200 blocks by default); N real pointer drags of one block to another cell released at
+once, N more released after resting REST s on it (as a hand settles a block: the server
+draws the cell it rests on ahead, so the release finds its drawing made), N moves
 of another sent by the page without the pointer (no dragged block for the browser to
 repaint meanwhile), then N renames of a block typed in the side panel. The page measures the move of the block under
 the pointer (before the release), and each gesture to its redrawn canvas with its port
@@ -42,6 +44,7 @@ from chromium import DevTools  # noqa: E402
 from serve_helpers import Server  # noqa: E402
 
 TASK = HERE.parent / "diagrams" / "lecture38" / "task_space_control.yaml"
+REST = 0.2  # s a rested drag holds the block on its cell before releasing it
 
 
 def chains(count: int, length: int) -> str:
@@ -79,11 +82,12 @@ def gestures(args) -> None:
                             f" && {ed}.drawnSeq >= {ed}.lastEdited.seq", timeout=300)
                 time.sleep(0.3)  # as a user's next gesture comes: the page and server idle
 
-            for k in range(args.gestures):  # to the free row under the drawing, and back
-                before = chrome.evaluate(f"{ed}.lastEdited ? {ed}.lastEdited.seq : 0")
-                start = chrome.center('#diagram g.block[data-block="g0_5"]')
-                chrome.drag(start, (home[0], bottom - 20) if k % 2 == 0 else home)
-                made(before)
+            for rest in (0.0, REST):  # to the free row under the drawing, and back
+                for k in range(args.gestures):
+                    before = chrome.evaluate(f"{ed}.lastEdited ? {ed}.lastEdited.seq : 0")
+                    start = chrome.center('#diagram g.block[data-block="g0_5"]')
+                    chrome.drag(start, (home[0], bottom - 20) if k % 2 == 0 else home, rest=rest)
+                    made(before)
             for k in range(args.gestures):  # the same moves sent without the pointer: no preview
                 before = chrome.evaluate(f"{ed}.lastEdited ? {ed}.lastEdited.seq : 0")
                 chrome.evaluate(f"""(() => {{ const t0 = performance.now(); const seq = window.blocksim.send(
@@ -109,13 +113,18 @@ def gestures(args) -> None:
             server.stop()
     blocks = args.chains * args.length
     preview = sorted(t["ms"] for t in timings if t["op"] == "preview")
-    print(f"{blocks} blocks, {args.gestures} drags of a block to another cell and {args.gestures} renames:")
+    print(f"{blocks} blocks, {args.gestures} drags of a block to another cell (released at once, "
+          f"then after resting {REST:g} s), {args.gestures} moves without the pointer and "
+          f"{args.gestures} renames:")
     print(f"  the block under the pointer moved: median {statistics.median(preview):.2f} ms, "
           f"worst {preview[-1]:.2f} ms")
-    for op in ("move_block", "sent", "rename_block"):
-        ms = sorted(t["ms"] for t in timings if t["op"] == op)
-        server_part = sorted(t["server"] for t in timings if t["op"] == op)
-        print(f"  {'move_block, no drag' if op == 'sent' else op}: gesture -> redrawn canvas: median {statistics.median(ms):.0f} ms, worst "
+    drags = [t for t in timings if t["op"] == "move_block"]
+    for name, done in (("move_block, released at once", drags[:args.gestures]),
+                       (f"move_block, released after {REST:g} s (drawn ahead)", drags[args.gestures:]),
+                       ("move_block, no drag", [t for t in timings if t["op"] == "sent"]),
+                       ("rename_block", [t for t in timings if t["op"] == "rename_block"])):
+        ms, server_part = sorted(t["ms"] for t in done), sorted(t["server"] for t in done)
+        print(f"  {name}: gesture -> redrawn canvas: median {statistics.median(ms):.0f} ms, worst "
               f"{ms[-1]:.0f} ms (-> the edited text back: median {statistics.median(server_part):.0f} ms)")
 
 

@@ -104,12 +104,15 @@ class DevTools:
         self.call("Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left",
                   buttons=buttons, clickCount=1 if kind != "mouseMoved" else 0)
 
-    def drag(self, start: tuple[float, float], end: tuple[float, float], steps: int = 6) -> None:
-        """A real pointer drag, pressed at `start`, moved in `steps`, released at `end`."""
+    def drag(self, start: tuple[float, float], end: tuple[float, float], steps: int = 6,
+             rest: float = 0.0) -> None:
+        """A real pointer drag, pressed at `start`, moved in `steps`, released at `end` after
+        resting there `rest` s (as a hand settles what it carries)."""
         self.mouse("mousePressed", *start, buttons=1)
         for k in range(1, steps + 1):
             self.mouse("mouseMoved", start[0] + (end[0] - start[0]) * k / steps,
                        start[1] + (end[1] - start[1]) * k / steps, buttons=1)
+        time.sleep(rest)
         self.mouse("mouseReleased", *end)
 
     def click(self, point: tuple[float, float]) -> None:

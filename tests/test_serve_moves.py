@@ -189,14 +189,21 @@ def test_the_page_patched_by_moves_and_a_rename_shows_the_whole_drawing(tmp_path
         chrome.wait(f"{ed} && {ed}.geometry && !!document.querySelector('#diagram circle.port-handle')")
         bottom = chrome.evaluate("document.querySelector('#diagram svg').getBoundingClientRect().bottom")
         home = chrome.center('#diagram g.block[data-block="g0_2"]')
-        for block, down in (("g0_2", True), ("g2_3", True), ("g0_2", False)):  # and back
-            before = chrome.evaluate(f"{ed}.lastEdited ? {ed}.lastEdited.seq : 0")
+        chrome.evaluate("""(() => { const socket = window.blocksim.socket, send = socket.send;
+            window.aheads = 0;  // the "ahead" messages the page sends, counted
+            socket.send = (data) => { window.aheads += data.includes('"type":"ahead"'); send.call(socket, data); };
+        })()""")
+        for block, down, rest in (("g0_2", True, 0), ("g2_3", True, 0.3), ("g0_2", False, 0)):
+            before, aheads = chrome.evaluate(f"{ed}.lastEdited ? {ed}.lastEdited.seq : 0"), \
+                chrome.evaluate("window.aheads")
             start = chrome.center(f'#diagram g.block[data-block="{block}"]')
-            chrome.drag(start, (start[0], bottom - 15) if down else home)
+            chrome.drag(start, (start[0], bottom - 15) if down else home, rest=rest)
             chrome.wait(f"{ed}.lastEdited && {ed}.lastEdited.seq > {before} && "
                         f"{ed}.drawnSeq >= {ed}.lastEdited.seq")
             assert chrome.evaluate(f"!!{ed}.lastEdited.patch && !('svg' in {ed}.lastEdited)")
-            whole(chrome, path.name)
+            whole(chrome, path.name)  # drawn ahead where the pointer rested: the same
+            if rest:  # the cell it rested on was asked for ahead
+                assert chrome.evaluate("window.aheads") > aheads
         chrome.click(chrome.center('#diagram g.block[data-block="g1_1"]'))  # on its text
         chrome.wait("document.querySelector('#block-info').dataset.block === 'g1_1'")
         before = chrome.evaluate(f"{ed}.lastEdited.seq")
@@ -272,3 +279,38 @@ def test_a_drawing_of_kept_pieces_is_the_drawing_made_afresh():
                 assert len(same) > len(fresh.pieces) / 2
                 assert all(drawn.pieces[k] is before.pieces[k] for k in same)
             before = drawn
+
+
+def test_a_move_drawn_ahead_answers_its_gesture_as_drawn_without_it(tmp_path, monkeypatch):
+    """The cell a dragged block rests on is drawn ahead (the page's "ahead"): nothing is
+    sent and the text stays; released there, the gesture's answer is the one a session
+    without it gives, from the drawing made ahead; released elsewhere, drawn as before."""
+    from blocksim.serve import session as sessions
+    drawn = []
+    monkeypatch.setattr(sessions, "drawing", lambda *a: drawn.append(a) or drawing(*a))
+    answers = {}
+    for ahead in (False, True):
+        path = tmp_path / f"{ahead}" / "chains.yaml"
+        path.parent.mkdir()
+        path.write_text(CHAINS)
+        sent, worker = [], Worker()
+        worker.stop()
+        session = Session(Folder(str(path)), path.name, "c", worker, sent.append, 30.0)
+        session.want()
+        session.refresh()
+        del sent[:], drawn[:]
+        if ahead:
+            session.want(ahead={"block": "g1_3", "column": 3, "row": 7})
+            session.refresh()
+            assert sent == [] and len(drawn) == 1 and session._wanted["text"] == CHAINS
+        session.want(seq=1, gesture=("move_block", {"block": "g1_3", "column": 3, "row": 7}))
+        session.refresh()
+        assert len(drawn) == 1  # the move's drawing, made once: ahead, or at its gesture
+        session.want(ahead={"block": "g1_3", "column": 3, "row": 8})  # left for another cell
+        session.refresh()
+        session.want(seq=2, gesture=("move_block", {"block": "g1_3", "column": 3, "row": 9}))
+        session.refresh()
+        answers[ahead] = [m for m in sent if m["type"] == "edited"]
+    assert answers[True] == answers[False] and len(answers[True]) == 2
+    assert [m["text"].count("layout: {column: 3, row: 9}") for m in answers[True]] == [0, 1]
+

@@ -230,6 +230,11 @@ def _fields(message: dict):
         if isinstance(args.get("cell"), list):
             args = {**args, "cell": tuple(args["cell"])}
         return {"seq": seq, "gesture": (op, args)}
+    if kind == "ahead":  # the move a dragged block rests on: drawn ahead, nothing changed
+        fields = _fields({**message, "type": "gesture"})
+        if isinstance(fields, str) or fields["gesture"][0] != "move_block":
+            return "ahead is a move_block gesture with its arguments"
+        return {"ahead": fields["gesture"][1]}
     if kind == "set":
         values, settings = message.get("values", {}), message.get("settings", {})
         if not (isinstance(values, dict) and isinstance(settings, dict)):
@@ -243,4 +248,4 @@ def _fields(message: dict):
             return f"settings are {', '.join(SETTINGS)}"
         return {"seq": seq, "values": {k: str(v) for k, v in values.items()},
                 "settings": {k: str(v) for k, v in settings.items()}}
-    return f"unknown message type {kind!r}: set, edit, gesture, open, save or redraw"
+    return f"unknown message type {kind!r}: set, edit, gesture, ahead, open, save or redraw"

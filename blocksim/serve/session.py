@@ -152,6 +152,8 @@ class Session:
         self._lock = threading.Lock()  # _wanted is replaced by the loop and by gestures
         self._examined = None  # the Examined of the last text checked
         self._drawn = None     # (text, scope, Drawing, geometry, scope drawn) of the last drawn
+        self._ahead = None     # the arguments of the move the page's pointer rests on
+        self._ahead_drawn = None  # _drawn's tuple of that move, drawn ahead
         self._page = None      # the Drawing the page shows (None: not known)
         self._redraw = False   # the page asks for its whole drawing again
         self._checked = None   # the last text checked
@@ -169,6 +171,8 @@ class Session:
             self._save_asked = request.pop("save")
         if "gesture" in request:
             self._gestures.append((request["seq"], *request.pop("gesture")))
+        if "ahead" in request:  # the newest only
+            self._ahead = request.pop("ahead")
         if request.pop("redraw", False):  # the page could not patch its drawing
             self._redraw = True
         with self._lock:
@@ -184,6 +188,7 @@ class Session:
         one message, as the CLI gives it."""
         try:
             self._catch_up()
+            self._look_ahead()
         except Exception as error:  # noqa: BLE001 (the page gets one line, never a traceback)
             self.send(errors_message(DiagramError(
                 f"internal error: {type(error).__name__}: {error}", file=self.file,
@@ -213,6 +218,30 @@ class Session:
               and wanted["text"] == self._good[0]):  # nothing new: the same result again
             self._shown = {**self._shown, "seq": seq}
             self.send(self._shown)
+
+    def _look_ahead(self) -> None:
+        """Draw the move a dragged block rests on (the page's "ahead"), once nothing else is
+        asked: released there, its answer is ready. Nothing changes, nothing is sent; a move
+        that cannot be made, adds a line or brings an error is left to its gesture."""
+        ahead, self._ahead = self._ahead, None
+        if ahead is None or self._gestures or self._closed or self._wanted["scope"] or (
+                self._drawn is not None and self._drawn[4]["scope"]):
+            return
+        text = self._wanted["text"]
+        try:
+            block, column, row = str(ahead["block"]), int(ahead["column"]), int(ahead["row"])
+            new = OPS["move_block"](text, block, column, row)
+        except (Refused, KeyError, TypeError, ValueError):
+            return
+        before = self._examine(text)
+        after = moved(before, new, block, column, row)
+        if after is None or after.brings(before) or (after.diagram is None and not after.draft):
+            return
+        with _uncollected():
+            try:
+                self._ahead_drawn = (new, (), *drawing(after, ()))
+            except DiagramError:  # a layout: hint the drawing cannot take: the gesture says so
+                return
 
     def _show(self, wanted: dict) -> None:
         """Check the text the page wants and send what it is, drawn, when it is new."""
@@ -253,7 +282,9 @@ class Session:
         the scope shown, drawn once a text and scope."""
         scope = self._wanted["scope"]
         if self._drawn is None or self._drawn[:2] != (examined.text, scope):
-            self._drawn = (examined.text, scope, *drawing(examined, scope))
+            ahead, self._ahead_drawn = self._ahead_drawn, None
+            self._drawn = ahead if ahead is not None and ahead[:2] == (examined.text, scope) \
+                else (examined.text, scope, *drawing(examined, scope))
         return self._drawn[2:]
 
     def _gesture(self, seq: int, op: str, args: dict) -> None:

@@ -14,6 +14,7 @@
   const FIELD_DELAY = 400;  // ms, a parameter field → "set_param"
   const DRAG = 4;           // px the pointer moves before a press is a drag
   const SNAP = 14;          // SVG units from an input port that a wire's end snaps to
+  const AHEAD = 40;         // ms a dragged block rests on a cell before the server draws it there
   const ROOM = {x: 150, y: 110};  // SVG units of free canvas beside and below the drawing
 
   const $ = (id) => document.getElementById(id);
@@ -369,8 +370,35 @@
         node.setAttribute("transform", `translate(${point.x - drag.start.x} ${point.y - drag.start.y})`);
       }
       ed.timings.push({op: "preview", ms: performance.now() - t0});
+      lookAhead(drag, point);
     }
   });
+
+  // the cell a dragged block lands on, its centre where the pointer has taken it; null off
+  // the canvas or without its box
+  function landing(done, point) {
+    const block = (ed.geometry.blocks || {})[done.name];
+    if (!point || !block) return null;
+    const [x0, y0, x1, y1] = block.bbox;
+    const centre = {x: (x0 + x1) / 2 + point.x - done.start.x, y: (y0 + y1) / 2 + point.y - done.start.y};
+    const [column, row] = cellAt(centre, done.name);
+    return {column, row, home: column === block.column && row === block.row};
+  }
+
+  // a cell the dragged block rests on for AHEAD ms is drawn by the server ahead ("ahead"),
+  // so that released there the move's answer is ready; a pointer passing over is not
+  function lookAhead(done, point) {
+    const cell = landing(done, point);
+    const key = cell && !cell.home ? `${cell.column},${cell.row}` : null;
+    if (key === done.ahead) return;
+    clearTimeout(done.waiting);
+    done.ahead = key;
+    if (key === null) return;
+    done.waiting = setTimeout(() => {
+      if (drag === done) bs().send({type: "ahead", op: "move_block",
+                                    args: {block: done.name, column: cell.column, row: cell.row}});
+    }, AHEAD);
+  }
 
   document.addEventListener("pointerup", (event) => {
     const done = drag;
@@ -389,18 +417,15 @@
       done.line.remove();
       if (near) gesture("add_wire", {source: done.source, target: `${near.dataset.block}.${near.dataset.port}`});
     } else if (done.kind === "move" && done.moved) {
-      const point = svgPoint(event);
-      const block = (ed.geometry.blocks || {})[done.name];
-      if (!point || !block) return;
-      const [x0, y0, x1, y1] = block.bbox;
-      const centre = {x: (x0 + x1) / 2 + point.x - done.start.x, y: (y0 + y1) / 2 + point.y - done.start.y};
-      const [column, row] = cellAt(centre, done.name);
-      if (column === block.column && row === block.row) {
+      clearTimeout(done.waiting);
+      const cell = landing(done, svgPoint(event));
+      if (!cell) return;
+      if (cell.home) {
         for (const node of done.nodes) node.removeAttribute("transform");
         return;
       }
       ed.suppressClick = true;
-      gesture("move_block", {block: done.name, column, row});
+      gesture("move_block", {block: done.name, column: cell.column, row: cell.row});
     }
   });
 
