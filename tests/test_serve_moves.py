@@ -314,3 +314,35 @@ def test_a_move_drawn_ahead_answers_its_gesture_as_drawn_without_it(tmp_path, mo
     assert answers[True] == answers[False] and len(answers[True]) == 2
     assert [m["text"].count("layout: {column: 3, row: 9}") for m in answers[True]] == [0, 1]
 
+
+@pytest.mark.skipif(CHROMIUM is None, reason=SKIP)
+def test_a_value_typed_and_left_at_once_is_sent(tmp_path):
+    """A parameter typed and left before the field's delay (for the next field, or as the
+    panel is drawn again) is sent as it is left, once: it was dropped."""
+    (tmp_path / "served").mkdir()
+    path = tmp_path / "served" / "chains.yaml"
+    path.write_text(CHAINS)
+    server, chrome = Server(path), DevTools(tmp_path / "profile")
+    ed = "window.blocksimEditor"
+    try:
+        chrome.open(server.url, 1400, 1000)
+        chrome.wait(f"{ed} && {ed}.geometry && !!document.querySelector('#diagram circle.port-handle')")
+        chrome.click(chrome.center('#diagram g.block[data-block="g0_1"]'))
+        chrome.wait("document.querySelector('#block-info').dataset.block === 'g0_1'")
+        before = chrome.evaluate(f"{ed}.lastEdited ? {ed}.lastEdited.seq : 0")
+        gain, label = '#block-info input[data-key="gain"]', '#block-info input[data-key="label"]'
+        chrome.click(chrome.center(gain))
+        chrome.evaluate(f"document.querySelector({json.dumps(gain)}).select()")
+        chrome.call("Input.insertText", text="2.5")
+        chrome.click(chrome.center(label))  # at once: the gain field is left
+        chrome.wait(f"{ed}.lastEdited && {ed}.lastEdited.seq > {before}", timeout=20)
+        assert chrome.evaluate(f"{ed}.lastEdited.op") == "set_param"
+        assert "  g0_1: {type: Gain, gain: 2.5, label: g0_1}\n" in chrome.evaluate(
+            "document.querySelector('#editor').value")
+        time.sleep(0.6)  # past the field's delay: sent once
+        assert len([t for t in json.loads(chrome.evaluate(f"JSON.stringify({ed}.timings)"))
+                    if t["op"] == "set_param"]) == 1
+        assert console_errors(chrome) == []
+    finally:
+        chrome.close()
+        server.stop()

@@ -488,11 +488,15 @@
                                  placeholder: placeholder || ""});
     input.value = value;
     const message = make("p", {class: "field-msg", hidden: ""});
+    let last = value;  // the field's value as last sent, or as shown
     const send = () => {
+      clearTimeout(fieldTimers[key]);
+      if (input.value === last) return;
       const op = key === "(name)" ? "rename_block" : "set_param";
       const args = op === "rename_block" ? {old: block, new: input.value.trim()}
         : {block, key, value: input.value};
       if (op === "rename_block" && (!args.new || args.new === block)) return;
+      last = input.value;
       gesture(op, args, {input, message});
     };
     input.addEventListener("input", () => {
@@ -500,7 +504,9 @@
       if (key === "(name)") return;  // a name is sent whole, on Enter or leaving the field
       fieldTimers[key] = setTimeout(send, FIELD_DELAY);
     });
-    input.addEventListener("change", () => { clearTimeout(fieldTimers[key]); if (key === "(name)") send(); });
+    // leaving the field sends what it holds at once: a value typed and left (for the next
+    // field, or as the panel is drawn again for the block) is never lost
+    input.addEventListener("change", send);
     input.addEventListener("keydown", (event) => { if (event.key === "Enter") input.blur(); });
     return make("label", {class: "field", title: doc || ""}, make("span", {class: "key", text: key === "(name)" ? "name" : key}),
                 input, message);
