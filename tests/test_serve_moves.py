@@ -8,6 +8,7 @@ PyYAML's own parser reads it (blocksim/files/yamltext.py)."""
 import json
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -177,16 +178,28 @@ def whole(chrome, file: str) -> None:
     assert found["figure"] and found["defs"] and found["box"], found
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason=SKIP)
-def test_the_page_patched_by_moves_and_a_rename_shows_the_whole_drawing(tmp_path):
+@contextmanager
+def chains_page(tmp_path):
+    """CHAINS served and open in Chromium, its canvas drawn with its port handles: (the
+    served file, the browser)."""
     (tmp_path / "served").mkdir()
     path = tmp_path / "served" / "chains.yaml"
     path.write_text(CHAINS)
     server, chrome = Server(path), DevTools(tmp_path / "profile")
-    ed = "window.blocksimEditor"
     try:
         chrome.open(server.url, 1400, 1000)
-        chrome.wait(f"{ed} && {ed}.geometry && !!document.querySelector('#diagram circle.port-handle')")
+        chrome.wait("window.blocksimEditor && window.blocksimEditor.geometry && "
+                    "!!document.querySelector('#diagram circle.port-handle')")
+        yield path, chrome
+    finally:
+        chrome.close()
+        server.stop()
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason=SKIP)
+def test_the_page_patched_by_moves_and_a_rename_shows_the_whole_drawing(tmp_path):
+    ed = "window.blocksimEditor"
+    with chains_page(tmp_path) as (path, chrome):
         bottom = chrome.evaluate("document.querySelector('#diagram svg').getBoundingClientRect().bottom")
         home = chrome.center('#diagram g.block[data-block="g0_2"]')
         chrome.evaluate("""(() => { const socket = window.blocksim.socket, send = socket.send;
@@ -217,9 +230,6 @@ def test_the_page_patched_by_moves_and_a_rename_shows_the_whole_drawing(tmp_path
         whole(chrome, path.name)
         time.sleep(0.2)
         assert console_errors(chrome) == []
-    finally:
-        chrome.close()
-        server.stop()
     assert Path(path).read_text() == CHAINS  # nothing saved
 
 
@@ -319,14 +329,8 @@ def test_a_move_drawn_ahead_answers_its_gesture_as_drawn_without_it(tmp_path, mo
 def test_a_value_typed_and_left_at_once_is_sent(tmp_path):
     """A parameter typed and left before the field's delay (for the next field, or as the
     panel is drawn again) is sent as it is left, once: it was dropped."""
-    (tmp_path / "served").mkdir()
-    path = tmp_path / "served" / "chains.yaml"
-    path.write_text(CHAINS)
-    server, chrome = Server(path), DevTools(tmp_path / "profile")
     ed = "window.blocksimEditor"
-    try:
-        chrome.open(server.url, 1400, 1000)
-        chrome.wait(f"{ed} && {ed}.geometry && !!document.querySelector('#diagram circle.port-handle')")
+    with chains_page(tmp_path) as (path, chrome):
         chrome.click(chrome.center('#diagram g.block[data-block="g0_1"]'))
         chrome.wait("document.querySelector('#block-info').dataset.block === 'g0_1'")
         before = chrome.evaluate(f"{ed}.lastEdited ? {ed}.lastEdited.seq : 0")
@@ -343,6 +347,3 @@ def test_a_value_typed_and_left_at_once_is_sent(tmp_path):
         assert len([t for t in json.loads(chrome.evaluate(f"JSON.stringify({ed}.timings)"))
                     if t["op"] == "set_param"]) == 1
         assert console_errors(chrome) == []
-    finally:
-        chrome.close()
-        server.stop()
