@@ -353,18 +353,13 @@
     ui.editor.value = message.text;
     lastEdit = message.text;
     editorTouched = true;
-    const T = [performance.now()];
     updateGutter();
-    T.push(performance.now());
     updateModified();
     if (hooks.edited) hooks.edited(message, before);
     if (message.geometry) {  // the gesture's drawing, before its "diagram"
       const fresh = showDrawing(message);
-      T.push(performance.now());
       if (hooks.drawn) hooks.drawn(fresh ? ui.diagram.querySelector("svg") : null, message);
-      T.push(performance.now());
     }
-    (bs.parts = bs.parts || []).push(T.slice(1).map((t, i) => +(t - T[i]).toFixed(1)));
   }
 
   bs.send = (message) => send(message);
