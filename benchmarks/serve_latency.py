@@ -16,7 +16,8 @@ Scope: 200 blocks by default); N real pointer drags of one block to another cell
 once, N more released after resting REST s on it (as a hand settles a block: the server
 draws the cell it rests on ahead, so the release finds its drawing made), N moves
 of another sent by the page without the pointer (no dragged block for the browser to
-repaint meanwhile), then N renames of a block typed in the side panel. The page measures the move of the block under
+repaint meanwhile), then 2N renames of a block typed in the side panel (Enter at once, then
+REST_TYPED s after the name: drawn ahead meanwhile). The page measures the move of the block under
 the pointer (before the release), and each gesture to its redrawn canvas with its port
 handles (the YAML edited; validated as `blocksim validate` does, or for a move, which changes
 only a layout hint, not again; laid out as `blocksim draw` lays it out; sent as a patch of
@@ -45,6 +46,7 @@ from serve_helpers import Server  # noqa: E402
 
 TASK = HERE.parent / "diagrams" / "lecture38" / "task_space_control.yaml"
 REST = 0.2  # s a rested drag holds the block on its cell before releasing it
+REST_TYPED = 0.3  # s between a name typed and its Enter, in the second half of the renames
 
 
 def chains(count: int, length: int) -> str:
@@ -95,7 +97,7 @@ def gestures(args) -> None:
                     row: {10 if k % 2 == 0 else 0}}}}}); {ed}.pending.set(seq, {{op: "sent", t0}}); }})()""")
                 made(before)
             name = "g1_7"
-            for k in range(args.gestures):  # a rename in the side panel, its wires with it
+            for k in range(2 * args.gestures):  # a rename in the side panel, its wires with it
                 chrome.click(chrome.center(f'#diagram g.block[data-block="{name}"]'))
                 chrome.wait(f"document.querySelector('#block-info').dataset.block === '{name}'")
                 before = chrome.evaluate(f"{ed}.lastEdited.seq")
@@ -104,6 +106,7 @@ def gestures(args) -> None:
                 chrome.evaluate(f"document.querySelector({json.dumps(field)}).select()")
                 name = f"renamed{k}"
                 chrome.call("Input.insertText", text=name)
+                time.sleep(0 if k < args.gestures else REST_TYPED)  # Enter at once, then after a pause
                 chrome.call("Input.dispatchKeyEvent", type="keyDown", key="Enter", code="Enter",
                             windowsVirtualKeyCode=13)
                 made(before)
@@ -115,14 +118,16 @@ def gestures(args) -> None:
     preview = sorted(t["ms"] for t in timings if t["op"] == "preview")
     print(f"{blocks} blocks, {args.gestures} drags of a block to another cell (released at once, "
           f"then after resting {REST:g} s), {args.gestures} moves without the pointer and "
-          f"{args.gestures} renames:")
+          f"{2 * args.gestures} renames (Enter at once, then after {REST_TYPED:g} s):")
     print(f"  the block under the pointer moved: median {statistics.median(preview):.2f} ms, "
           f"worst {preview[-1]:.2f} ms")
     drags = [t for t in timings if t["op"] == "move_block"]
+    renames = [t for t in timings if t["op"] == "rename_block"]
     for name, done in (("move_block, released at once", drags[:args.gestures]),
                        (f"move_block, released after {REST:g} s (drawn ahead)", drags[args.gestures:]),
                        ("move_block, no drag", [t for t in timings if t["op"] == "sent"]),
-                       ("rename_block", [t for t in timings if t["op"] == "rename_block"])):
+                       ("rename_block, Enter at once", renames[:args.gestures]),
+                       (f"rename_block, Enter after {REST_TYPED:g} s (drawn ahead)", renames[args.gestures:])):
         ms, server_part = sorted(t["ms"] for t in done), sorted(t["server"] for t in done)
         print(f"  {name}: gesture -> redrawn canvas: median {statistics.median(ms):.0f} ms, worst "
               f"{ms[-1]:.0f} ms (-> the edited text back: median {statistics.median(server_part):.0f} ms)")

@@ -93,6 +93,15 @@ class Page:
         self.opened.close()
 
 
+def count_aheads(chrome) -> None:
+    """Count, in `window.aheads`, the "ahead" messages the page sends from now on (the
+    gestures it asks the server to draw ahead)."""
+    chrome.evaluate("""(() => { const socket = window.blocksim.socket, send = socket.send;
+        window.aheads = 0;
+        socket.send = (data) => { window.aheads += data.includes('"type":"ahead"'); send.call(socket, data); };
+    })()""")
+
+
 def served_copy(tmp_path: Path, source: Path) -> Path:
     """A copy of a shipped diagram in a folder of its own (saves must not touch the repo)."""
     folder = tmp_path / "served"

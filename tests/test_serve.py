@@ -333,7 +333,7 @@ def test_a_gesture_is_answered_with_its_text_or_refused_with_validates_message(s
         drawn = page.until("diagram", seq)
         wrong = page.until("errors", page.send("gesture", op="eval", args={}))
         bad = page.until("refused", page.send("gesture", op="move_block", args={"block": "fk"}))
-        ahead = page.until("errors", page.send("ahead", op="rename_block", args={"old": "fk"}))
+        ahead = page.until("errors", page.send("ahead", op="delete_block", args={"name": "fk"}))
     finally:
         page.close()
     would = tmp_path / TASK.name
@@ -346,7 +346,8 @@ def test_a_gesture_is_answered_with_its_text_or_refused_with_validates_message(s
     assert (drawn["geometry"]["blocks"]["fk"]["column"], drawn["geometry"]["blocks"]["fk"]["row"]) == (4, 2)
     assert wrong["errors"][0]["message"].startswith("a gesture is one of add_block, delete_block")
     assert bad["errors"][0]["message"] == "move_block takes block, column, row"
-    assert ahead["errors"][0]["message"] == "ahead is a move_block gesture with its arguments"
+    assert ahead["errors"][0]["message"] == \
+        "ahead is a gesture of move_block, add_wire, rename_block with its arguments"
     assert server.diagram.read_text() == TASK.read_text()  # nothing is saved but by Save
 
 

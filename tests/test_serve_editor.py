@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from chromium import CHROMIUM, SKIP, DevTools, console_errors
 from conftest import LECTURE
-from serve_helpers import BLOCKSIM, Server
+from serve_helpers import BLOCKSIM, Server, count_aheads
 from test_serve_moves import whole
 
 import blocksim
@@ -186,10 +186,12 @@ def test_the_lecture_scheme_drawn_from_new_runs_as_the_lecture_file(editor, tmp_
             before = edited(chrome)
             type_into(chrome, '#block-info input[data-key="(name)"]', name, enter=True)
             made(chrome, before)
-    for source, target in WIRES:
+    count_aheads(chrome)
+    for k, (source, target) in enumerate(WIRES):  # the first wire's end rests on its input
         before = edited(chrome)
-        chrome.drag(port(chrome, source, "out"), port(chrome, target, "in"))
+        chrome.drag(port(chrome, source, "out"), port(chrome, target, "in"), rest=0.3 * (k == 0))
         made(chrome, before)
+    assert chrome.evaluate("window.aheads") >= 1  # it was drawn ahead
     chrome.wait("document.querySelector('#status').dataset.state === 'ok'", timeout=120)
     chrome.evaluate("(() => { const s = document.querySelector('#palette-search'); s.value = ''; "
                     "s.dispatchEvent(new Event('input')); })()")

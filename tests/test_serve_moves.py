@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from chromium import CHROMIUM, SKIP, DevTools, console_errors
 from conftest import LECTURE, ROOT
-from serve_helpers import Server
+from serve_helpers import Server, count_aheads
 
 pytest.importorskip("ruamel.yaml", reason="blocksim[serve] is not installed")
 from blocksim.files import yamltext  # noqa: E402
@@ -202,10 +202,7 @@ def test_the_page_patched_by_moves_and_a_rename_shows_the_whole_drawing(tmp_path
     with chains_page(tmp_path) as (path, chrome):
         bottom = chrome.evaluate("document.querySelector('#diagram svg').getBoundingClientRect().bottom")
         home = chrome.center('#diagram g.block[data-block="g0_2"]')
-        chrome.evaluate("""(() => { const socket = window.blocksim.socket, send = socket.send;
-            window.aheads = 0;  // the "ahead" messages the page sends, counted
-            socket.send = (data) => { window.aheads += data.includes('"type":"ahead"'); send.call(socket, data); };
-        })()""")
+        count_aheads(chrome)
         for block, down, rest in (("g0_2", True, 0), ("g2_3", True, 0.3), ("g0_2", False, 0)):
             before, aheads = chrome.evaluate(f"{ed}.lastEdited ? {ed}.lastEdited.seq : 0"), \
                 chrome.evaluate("window.aheads")
@@ -291,38 +288,47 @@ def test_a_drawing_of_kept_pieces_is_the_drawing_made_afresh():
             before = drawn
 
 
-def test_a_move_drawn_ahead_answers_its_gesture_as_drawn_without_it(tmp_path, monkeypatch):
-    """The cell a dragged block rests on is drawn ahead (the page's "ahead"): nothing is
-    sent and the text stays; released there, the gesture's answer is the one a session
-    without it gives, from the drawing made ahead; released elsewhere, drawn as before."""
+def test_a_gesture_drawn_ahead_is_answered_as_drawn_without_it(tmp_path, monkeypatch):
+    """A gesture the page is about to make (a block resting on a cell, a wire's end on an
+    input, a name typed) is checked and drawn ahead: nothing is sent and the text stays;
+    made, its answer is the one a session without it gives, from the check and drawing made
+    ahead (each made once); made otherwise than foreseen, checked and drawn as before."""
     from blocksim.serve import session as sessions
-    drawn = []
-    monkeypatch.setattr(sessions, "drawing", lambda *a: drawn.append(a) or drawing(*a))
+    made = {"drawing": [], "examine": []}
+    monkeypatch.setattr(sessions, "drawing", lambda *a: made["drawing"].append(a) or drawing(*a))
+    monkeypatch.setattr(sessions, "examine", lambda *a: made["examine"].append(a) or examine(*a))
+    text = CHAINS.replace("s2: {type: Scope, n: 1}", "s2: {type: Scope, n: 2}")  # s2.in2 free
+    steps = [(("move_block", {"block": "g1_3", "column": 3, "row": 7}),) * 2,
+             (("add_wire", {"source": "g0_1", "target": "s2.in2"}),) * 2,
+             (("rename_block", {"old": "g1_1", "new": "first"}),) * 2,
+             (("move_block", {"block": "g1_3", "column": 3, "row": 8}),  # left for another
+              ("move_block", {"block": "g1_3", "column": 3, "row": 9}))]
     answers = {}
     for ahead in (False, True):
         path = tmp_path / f"{ahead}" / "chains.yaml"
         path.parent.mkdir()
-        path.write_text(CHAINS)
+        path.write_text(text)
         sent, worker = [], Worker()
         worker.stop()
         session = Session(Folder(str(path)), path.name, "c", worker, sent.append, 30.0)
         session.want()
         session.refresh()
-        del sent[:], drawn[:]
-        if ahead:
-            session.want(ahead={"block": "g1_3", "column": 3, "row": 7})
+        for seq, (foreseen, gesture) in enumerate(steps, 1):
+            for calls in made.values():
+                del calls[:]
+            if ahead:
+                before, count = session._wanted["text"], len(sent)
+                session.want(ahead=foreseen)
+                session.refresh()
+                assert len(sent) == count and session._wanted["text"] == before
+            session.want(seq=seq, gesture=gesture)
             session.refresh()
-            assert sent == [] and len(drawn) == 1 and session._wanted["text"] == CHAINS
-        session.want(seq=1, gesture=("move_block", {"block": "g1_3", "column": 3, "row": 7}))
-        session.refresh()
-        assert len(drawn) == 1  # the move's drawing, made once: ahead, or at its gesture
-        session.want(ahead={"block": "g1_3", "column": 3, "row": 8})  # left for another cell
-        session.refresh()
-        session.want(seq=2, gesture=("move_block", {"block": "g1_3", "column": 3, "row": 9}))
-        session.refresh()
+            if foreseen == gesture:  # checked (a move: not again) and drawn once, ahead or made
+                assert len(made["drawing"]) == 1 and len(made["examine"]) == (gesture[0] != "move_block")
         answers[ahead] = [m for m in sent if m["type"] == "edited"]
-    assert answers[True] == answers[False] and len(answers[True]) == 2
-    assert [m["text"].count("layout: {column: 3, row: 9}") for m in answers[True]] == [0, 1]
+    assert answers[True] == answers[False] and len(answers[True]) == len(steps)
+    assert "  - g0_1 -> s2.in2" in answers[True][1]["text"] and "  first:" in answers[True][2]["text"]
+    assert answers[True][3]["text"].count("layout: {column: 3, row: 9}") == 1
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason=SKIP)

@@ -23,7 +23,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from .folder import Folder, OutsideFolder
 from .nested import checked
-from .session import OPS, SETTINGS, Session, Worker
+from .session import AHEAD, OPS, SETTINGS, Session, Worker
 
 STATIC = {"explorer.js": "text/javascript", "explorer.css": "text/css",
           "editor.js": "text/javascript", "editor.css": "text/css",
@@ -230,11 +230,11 @@ def _fields(message: dict):
         if isinstance(args.get("cell"), list):
             args = {**args, "cell": tuple(args["cell"])}
         return {"seq": seq, "gesture": (op, args)}
-    if kind == "ahead":  # the move a dragged block rests on: drawn ahead, nothing changed
+    if kind == "ahead":  # a gesture the page is about to make: drawn ahead, nothing changed
         fields = _fields({**message, "type": "gesture"})
-        if isinstance(fields, str) or fields["gesture"][0] != "move_block":
-            return "ahead is a move_block gesture with its arguments"
-        return {"ahead": fields["gesture"][1]}
+        if isinstance(fields, str) or fields["gesture"][0] not in AHEAD:
+            return f"ahead is a gesture of {', '.join(AHEAD)} with its arguments"
+        return {"ahead": fields["gesture"]}
     if kind == "set":
         values, settings = message.get("values", {}), message.get("settings", {})
         if not (isinstance(values, dict) and isinstance(settings, dict)):

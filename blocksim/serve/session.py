@@ -36,6 +36,7 @@ from .messages import diagram_message, draft_message, errors_message, result_mes
 MAX_STEPS = 2_000_000  # of one run in the explorer; longer ones belong to `blocksim run`
 SETTINGS = ("t_final", "dt", "solver")
 OPS = {**GESTURES, "group": group}  # the gestures a page may ask for
+AHEAD = ("move_block", "add_wire", "rename_block")  # those a page may ask to be drawn ahead
 ANSWERED = 0.002  # s the worker waits after a gesture's answer, the GIL free for the loop to send it
 
 
@@ -152,8 +153,8 @@ class Session:
         self._lock = threading.Lock()  # _wanted is replaced by the loop and by gestures
         self._examined = None  # the Examined of the last text checked
         self._drawn = None     # (text, scope, Drawing, geometry, scope drawn) of the last drawn
-        self._ahead = None     # the arguments of the move the page's pointer rests on
-        self._ahead_drawn = None  # _drawn's tuple of that move, drawn ahead
+        self._ahead = None     # (op, args) of the gesture the page is about to make
+        self._ahead_drawn = None  # (Examined, _drawn's tuple) of it, drawn ahead
         self._page = None      # the Drawing the page shows (None: not known)
         self._redraw = False   # the page asks for its whole drawing again
         self._checked = None   # the last text checked
@@ -220,26 +221,28 @@ class Session:
             self.send(self._shown)
 
     def _look_ahead(self) -> None:
-        """Draw the move a dragged block rests on (the page's "ahead"), once nothing else is
-        asked: released there, its answer is ready. Nothing changes, nothing is sent; a move
-        that cannot be made, adds a line or brings an error is left to its gesture."""
+        """Check and draw the gesture the page is about to make (its "ahead": a block
+        dragged resting on a cell, a wire's end on an input, a name typed), once nothing
+        else is asked: made, its answer is ready. Nothing changes, nothing is sent; a
+        gesture that cannot be made or brings an error is left to be refused when made."""
         ahead, self._ahead = self._ahead, None
         if ahead is None or self._gestures or self._closed or self._wanted["scope"] or (
                 self._drawn is not None and self._drawn[4]["scope"]):
             return
-        text = self._wanted["text"]
+        (op, args), text = ahead, self._wanted["text"]
         try:
-            block, column, row = str(ahead["block"]), int(ahead["column"]), int(ahead["row"])
-            new = OPS["move_block"](text, block, column, row)
+            new = OPS[op](text, **args)
+            cell = (str(args["block"]), int(args["column"]), int(args["row"])) \
+                if op == "move_block" else None
         except (Refused, KeyError, TypeError, ValueError):
             return
         before = self._examine(text)
-        after = moved(before, new, block, column, row)
-        if after is None or after.brings(before) or (after.diagram is None and not after.draft):
+        after = (moved(before, new, *cell) if cell else None) or examine(new, self.file)
+        if after.brings(before) or (after.diagram is None and not after.draft):
             return
         with _uncollected():
             try:
-                self._ahead_drawn = (new, (), *drawing(after, ()))
+                self._ahead_drawn = (after, (new, (), *drawing(after, ())))
             except DiagramError:  # a layout: hint the drawing cannot take: the gesture says so
                 return
 
@@ -282,7 +285,8 @@ class Session:
         the scope shown, drawn once a text and scope."""
         scope = self._wanted["scope"]
         if self._drawn is None or self._drawn[:2] != (examined.text, scope):
-            ahead, self._ahead_drawn = self._ahead_drawn, None
+            ahead = self._ahead_drawn[1] if self._ahead_drawn else None
+            self._ahead_drawn = None
             self._drawn = ahead if ahead is not None and ahead[:2] == (examined.text, scope) \
                 else (examined.text, scope, *drawing(examined, scope))
         return self._drawn[2:]
@@ -313,7 +317,9 @@ class Session:
         before = self._examine(text)
         after = moved(before, new, args["block"], int(args["column"]), int(args["row"])) \
             if op == "move_block" and not scope else None
-        after = after or examine(new, self.file)
+        ahead = self._ahead_drawn[0] if self._ahead_drawn and not scope else None
+        after = after or (ahead if ahead is not None and ahead.text == new else None) \
+            or examine(new, self.file)
         brought = after.brings(before)
         if not brought and (after.diagram is not None or after.draft):
             try:

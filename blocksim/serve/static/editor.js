@@ -14,7 +14,8 @@
   const FIELD_DELAY = 400;  // ms, a parameter field → "set_param"
   const DRAG = 4;           // px the pointer moves before a press is a drag
   const SNAP = 14;          // SVG units from an input port that a wire's end snaps to
-  const AHEAD = 40;         // ms a dragged block rests on a cell before the server draws it there
+  const AHEAD = 40;         // ms a dragged block (a wire's end) rests before it is drawn ahead
+  const TYPED = 150;        // ms a name typed rests before its rename is drawn ahead
   const ROOM = {x: 150, y: 110};  // SVG units of free canvas beside and below the drawing
 
   const $ = (id) => document.getElementById(id);
@@ -360,6 +361,8 @@
       for (const node of canvas().querySelectorAll("circle.port-handle.target")) node.classList.remove("target");
       const near = nearestInput(point);
       if (near) near.classList.add("target");
+      const target = near && `${near.dataset.block}.${near.dataset.port}`, wire = drag;
+      foresee(wire, target || null, AHEAD, "add_wire", {source: wire.source, target}, () => drag === wire);
     } else if (drag.kind === "move") {
       if (!drag.moved && Math.hypot(event.clientX - drag.x, event.clientY - drag.y) < DRAG) return;
       drag.moved = true;
@@ -385,19 +388,21 @@
     return {column, row, home: column === block.column && row === block.row};
   }
 
-  // a cell the dragged block rests on for AHEAD ms is drawn by the server ahead ("ahead"),
-  // so that released there the move's answer is ready; a pointer passing over is not
+  // a gesture the page is about to make, checked and drawn by the server ahead ("ahead")
+  // once `key` has stood for `ms` and `still()` holds: the cell a dragged block rests on,
+  // the input a wire's end rests on, a name typed; made as foreseen, its answer is ready,
+  // and what the pointer only passes over is never asked for
+  function foresee(holder, key, ms, op, args, still) {
+    if (key === holder.ahead) return;
+    clearTimeout(holder.waiting);
+    holder.ahead = key;
+    if (key !== null) holder.waiting = setTimeout(() => { if (still()) bs().send({type: "ahead", op, args}); }, ms);
+  }
+
   function lookAhead(done, point) {
     const cell = landing(done, point);
-    const key = cell && !cell.home ? `${cell.column},${cell.row}` : null;
-    if (key === done.ahead) return;
-    clearTimeout(done.waiting);
-    done.ahead = key;
-    if (key === null) return;
-    done.waiting = setTimeout(() => {
-      if (drag === done) bs().send({type: "ahead", op: "move_block",
-                                    args: {block: done.name, column: cell.column, row: cell.row}});
-    }, AHEAD);
+    foresee(done, cell && !cell.home ? `${cell.column},${cell.row}` : null, AHEAD, "move_block",
+            cell && {block: done.name, column: cell.column, row: cell.row}, () => drag === done);
   }
 
   document.addEventListener("pointerup", (event) => {
@@ -412,6 +417,7 @@
       const point = inside ? svgPoint(event) : null;
       if (point) gesture("add_block", {type_name: done.type, cell: cellAt(point)});
     } else if (done.kind === "wire") {
+      clearTimeout(done.waiting);
       const point = svgPoint(event);
       const near = point && nearestInput(point);
       done.line.remove();
@@ -499,9 +505,15 @@
       last = input.value;
       gesture(op, args, {input, message});
     };
+    const typed = {};  // the rename drawn ahead while the name rests typed
     input.addEventListener("input", () => {
       clearTimeout(fieldTimers[key]);
-      if (key === "(name)") return;  // a name is sent whole, on Enter or leaving the field
+      if (key === "(name)") {  // a name is sent whole, on Enter or leaving the field
+        const name = input.value.trim();
+        foresee(typed, name && name !== block ? name : null, TYPED, "rename_block",
+                {old: block, new: name}, () => document.activeElement === input);
+        return;
+      }
       fieldTimers[key] = setTimeout(send, FIELD_DELAY);
     });
     // leaving the field sends what it holds at once: a value typed and left (for the next
