@@ -9,7 +9,8 @@ min, max, abs, int, float, math's functions, math's and numpy's constants (nan a
 arrays read and written at literal, negative and computed indices. Each is run on several sets of arguments (NaN, infinities, -0.0 among
 them); where CPython raises IndexError so must the compiled code; where it raises an
 ArithmeticError or a ValueError (x / 0, math.log(-1)) the compiled code follows numpy's error
-model instead (numba's), which the numba test compares where numba is installed.
+model instead (numba's), which the numba test compares where numba is installed (and
+tests/test_native.py checks against numpy's scalars without numba).
 
 PROGRAMS programs share one compiled module (a `run(s, ...)` calls the s-th), so that
 compiling, not running, does not dominate. CI's profile runs EXAMPLES modules; set

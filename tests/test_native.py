@@ -111,6 +111,26 @@ def test_a_variable_given_an_int_and_a_float_is_a_float():
     assert out[0] == 0.125
 
 
+def test_where_cpython_raises_the_native_build_gives_numpys_values():
+    """x / 0, 0 / 0, x % 0, n / 0, n // 0, n % 0, math.log(-x), math.sqrt(-x), an exp that
+    overflows: where CPython raises, numpy's scalars' values (numba's error model), on the
+    plain install too (the fuzz compares every such program with numba where it is)."""
+    source = ("import math\n\ndef run(x, n, out, k):\n"
+              "    out[0] = x[0] / x[1]\n    out[1] = -x[0] / x[1]\n    out[2] = x[1] / x[1]\n"
+              "    out[3] = math.log(-x[0])\n    out[4] = math.sqrt(-x[0])\n"
+              "    out[5] = math.exp(1000.0 * x[0])\n    out[6] = x[0] % x[1]\n"
+              "    out[7] = n / (n - n)\n    k[0] = n // (n - n)\n    k[1] = n % (n - n)\n")
+    out, k = np.zeros(8), np.zeros(2, dtype=np.int64)
+    Module(source).run(np.array([1.5, 0.0]), 3, out, k)
+    x, zero, n = np.float64(1.5), np.float64(0.0), np.int64(3)
+    with np.errstate(all="ignore"):
+        want = [x / zero, -x / zero, zero / zero, np.log(-x), np.sqrt(-x), np.exp(1000.0 * x),
+                x % zero, n / (n - n)]
+        whole = [n // (n - n), n % (n - n)]
+    np.testing.assert_array_equal(out, want)
+    np.testing.assert_array_equal(k, whole)
+
+
 @pytest.mark.skipif(not lanes.available(), reason="needs AVX2 and glibc's libmvec")
 def test_sin4_and_cos4_are_libmvec_within_four_ulp_of_libm():
     source = ("from blocksim.backends.lanes import sin4, cos4\n\n"
