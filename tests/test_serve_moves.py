@@ -265,10 +265,10 @@ def test_a_file_libyaml_cannot_read_gets_pyyamls_message(monkeypatch):
 
 
 def test_a_drawing_of_kept_pieces_is_the_drawing_made_afresh():
-    """vector.draw keeps each mark's piece, since a gesture moves few marks: each drawing of
-    a run of gestures, with the pieces of those before, is the drawing made afresh (text and
-    metadata); and where a move keeps the frame (the last Scope to a free row), every piece
-    it did not change is the one drawn before."""
+    """vector.draw keeps each item's marks and each mark's piece, since a gesture changes few
+    items: each drawing of a run of gestures, with the marks and pieces of those before, is
+    the drawing made afresh (text and metadata); and where a move keeps the frame (the last
+    Scope to a free row), every piece it did not change is the one drawn before."""
     text, kept = CHAINS, Snippets()
     with _style():
         before = draw(Picture(examine(text, "d.yaml").diagram), kept)

@@ -9,9 +9,10 @@ brings. Boxes, circles, glyph lines and arrows are written from the marks' geome
 style as matplotlib writes them, in its drawing order (by zorder, then as added), with the
 same ids, classes, `data-` attributes and titles as `blocksim draw`'s SVG. The drawing is
 kept as pieces, one a mark, each with the attribute values that move it apart, so that the
-editor can send the page what changed (blocksim/serve/canvas.py). A gesture moves few marks,
-so each piece is kept with the snippets and written once for its mark at its place: a
-redrawn diagram of 200 blocks takes 11 ms, against 18 written afresh.
+editor can send the page what changed (blocksim/serve/canvas.py). A gesture changes few
+items (a block, a wire and its label, ...), so each item's marks are kept by what they
+show (marks.scene) and each mark's piece by the mark: a redrawn diagram of 200 blocks takes
+4 to 6 ms, against 23 made afresh.
 """
 
 from __future__ import annotations
@@ -41,30 +42,30 @@ class Snippets:
     def __init__(self):
         self.texts: dict = {}   # key -> (svg, (x0, y0, x1, y1) from the anchor, y up)
         self.glyphs: dict = {}  # glyph id -> its <path> element, as text
-        self.pieces: dict = {}  # a mark, its id's metadata and the frame -> draw's (Piece, ...)
+        self.items: dict = {}   # an item's maker and arguments -> its marks (marks.scene)
+        self.pieces: dict = {}  # id(mark) -> draw's (mark, fonts, Piece, ...)
 
     @staticmethod
     def keyer():
-        """The key of a text mark's snippet: its text, style and the fonts in use (read once
-        here: a drawing has a thousand texts)."""
+        """The key of a text mark's snippet (its text, style and the fonts in use, read once
+        here: a drawing has a thousand texts), and those fonts."""
         from matplotlib import rcParams
         fonts = (str(rcParams["font.serif"]), rcParams["mathtext.fontset"])
         return lambda mark: (mark.text, tuple(sorted(
-            (k, v) for k, v in mark.style.items() if k != "zorder")), *fonts)
+            (k, v) for k, v in mark.style.items() if k != "zorder")), *fonts), fonts
 
     def learn(self, marks, keys=None) -> None:
         """Typeset the texts not known yet, all in one figure; `keys`: theirs, if known."""
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
-        new, key = {}, self.keyer()
+        new, (key, _) = {}, self.keyer()
         for mark, known in zip(marks, keys or [key(mark) for mark in marks]):
             new.setdefault(known, mark)
         new = {key: mark for key, mark in new.items() if key not in self.texts}
         if not new:
             return
-        if len(self.texts) + len(new) > KEPT:
+        if len(self.texts) + len(new) > KEPT:  # (a piece made of one stands alone)
             self.texts.clear()
-            self.pieces.clear()
         figure = Figure(figsize=(SNIPPET_FIGURE, SNIPPET_FIGURE), dpi=72)
         FigureCanvasAgg(figure)
         at = ANCHOR / 72 / SNIPPET_FIGURE
@@ -173,7 +174,10 @@ def svg(picture, snippets: Snippets = SNIPPETS) -> tuple[str, dict]:
 
 def draw(picture, snippets: Snippets = SNIPPETS) -> Drawing:
     """The picture as a Drawing, its texts typeset once a process (see Snippets)."""
-    (x0, y0, x1, y1), marks, meta = scene(picture)
+    if len(snippets.pieces) > KEPT or len(snippets.items) > KEPT:
+        snippets.pieces.clear()
+        snippets.items.clear()
+    (x0, y0, x1, y1), marks, meta = scene(picture, snippets.items)
     width, height = (x1 - x0) * 72, (y1 - y0) * 72
     keys, last, count = [], "", 0
     for mark in marks:  # in the order added: a glyph line is keyed by its block's box
@@ -183,28 +187,28 @@ def draw(picture, snippets: Snippets = SNIPPETS) -> Drawing:
         else:
             count += 1
             keys.append(f"{last}+{count}")
+    key, fonts = snippets.keyer()
+    made = snippets.pieces  # id(mark) -> (mark, fonts, its Piece, its id's metadata, glyphs)
+    new = [mark for mark in marks if id(mark) not in made or made[id(mark)][1] != fonts]
+    if new:  # marks the kept items did not bring: their pieces made (each entry holds its
+        texts = [mark for mark in new if mark.kind == "text"]  # mark, so no id is reused)
+        keys_of = [key(mark) for mark in texts]
+        snippets.learn(texts, keys_of)
+        snippets_of = {id(mark): snippets.texts[k] for mark, k in zip(texts, keys_of)}
+
+        def at(x, y):
+            return (x - x0) * 72, (y1 - y) * 72
+        for mark in new:
+            info = meta[mark.gid] if mark.gid else None
+            piece, box, glyphs = _piece(mark, info, snippets_of.get(id(mark)), at)
+            made[id(mark)] = (mark, fonts, piece,
+                              {**info, "data-bbox": box} if box is not None else info, glyphs)
     order = sorted(range(len(marks)), key=lambda k: marks[k].zorder)
-    key = snippets.keyer()
-    keys_of = {k: key(mark) for k, mark in enumerate(marks) if mark.kind == "text"}
-    snippets.learn([marks[k] for k in keys_of], list(keys_of.values()))
-
-    def at(x, y):
-        return (x - x0) * 72, (y1 - y) * 72
-
-    pieces, used, made = [], set(), snippets.pieces
-    if len(made) > KEPT:
-        made.clear()
+    pieces, used, meta = [], set(), dict(meta)
     for k in order:
-        mark = marks[k]
-        info = meta[mark.gid] if mark.gid else None
-        key = (x0, y1, mark.kind, mark.at, mark.gid,
-               keys_of[k] if k in keys_of else tuple(mark.style.items()),
-               tuple(info.items()) if info else None)
-        if key not in made:
-            made[key] = _piece(mark, info, snippets.texts[keys_of[k]] if k in keys_of else None, at)
-        piece, box, glyphs = made[key]
-        if box is not None:
-            info["data-bbox"] = box
+        _, _, piece, info, glyphs = made[id(marks[k])]
+        if info is not None:
+            meta[marks[k].gid] = info
         used.update(glyphs)
         pieces.append(piece)
     glyphs = {glyph: snippets.glyphs[glyph] for glyph in sorted(used) if glyph in snippets.glyphs}
