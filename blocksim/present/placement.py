@@ -7,6 +7,8 @@ against all of them: placing a label costs the same in a diagram of 20 blocks or
 
 from __future__ import annotations
 
+from collections import Counter
+from functools import partial
 from math import floor
 
 from .layout import Layout, Link
@@ -61,39 +63,100 @@ class Grid:
 def place_labels(layout: Layout, first: list, extra: list, lines=()) -> dict:
     """A centre for each of `first` (key, w, h, candidates), each wire's label, then each of
     `extra`: the first candidate that overlaps no box or placed label, and as few wires (and
-    other `lines`, (x0, y0, x1, y1) each) as can be."""
-    taken = Grid(n.rect() for n in layout.nodes.values())
-    wires = Grid([seg for _, seg in segments(layout.links)] + list(lines))
-    result = {}
+    other `lines`, (x0, y0, x1, y1) each) as can be.
 
-    def best(candidates, w, h):
+    A diagram redrawn after a gesture is mostly as it was: each label is placed where the
+    last placement put it when it has the same size and candidates and nothing that placement
+    looked at (the boxes, labels and wires near the candidates it tried) has changed since
+    (see `_Placing`); the centres are those of a placement made afresh."""
+    global _last
+    rects = {name: node.rect() for name, node in layout.nodes.items()}
+    lines = [seg for _, seg in segments(layout.links)] + list(lines)
+    by_signal = {}
+    for link in layout.links:
+        by_signal.setdefault(link.signal, []).append(link)
+    steps = [(key, w, h, tuple(spots), partial(_given, spots)) for key, w, h, spots in first]
+    for link in layout.links:
+        siblings = [l for l in by_signal[link.signal] if l is not link]
+        steps.append((link.index, link.label_w, link.label_h, (tuple(link.points), tuple(
+            tuple(other.points) for other in siblings)), partial(_along, link, siblings)))
+    steps += [(key, w, h, tuple(spots), partial(_given, spots)) for key, w, h, spots in extra]
+    placing = _Placing(rects, lines, steps, _last)
+    _last = placing
+    return placing.result
+
+
+_last = None  # the last placement made (this process's): what the next one can reuse
+
+
+class _Placing:
+    """One placement of labels in turn: each step (key, w, h, what its candidates are made
+    of, a function giving them) placed, and kept with its centre and the box round the
+    candidates it tried, for the next placement."""
+
+    def __init__(self, rects: dict, lines: list, steps: list, last: "_Placing | None"):
+        self.rects, self.lines, self.result, self.tried = rects, lines, {}, []
+        self.steps = [step[:4] for step in steps]
+        self.taken, self.wires = Grid(rects.values()), Grid(lines)
+        changed = self._changed(last)
+        for k, (key, w, h, made, candidates) in enumerate(steps):
+            if changed is not None and last.steps[k][1:] == (w, h, made) and not \
+                    changed.count(last.tried[k], 0.03):
+                centre, tried = last.result[key], last.tried[k]  # as it was: nothing near changed
+            else:
+                centre, tried = self._best(candidates(), w, h)
+                if changed is not None and (centre, w, h) != (last.result[key], *last.steps[k][1:3]):
+                    changed.add(_box(centre, w, h))
+                    changed.add(_box(last.result[key], *last.steps[k][1:3]))
+            self.taken.add(_box(centre, w, h))
+            self.result[key] = centre
+            self.tried.append(tried)
+
+    def _changed(self, last) -> Grid | None:
+        """The boxes and wires that are not as `last` had them, as they are and as they were
+        (placed labels are added as they are placed), or None when its steps are not these
+        (another diagram, or one changed more than a gesture changes it)."""
+        if last is None or [step[0] for step in last.steps] != [step[0] for step in self.steps] \
+                or last.rects.keys() != self.rects.keys():
+            return None
+        changed = Grid()
+        for name, rect in self.rects.items():
+            if last.rects[name] != rect:
+                changed.add(rect)
+                changed.add(last.rects[name])
+        if last.lines != self.lines:
+            now, was = Counter(self.lines), Counter(last.lines)
+            for line in (now - was) + (was - now):
+                changed.add(line)
+        return changed
+
+    def _best(self, candidates, w, h):
         """The candidate of the lowest score, the first of them; the first one that touches
-        nothing (and is not short) is it, since each later one scores more by its rank."""
-        chosen, lowest = None, None
+        nothing (and is not short) is it, since each later one scores more by its rank; and
+        the box round the candidates tried."""
+        chosen, lowest, tried = None, None, None
         for rank, (cx, cy, short) in enumerate(candidates):
             box = (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)
-            bad = taken.count(box, 0.03)
-            touch = wires.count(box, 0.02)
+            tried = box if tried is None else (min(tried[0], box[0]), min(tried[1], box[1]),
+                                               max(tried[2], box[2]), max(tried[3], box[3]))
+            bad = self.taken.count(box, 0.03)
+            touch = self.wires.count(box, 0.02)
             score = 1000 * bad + 10 * touch + 5 * short + 0.01 * rank
             if lowest is None or score < lowest:
                 chosen, lowest = (cx, cy), score
             if not (bad or touch or short):
                 break
-        cx, cy = chosen
-        taken.add((cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2))
-        return cx, cy
+        return chosen, tried
 
-    by_signal = {}
-    for link in layout.links:
-        by_signal.setdefault(link.signal, []).append(link)
-    for key, w, h, candidates in first:
-        result[key] = best(((x, y, 0) for x, y in candidates), w, h)
-    for link in layout.links:
-        siblings = [l for l in by_signal[link.signal] if l is not link]
-        result[link.index] = best(_along(link, siblings), link.label_w, link.label_h)
-    for key, w, h, candidates in extra:
-        result[key] = best(((x, y, 0) for x, y in candidates), w, h)
-    return result
+
+def _box(centre, w, h) -> tuple:
+    cx, cy = centre
+    return (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)
+
+
+def _given(spots):
+    """Places given as (x, y), as candidates (x, y, short)."""
+    return ((x, y, 0) for x, y in spots)
 
 
 def _pieces(a, b, others) -> list:
