@@ -34,12 +34,14 @@ class Grid:
         index = len(self.rects)
         self.rects.append(rect)
         cells = self.cells
-        for i in range(floor(rect[0] / CELL), floor(rect[2] / CELL) + 1):
-            for j in range(floor(rect[1] / CELL), floor(rect[3] / CELL) + 1):
-                if (i, j) in cells:
-                    cells[i, j].append(index)
-                else:
-                    cells[i, j] = [index]
+        i0, i1 = floor(rect[0] / CELL), floor(rect[2] / CELL)
+        j0, j1 = floor(rect[1] / CELL), floor(rect[3] / CELL)
+        if i0 == i1 and j0 == j1:  # most: within one cell
+            cells.setdefault((i0, j0), []).append(index)
+            return
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                cells.setdefault((i, j), []).append(index)
 
     def count(self, box, pad: float) -> int:
         """How many of the rectangles overlap `box`, or come nearer than `pad`."""
