@@ -323,10 +323,11 @@ def _random_dag(seed: int, hinted: str | None = None, cell=(0, 0)) -> tuple[str,
 
 def test_labels_placed_again_after_a_move_are_those_placed_afresh(monkeypatch):
     """A picture drawn again after a block moved (a `layout:` hint set) reuses the last
-    placement of each label whose candidates are as they were and near which nothing changed
-    (boxes, wires, labels placed): its centres are those of a placement made afresh, for 60
-    random diagrams and moves (4 of them differ where what changed near the labels is not
-    looked at); most labels are not placed again."""
+    placement of each step (the label placed as many steps before) whose size and candidates
+    are as they were and near which nothing changed (boxes, wires, labels placed): its
+    centres are those of a placement made afresh, for 60 random diagrams and moves (4 of
+    them differ where what changed near the labels is not looked at); most labels are not
+    placed again, after a move or a rename."""
     from blocksim.present import placement
     placed, best = [], placement._Placing._best
     monkeypatch.setattr(placement._Placing, "_best",
@@ -350,3 +351,11 @@ def test_labels_placed_again_after_a_move_are_those_placed_afresh(monkeypatch):
     moved = text.replace("  s3: {", "  s3: {layout: {column: 9, row: 3}, ", 1)
     after = Picture(_from_text(moved, "chains"))  # the last Scope moved: its chain's labels
     assert 0 < len(placed) < len(after.places) / 3
+    renamed = text.replace("  g1_3: {", "  renamed: {").replace("- g1_3 ->", "- renamed ->") \
+        .replace("-> g1_3\n", "-> renamed\n")
+    Picture(_from_text(text, "chains"))
+    del placed[:]
+    after = Picture(_from_text(renamed, "chains"))  # only the name under its box placed again
+    assert len(placed) == 1 and ("name", "renamed") in after.places
+    placement._last = None
+    assert after.places == Picture(_from_text(renamed, "chains")).places

@@ -68,11 +68,12 @@ def place_labels(layout: Layout, first: list, extra: list, lines=()) -> dict:
     other `lines`, (x0, y0, x1, y1) each) as can be.
 
     A diagram redrawn after a gesture is mostly as it was: each label is placed where the
-    last placement put it when it has the same size and candidates and nothing that placement
-    looked at (the boxes, labels and wires near the candidates it tried) has changed since
-    (see `_Placing`); the centres are those of a placement made afresh."""
+    last placement put its step (the label placed as many steps before) when that had the
+    same size and candidates and nothing it looked at (the boxes, labels and wires near the
+    candidates it tried) has changed since (see `_Placing`); the centres are those of a
+    placement made afresh."""
     global _last
-    rects = {name: node.rect() for name, node in layout.nodes.items()}
+    rects = [node.rect() for node in layout.nodes.values()]
     lines = [seg for _, seg in segments(layout.links)] + list(lines)
     by_signal = {}
     for link in layout.links:
@@ -92,44 +93,44 @@ _last = None  # the last placement made (this process's): what the next one can 
 
 
 class _Placing:
-    """One placement of labels in turn: each step (key, w, h, what its candidates are made
-    of, a function giving them) placed, and kept with its centre and the box round the
-    candidates it tried, for the next placement."""
+    """One placement of labels in turn, kept for the next: the boxes and wires placed among,
+    and each step's size and what its candidates are made of, the box it was given and the
+    box round the candidates it tried. A step is given the box the same step of `last` was
+    where nothing that step looked at differs: it would try the same candidates and find
+    each as it found it."""
 
-    def __init__(self, rects: dict, lines: list, steps: list, last: "_Placing | None"):
-        self.rects, self.lines, self.result, self.tried = rects, lines, {}, []
-        self.steps = [step[:4] for step in steps]
-        self.taken, self.wires = Grid(rects.values()), Grid(lines)
-        changed = self._changed(last)
+    def __init__(self, rects: list, lines: list, steps: list, last: "_Placing | None"):
+        self.rects, self.lines, self.result = rects, lines, {}
+        self.steps, self.centres, self.boxes, self.tried = [], [], [], []
+        self.taken, self.wires = Grid(rects), Grid(lines)
+        changed = None if last is None else last._changed(rects, lines)
         for k, (key, w, h, made, candidates) in enumerate(steps):
-            if changed is not None and last.steps[k][1:] == (w, h, made) and not \
-                    changed.count(last.tried[k], 0.03):
-                centre, tried = last.result[key], last.tried[k]  # as it was: nothing near changed
+            was = last.steps[k] if last is not None and k < len(last.steps) else None
+            if was == (w, h, made) and not changed.count(last.tried[k], 0.03):
+                centre, box, tried = last.centres[k], last.boxes[k], last.tried[k]  # as it was
             else:
                 centre, tried = self._best(candidates(), w, h)
-                if changed is not None and (centre, w, h) != (last.result[key], *last.steps[k][1:3]):
-                    changed.add(_box(centre, w, h))
-                    changed.add(_box(last.result[key], *last.steps[k][1:3]))
-            self.taken.add(_box(centre, w, h))
+                box = _box(centre, w, h)
+                if changed is not None and (was is None or box != last.boxes[k]):
+                    changed.add(box)
+                    if was is not None:
+                        changed.add(last.boxes[k])
+            self.taken.add(box)
             self.result[key] = centre
+            self.steps.append((w, h, made))
+            self.centres.append(centre)
+            self.boxes.append(box)
             self.tried.append(tried)
 
-    def _changed(self, last) -> Grid | None:
-        """The boxes and wires that are not as `last` had them, as they are and as they were
-        (placed labels are added as they are placed), or None when its steps are not these
-        (another diagram, or one changed more than a gesture changes it)."""
-        if last is None or [step[0] for step in last.steps] != [step[0] for step in self.steps] \
-                or last.rects.keys() != self.rects.keys():
-            return None
+    def _changed(self, rects: list, lines: list) -> "Grid":
+        """The boxes and wires that are not as they were here, as they are and as they were
+        (the labels placed are added as they are placed)."""
         changed = Grid()
-        for name, rect in self.rects.items():
-            if last.rects[name] != rect:
-                changed.add(rect)
-                changed.add(last.rects[name])
-        if last.lines != self.lines:
-            now, was = Counter(self.lines), Counter(last.lines)
-            for line in (now - was) + (was - now):
-                changed.add(line)
+        for now, was in ((rects, self.rects), (lines, self.lines)):
+            if now != was:
+                now, was = Counter(now), Counter(was)
+                for rect in (now - was) + (was - now):
+                    changed.add(rect)
         return changed
 
     def _best(self, candidates, w, h):
