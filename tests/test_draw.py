@@ -3,8 +3,6 @@ two boxes or labels overlapping), the routing (no wire through a block, feedback
 forward path), the lecture's notation, layout and label hints, and the command line."""
 
 import itertools
-import random
-import sys
 import xml.etree.ElementTree as ET
 
 import pytest
@@ -297,65 +295,3 @@ def test_cli_draws_png_and_svg_and_refuses_other_formats(tmp_path):
     assert done.exit_code == 2
     assert "error: cannot draw into 'figure.pdf': unknown picture format '.pdf'; name a .svg " \
            "or .png file, e.g. -o diagram.svg" in done.output
-
-
-def _random_dag(seed: int, hinted: str | None = None, cell=(0, 0)) -> tuple[str, list]:
-    """A diagram of three Constants and six Gains or Sums wired at random (its text and
-    block names), `hinted` placed at `cell`."""
-    walk, names, blocks, wires = random.Random(seed), [], [], []
-
-    def block(name, spec):
-        hint = f", layout: {{column: {cell[0]}, row: {cell[1]}}}" if name == hinted else ""
-        blocks.append(f"  {name}: {{{spec}{hint}}}")
-        names.append(name)
-    for i in range(3):
-        block(f"c{i}", "type: Constant, value: 1")
-    for i in range(6):
-        feeds = [walk.choice(names), walk.choice(names)]
-        if walk.random() < 0.5:
-            wires += [f"  - {feeds[0]} -> s{i}.in1", f"  - {feeds[1]} -> s{i}.in2"]
-            block(f"s{i}", "type: Sum, signs: '+-'")
-        else:
-            wires.append(f"  - {feeds[0]} -> s{i}")
-            block(f"s{i}", "type: Gain, gain: 2")
-    return "\n".join(["blocks:", *blocks, "wires:", *wires]) + "\n", names
-
-
-def test_labels_placed_again_after_a_move_are_those_placed_afresh(monkeypatch):
-    """A picture drawn again after a block moved (a `layout:` hint set) reuses the last
-    placement of each step (the label placed as many steps before) whose size and candidates
-    are as they were and near which nothing changed (boxes, wires, labels placed): its
-    centres are those of a placement made afresh, for 60 random diagrams and moves (4 of
-    them differ where what changed near the labels is not looked at); most labels are not
-    placed again, after a move or a rename."""
-    from blocksim.present import placement
-    placed, best = [], placement._Placing._best
-    monkeypatch.setattr(placement._Placing, "_best",
-                        lambda self, *args: placed.append(1) or best(self, *args))
-    for seed in range(60):
-        walk = random.Random(seed)
-        text, names = _random_dag(seed)
-        moved = _random_dag(seed, walk.choice(names), (walk.randrange(7), walk.randrange(-2, 4)))[0]
-        before, after = _from_text(text, "random"), _from_text(moved, "random")
-        Picture(before)
-        again = Picture(after)  # the placement before reused where it can
-        placement._last = None
-        assert again.places == Picture(after).places, moved
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    from serve_latency import chains
-    text = chains(4, 8)
-    Picture(_from_text(text, "chains"))
-    del placed[:]
-    Picture(_from_text(text, "chains"))  # the same diagram: the placement before reused whole
-    assert placed == []
-    moved = text.replace("  s3: {", "  s3: {layout: {column: 9, row: 3}, ", 1)
-    after = Picture(_from_text(moved, "chains"))  # the last Scope moved: its chain's labels
-    assert 0 < len(placed) < len(after.places) / 3
-    renamed = text.replace("  g1_3: {", "  renamed: {").replace("- g1_3 ->", "- renamed ->") \
-        .replace("-> g1_3\n", "-> renamed\n")
-    Picture(_from_text(text, "chains"))
-    del placed[:]
-    after = Picture(_from_text(renamed, "chains"))  # only the name under its box placed again
-    assert len(placed) == 1 and ("name", "renamed") in after.places
-    placement._last = None
-    assert after.places == Picture(_from_text(renamed, "chains")).places

@@ -7,8 +7,6 @@ against all of them: placing a label costs the same in a diagram of 20 blocks or
 
 from __future__ import annotations
 
-from collections import Counter
-from functools import partial
 from math import floor
 
 from .layout import Layout, Link
@@ -65,101 +63,39 @@ class Grid:
 def place_labels(layout: Layout, first: list, extra: list, lines=()) -> dict:
     """A centre for each of `first` (key, w, h, candidates), each wire's label, then each of
     `extra`: the first candidate that overlaps no box or placed label, and as few wires (and
-    other `lines`, (x0, y0, x1, y1) each) as can be.
+    other `lines`, (x0, y0, x1, y1) each) as can be."""
+    taken = Grid(n.rect() for n in layout.nodes.values())
+    wires = Grid([seg for _, seg in segments(layout.links)] + list(lines))
+    result = {}
 
-    A diagram redrawn after a gesture is mostly as it was: each label is placed where the
-    last placement put its step (the label placed as many steps before) when that had the
-    same size and candidates and nothing it looked at (the boxes, labels and wires near the
-    candidates it tried) has changed since (see `_Placing`); the centres are those of a
-    placement made afresh."""
-    global _last
-    rects = [node.rect() for node in layout.nodes.values()]
-    lines = [seg for _, seg in segments(layout.links)] + list(lines)
-    by_signal = {}
-    for link in layout.links:
-        by_signal.setdefault(link.signal, []).append(link)
-    steps = [(key, w, h, tuple(spots), partial(_given, spots)) for key, w, h, spots in first]
-    for link in layout.links:
-        siblings = [l for l in by_signal[link.signal] if l is not link]
-        steps.append((link.index, link.label_w, link.label_h, (tuple(link.points), tuple(
-            tuple(other.points) for other in siblings)), partial(_along, link, siblings)))
-    steps += [(key, w, h, tuple(spots), partial(_given, spots)) for key, w, h, spots in extra]
-    placing = _Placing(rects, lines, steps, _last)
-    _last = placing
-    return placing.result
-
-
-_last = None  # the last placement made (this process's): what the next one can reuse
-
-
-class _Placing:
-    """One placement of labels in turn, kept for the next: the boxes and wires placed among,
-    and each step's size and what its candidates are made of, the box it was given and the
-    box round the candidates it tried. A step is given the box the same step of `last` was
-    where nothing that step looked at differs: it would try the same candidates and find
-    each as it found it."""
-
-    def __init__(self, rects: list, lines: list, steps: list, last: "_Placing | None"):
-        self.rects, self.lines, self.result = rects, lines, {}
-        self.steps, self.centres, self.boxes, self.tried = [], [], [], []
-        self.taken, self.wires = Grid(rects), Grid(lines)
-        changed = None if last is None else last._changed(rects, lines)
-        for k, (key, w, h, made, candidates) in enumerate(steps):
-            was = last.steps[k] if last is not None and k < len(last.steps) else None
-            if was == (w, h, made) and not changed.count(last.tried[k], 0.03):
-                centre, box, tried = last.centres[k], last.boxes[k], last.tried[k]  # as it was
-            else:
-                centre, tried = self._best(candidates(), w, h)
-                box = _box(centre, w, h)
-                if changed is not None and (was is None or box != last.boxes[k]):
-                    changed.add(box)
-                    if was is not None:
-                        changed.add(last.boxes[k])
-            self.taken.add(box)
-            self.result[key] = centre
-            self.steps.append((w, h, made))
-            self.centres.append(centre)
-            self.boxes.append(box)
-            self.tried.append(tried)
-
-    def _changed(self, rects: list, lines: list) -> "Grid":
-        """The boxes and wires that are not as they were here, as they are and as they were
-        (the labels placed are added as they are placed)."""
-        changed = Grid()
-        for now, was in ((rects, self.rects), (lines, self.lines)):
-            if now != was:
-                now, was = Counter(now), Counter(was)
-                for rect in (now - was) + (was - now):
-                    changed.add(rect)
-        return changed
-
-    def _best(self, candidates, w, h):
+    def best(candidates, w, h):
         """The candidate of the lowest score, the first of them; the first one that touches
-        nothing (and is not short) is it, since each later one scores more by its rank; and
-        the box round the candidates tried."""
-        chosen, lowest, tried = None, None, None
+        nothing (and is not short) is it, since each later one scores more by its rank."""
+        chosen, lowest = None, None
         for rank, (cx, cy, short) in enumerate(candidates):
             box = (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)
-            tried = box if tried is None else (min(tried[0], box[0]), min(tried[1], box[1]),
-                                               max(tried[2], box[2]), max(tried[3], box[3]))
-            bad = self.taken.count(box, 0.03)
-            touch = self.wires.count(box, 0.02)
+            bad = taken.count(box, 0.03)
+            touch = wires.count(box, 0.02)
             score = 1000 * bad + 10 * touch + 5 * short + 0.01 * rank
             if lowest is None or score < lowest:
                 chosen, lowest = (cx, cy), score
             if not (bad or touch or short):
                 break
-        return chosen, tried
+        cx, cy = chosen
+        taken.add((cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2))
+        return cx, cy
 
-
-def _box(centre, w, h) -> tuple:
-    cx, cy = centre
-    return (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)
-
-
-def _given(spots):
-    """Places given as (x, y), as candidates (x, y, short)."""
-    return ((x, y, 0) for x, y in spots)
+    by_signal = {}
+    for link in layout.links:
+        by_signal.setdefault(link.signal, []).append(link)
+    for key, w, h, candidates in first:
+        result[key] = best(((x, y, 0) for x, y in candidates), w, h)
+    for link in layout.links:
+        siblings = [l for l in by_signal[link.signal] if l is not link]
+        result[link.index] = best(_along(link, siblings), link.label_w, link.label_h)
+    for key, w, h, candidates in extra:
+        result[key] = best(((x, y, 0) for x, y in candidates), w, h)
+    return result
 
 
 def _pieces(a, b, others) -> list:
