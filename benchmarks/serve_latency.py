@@ -17,11 +17,11 @@ once, N more released after resting REST s on it (as a hand settles a block: the
 draws the cell it rests on ahead, so the release finds its drawing made), N moves
 of another sent by the page without the pointer (no dragged block for the browser to
 repaint meanwhile), then 2N renames of a block typed in the side panel (Enter at once, then
-REST_TYPED s after the name: drawn ahead meanwhile). The page measures the move of the block under
-the pointer (before the release), and each gesture to its redrawn canvas with its port
-handles (the YAML edited; validated as `blocksim validate` does, or for a move, which changes
-only a layout hint, not again; laid out as `blocksim draw` lays it out; sent as a patch of
-the drawing the page shows: blocksim/serve/canvas.py). Then the same gestures' parts on the
+`--typed` s after the name, 0.3 by default: drawn ahead meanwhile). The page measures the
+move of the block under the pointer (before the release), and each gesture to its redrawn
+canvas with its port handles (the YAML edited; validated as `blocksim validate` does, or
+for a move, which changes only a layout hint, not again; laid out as `blocksim draw` lays
+it out; sent as a patch of the drawing the page shows: blocksim/serve/canvas.py). Then the same gestures' parts on the
 server, in this process: the edit of the text, its validation, the layout and label
 placement, the SVG pieces, the patch and its JSON.
 """
@@ -46,7 +46,7 @@ from serve_helpers import Server  # noqa: E402
 
 TASK = HERE.parent / "diagrams" / "lecture38" / "task_space_control.yaml"
 REST = 0.2  # s a rested drag holds the block on its cell before releasing it
-REST_TYPED = 0.3  # s between a name typed and its Enter, in the second half of the renames
+TYPED = 0.3  # s between a name typed and its Enter, in the second half of the renames (--typed)
 
 
 def chains(count: int, length: int) -> str:
@@ -106,7 +106,7 @@ def gestures(args) -> None:
                 chrome.evaluate(f"document.querySelector({json.dumps(field)}).select()")
                 name = f"renamed{k}"
                 chrome.call("Input.insertText", text=name)
-                time.sleep(0 if k < args.gestures else REST_TYPED)  # Enter at once, then after a pause
+                time.sleep(0 if k < args.gestures else args.typed)  # Enter at once, then after a pause
                 chrome.call("Input.dispatchKeyEvent", type="keyDown", key="Enter", code="Enter",
                             windowsVirtualKeyCode=13)
                 made(before)
@@ -118,7 +118,7 @@ def gestures(args) -> None:
     preview = sorted(t["ms"] for t in timings if t["op"] == "preview")
     print(f"{blocks} blocks, {args.gestures} drags of a block to another cell (released at once, "
           f"then after resting {REST:g} s), {args.gestures} moves without the pointer and "
-          f"{2 * args.gestures} renames (Enter at once, then after {REST_TYPED:g} s):")
+          f"{2 * args.gestures} renames (Enter at once, then after {args.typed:g} s):")
     print(f"  the block under the pointer moved: median {statistics.median(preview):.2f} ms, "
           f"worst {preview[-1]:.2f} ms")
     drags = [t for t in timings if t["op"] == "move_block"]
@@ -127,7 +127,7 @@ def gestures(args) -> None:
                        (f"move_block, released after {REST:g} s (drawn ahead)", drags[args.gestures:]),
                        ("move_block, no drag", [t for t in timings if t["op"] == "sent"]),
                        ("rename_block, Enter at once", renames[:args.gestures]),
-                       (f"rename_block, Enter after {REST_TYPED:g} s (drawn ahead)", renames[args.gestures:])):
+                       (f"rename_block, Enter after {args.typed:g} s (drawn ahead)", renames[args.gestures:])):
         ms, server_part = sorted(t["ms"] for t in done), sorted(t["server"] for t in done)
         print(f"  {name}: gesture -> redrawn canvas: median {statistics.median(ms):.0f} ms, worst "
               f"{ms[-1]:.0f} ms (-> the edited text back: median {statistics.median(server_part):.0f} ms)")
@@ -179,6 +179,8 @@ def main() -> None:
     parser.add_argument("--gestures", type=int, help="measure N gestures on a large diagram instead")
     parser.add_argument("--chains", type=int, default=10)
     parser.add_argument("--length", type=int, default=20)
+    parser.add_argument("--typed", type=float, default=TYPED,
+                        help="s between a name typed and its Enter in the second half of the renames")
     args = parser.parse_args()
     if args.gestures:
         gestures(args)

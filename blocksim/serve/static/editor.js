@@ -15,7 +15,7 @@
   const DRAG = 4;           // px the pointer moves before a press is a drag
   const SNAP = 14;          // SVG units from an input port that a wire's end snaps to
   const AHEAD = 40;         // ms a dragged block (a wire's end) rests before it is drawn ahead
-  const TYPED = 150;        // ms a name typed rests before its rename is drawn ahead
+  const TYPED = 60;         // ms a name typed rests before its rename is drawn ahead
   const ROOM = {x: 150, y: 110};  // SVG units of free canvas beside and below the drawing
 
   const $ = (id) => document.getElementById(id);
