@@ -2,7 +2,7 @@
 editor's: from a gesture to its redrawn canvas.
 
     .venv/bin/python benchmarks/serve_latency.py [--moves 40] [--screenshot docs/explorer.png]
-    .venv/bin/python benchmarks/serve_latency.py --gestures 8 [--chains 10 --length 20]
+    .venv/bin/python benchmarks/serve_latency.py --gestures 8 [--chains 10 --length 20] [--typed 0.3]
 
 Starts `blocksim serve` on the lecture's task-space diagram, opens the page in headless
 Chromium (tests/chromium.py's DevTools client) and moves the Gamma slider `--moves` times,
@@ -21,9 +21,9 @@ repaint meanwhile), then 2N renames of a block typed in the side panel (Enter at
 move of the block under the pointer (before the release), and each gesture to its redrawn
 canvas with its port handles (the YAML edited; validated as `blocksim validate` does, or
 for a move, which changes only a layout hint, not again; laid out as `blocksim draw` lays
-it out; sent as a patch of the drawing the page shows: blocksim/serve/canvas.py). Then the same gestures' parts on the
-server, in this process: the edit of the text, its validation, the layout and label
-placement, the SVG pieces, the patch and its JSON.
+it out; sent as a patch of the drawing the page shows: blocksim/serve/canvas.py). Then the
+same gestures' parts on the server, in this process: the edit of the text, its validation,
+the layout and label placement, the SVG pieces, the patch and its JSON.
 """
 
 from __future__ import annotations

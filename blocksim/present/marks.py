@@ -111,8 +111,9 @@ class _Marks:
                                    **{f"data-{k}": str(v) for k, v in data.items()}}
         if rect is not None:
             x0, y1 = self.x0, self.y1
-            self.meta[mark.gid]["data-bbox"] = (f"{(rect[0] - x0) * 72:.2f} {(y1 - rect[3]) * 72:.2f} "
-                                                f"{(rect[2] - x0) * 72:.2f} {(y1 - rect[1]) * 72:.2f}")
+            self.meta[mark.gid]["data-bbox"] = (
+                f"{(rect[0] - x0) * 72:.2f} {(y1 - rect[3]) * 72:.2f} "
+                f"{(rect[2] - x0) * 72:.2f} {(y1 - rect[1]) * 72:.2f}")
 
     def text(self, x, y, words, size, gid, cls, tooltip, ink=INK, **data):
         style = {"ha": "center", "va": "center", "fontsize": SIZES[size], "color": ink,

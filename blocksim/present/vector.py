@@ -64,7 +64,7 @@ class Snippets:
         new = {key: mark for key, mark in new.items() if key not in self.texts}
         if not new:
             return
-        if len(self.texts) + len(new) > KEPT:  # (a piece made of one stands alone)
+        if len(self.texts) + len(new) > KEPT:  # (the pieces made of them hold their markup)
             self.texts.clear()
         figure = Figure(figsize=(SNIPPET_FIGURE, SNIPPET_FIGURE), dpi=72)
         FigureCanvasAgg(figure)
@@ -188,10 +188,12 @@ def draw(picture, snippets: Snippets = SNIPPETS) -> Drawing:
             count += 1
             keys.append(f"{last}+{count}")
     key, fonts = snippets.keyer()
-    made = snippets.pieces  # id(mark) -> (mark, fonts, its Piece, its id's metadata, glyphs)
+    # id(mark) -> (mark, fonts, its Piece, its id's metadata, glyphs): an entry holds its
+    # mark, so that no other mark has its id while it is kept
+    made = snippets.pieces
     new = [mark for mark in marks if id(mark) not in made or made[id(mark)][1] != fonts]
-    if new:  # marks the kept items did not bring: their pieces made (each entry holds its
-        texts = [mark for mark in new if mark.kind == "text"]  # mark, so no id is reused)
+    if new:  # the marks of items not kept: their pieces made
+        texts = [mark for mark in new if mark.kind == "text"]
         keys_of = [key(mark) for mark in texts]
         snippets.learn(texts, keys_of)
         snippets_of = {id(mark): snippets.texts[k] for mark, k in zip(texts, keys_of)}
