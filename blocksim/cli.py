@@ -114,6 +114,30 @@ def main():
     """Block-diagram simulator for robot kinematic control."""
 
 
+def entry() -> None:
+    """The `blocksim` script: the command, then the process ends without Python tearing
+    itself down (freeing every object of numpy, llvmlite and blocksim, 30 to 45 ms, a tenth
+    of a run): its exit handlers run (the compiler's process stopped, temporary folders
+    removed) and its output flushed, as at any exit. A command that leaves a thread running,
+    or whose output cannot be flushed, ends as Python ends it."""
+    import atexit
+    import os
+    try:
+        main()
+        code = 0
+    except SystemExit as done:
+        code = done.code
+    if threading.active_count() > 1 or not isinstance(code, (int, type(None))):
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except OSError:  # a closed pipe: Python says so as it ends
+        sys.exit(code)
+    os._exit(code or 0)
+
+
 def _simulate(model, t_final, dt, solver, log_every, force, engine):
     """The run's Result and its SimulationError (None if it did not fail), said on stderr."""
     steps = (t_final or model.settings.t_final) / (dt or model.settings.dt)

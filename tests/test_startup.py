@@ -2,6 +2,7 @@
 neither networkx nor matplotlib nor, when it is short, tqdm (each costs more than a short
 run's simulation)."""
 
+import os
 import subprocess
 import sys
 
@@ -76,3 +77,34 @@ def test_a_run_of_blocksim_s_own_block_types_reads_no_plugin_metadata(tmp_path):
                            "print('importlib.metadata' in sys.modules)"],
                           check=True, capture_output=True, text=True)
     assert done.stdout.splitlines()[-1] == "False"  # it is read for a type not built in
+
+
+def test_the_script_ends_once_its_output_is_flushed_and_its_exit_handlers_ran(tmp_path):
+    """`blocksim` (cli.entry) ends its process without Python's teardown, after the command:
+    its exit code, every exit handler run (here one that writes a file and prints, as the
+    compiler's process is stopped and temporary folders removed) and the output whole; a
+    command that leaves a thread running ends as Python ends it, its threads joined."""
+    script = ("import atexit, sys, threading, time\n"
+              "from pathlib import Path\n"
+              "from blocksim.cli import entry\n"
+              "mark = Path(sys.argv[1])\n"
+              "atexit.register(lambda: print(mark.write_text('ran') and 'handler ran'))\n"
+              "if sys.argv[2] == 'thread':\n"
+              "    threading.Thread(target=lambda: (time.sleep(0.3), print('joined'))).start()\n"
+              "sys.argv[:3] = ['blocksim']\n"
+              "entry()\n")
+    buffered = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # as a user's
+    for case, argv, code, stream, said in (
+            ("done", ["validate", str(LECTURE / "task_space_control.yaml")], 0, "stdout",
+             "ok: 8 blocks"),
+            ("wrong", ["validate", str(tmp_path / "missing.yaml")], 2, "stderr",
+             "missing.yaml: no such file"),
+            ("thread", ["validate", str(LECTURE / "task_space_control.yaml")], 0, "stdout",
+             "joined")):
+        mark = tmp_path / f"{case}.txt"
+        done = subprocess.run([sys.executable, "-c", script, str(mark), case, *argv],
+                              capture_output=True, text=True, env=buffered)
+        assert done.returncode == code, done.stderr
+        written = getattr(done, stream)
+        assert said in written and written.endswith("\n")
+        assert mark.read_text() == "ran" and done.stdout.endswith("handler ran\n")
