@@ -1,6 +1,6 @@
 """What a command imports: `blocksim --help` needs click alone, and a run without plots
 neither networkx nor matplotlib nor, when it is short, tqdm (each costs more than a short
-run's simulation)."""
+run's simulation); and how the script ends its process."""
 
 import os
 import subprocess
