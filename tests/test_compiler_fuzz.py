@@ -9,8 +9,8 @@ min, max, abs, int, float, math's functions, math's and numpy's constants (nan a
 arrays read and written at literal, negative and computed indices. Each is run on several sets of arguments (NaN, infinities, -0.0 among
 them); where CPython raises IndexError so must the compiled code; where it raises an
 ArithmeticError or a ValueError (x / 0, math.log(-1)) the compiled code follows numpy's error
-model instead (numba's), which the numba test compares where numba is installed (and
-tests/test_native.py checks against numpy's scalars without numba).
+model instead (numba's): compared with CPython running the program on numpy's scalars, and
+with numba where numba is installed.
 
 PROGRAMS programs share one compiled module (a `run(s, ...)` calls the s-th), so that
 compiling, not running, does not dominate. CI's profile runs EXAMPLES modules; set
@@ -401,26 +401,73 @@ def test_what_is_outside_the_subset_is_refused_before_anything_is_compiled(sourc
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                  HealthCheck.filter_too_much])
 @given(programs(("0.5", "2.5", "2.0"), count=8), st.lists(arguments(), min_size=3, max_size=3))
-def test_where_cpython_raises_the_native_and_numba_builds_agree(functions, argument_sets):
-    """x / 0, math.log(-1.0), int // 0: numpy's error model (inf, nan, 0), as numba computes
-    it; numba does not check bounds, so programs that index out of them are left out (and
-    numba's float ** int is its own product, not C's pow: only float exponents here)."""
-    numba = pytest.importorskip("numba")
+def test_where_cpython_raises_the_native_build_follows_numpys_error_model(functions,
+                                                                          argument_sets):
+    """x / 0, math.log(-1.0), int // 0: numpy's error model (inf, nan, 0), as CPython computes
+    it on numpy's scalars (`numpy_model`), on the plain install too; and as numba computes it,
+    where numba is installed (numba does not check bounds, so programs that index out of them
+    are left out of that; and numba's float ** int is its own product, not C's pow: only float
+    exponents here)."""
+    try:
+        import numba
+    except ImportError:
+        numba = None
     text = module(functions)
     native_run, numba_run = Module(text).run, None
-    reference = python(text)
+    reference, model = python(text), numpy_model(text)
     compared = 0
     for number in range(len(functions)):
         for args in argument_sets:
             if run(reference[f"p{number}"], *args, plain=True) is not None:
-                continue
+                continue  # CPython computes it (or raises IndexError): the fuzz above compares
             got = run(native_run, number, *args)
-            if got == "IndexError":
-                continue
-            numba_run = numba_run or _numba(numba, text)
-            assert got == run(numba_run, number, *args), functions[number]
-            compared += 1
-    event(f"compared with numba: {compared > 0}")
+            expected = run(model[f"p{number}"], *numpys(args))
+            if expected is not None:  # not where CPython raises on numpy's scalars too
+                assert got == expected, (f"{functions[number]}\nwith {args}:\n"
+                                         f"compiled {_decoded(got)}\n"
+                                         f"numpy's  {_decoded(expected)}")
+                compared += 1
+            if numba is not None and got != "IndexError":
+                numba_run = numba_run or _numba(numba, text)
+                assert got == run(numba_run, number, *args), functions[number]
+    event(f"compared with numpy's error model: {compared > 0}")
+
+
+NUMPYS = {"asin": "arcsin", "acos": "arccos", "atan": "arctan", "atan2": "arctan2"}
+
+
+def numpy_model(text: str) -> dict:
+    """The module run by CPython with numpy's error model: its numbers numpy's scalars (x / 0
+    is inf, n // 0 is 0), math's functions libm's as in `python`, numpy's value (nan, inf)
+    only where math raises; int, float, math.floor, math.ceil and range give numpy's
+    scalars too."""
+    namespace = python(text)
+
+    def libm_or_numpys(name):
+        exact, instead = getattr(math, name), getattr(np, NUMPYS.get(name, name))
+
+        def function(*values):
+            try:
+                return np.float64(exact(*map(float, values)))
+            except (ValueError, OverflowError):
+                with np.errstate(all="ignore"):
+                    return np.float64(instead(*values))
+        return function
+
+    namespace["math"] = types.SimpleNamespace(**{
+        **vars(namespace["math"]),
+        **{name: libm_or_numpys(name) for name in MATH1 + MATH2 if name != "hypot"},
+        "floor": lambda value: np.int64(math.floor(value)),
+        "ceil": lambda value: np.int64(math.ceil(value))})
+    namespace.update(int=lambda value: np.int64(int(value)), float=np.float64,
+                     range=lambda *bounds: map(np.int64, range(*bounds)))
+    return namespace
+
+
+def numpys(args) -> tuple:
+    """A set of arguments with its numbers as numpy's scalars (its arrays as they are)."""
+    a, c, n, m, p, x, k = args
+    return (np.float64(a), np.float64(c), np.int64(n), np.int64(m), np.bool_(p), x, k)
 
 
 def _numba(numba, text: str):

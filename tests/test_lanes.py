@@ -54,25 +54,34 @@ def test_lanes_pay_only_for_trigonometry_and_never_across_a_branch_on_a_lane(mon
     assert not lanes.pays(STAGE)
 
 
+SIN4_COS4 = ("from blocksim.backends.lanes import sin4, cos4\n\n"
+             "def both(a, out):\n"
+             "    for j in range(0, a.shape[0], 4):\n"
+             "        s0, s1, s2, s3 = sin4(a[j], a[j + 1], a[j + 2], a[j + 3])\n"
+             "        c0, c1, c2, c3 = cos4(a[j], a[j + 1], a[j + 2], a[j + 3])\n"
+             + "".join(f"        out[0, j + {i}] = s{i}\n        out[1, j + {i}] = c{i}\n"
+                       for i in range(4)))
+
+
 @vector
-@needs_numba
-def test_libmvec_sin_and_cos_within_four_units_in_the_last_place():
-    """numba's sin4 and cos4 (the native compiler's: tests/test_native.py)."""
-    import numba
-
-    @numba.njit
-    def both(a):
-        out = np.empty((2, a.size))
-        for j in range(0, a.size, 4):
-            out[0, j:j + 4] = lanes.sin4(a[j], a[j + 1], a[j + 2], a[j + 3])
-            out[1, j:j + 4] = lanes.cos4(a[j], a[j + 1], a[j + 2], a[j + 3])
-        return out
-
+@pytest.mark.parametrize("compiler", ["native", pytest.param("numba", marks=needs_numba)])
+def test_libmvec_sin_and_cos_within_four_units_in_the_last_place(compiler):
+    """sin4 and cos4, as each compiler builds them, against libm's sin and cos (CPython's
+    math), NaN for an infinity."""
+    if compiler == "native":
+        from blocksim.backends.native import Module
+        both = Module(SIN4_COS4).both
+    else:
+        import numba
+        namespace = {}
+        exec(SIN4_COS4, namespace)
+        both = numba.njit(namespace["both"])
     a = np.concatenate([np.random.default_rng(3).uniform(-10, 10, 4000),
                         [0.0, -0.0, math.pi, 1e5, -1e7, 1e-300, 1e300, math.inf]])
-    got = both(a)
-    with np.errstate(invalid="ignore"):
-        expected = np.sin(a), np.cos(a)
+    got = np.empty((2, a.size))
+    both(a, got)
+    expected = [np.array([f(v) if math.isfinite(v) else math.nan for v in a])
+                for f in (math.sin, math.cos)]
     for values, want in zip(got, expected):
         finite = np.isfinite(want)
         assert np.isnan(values[~finite]).all()

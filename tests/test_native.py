@@ -12,7 +12,7 @@ import pytest
 pytest.importorskip("llvmlite")
 
 import blocksim  # noqa: E402
-from blocksim.backends import cache, lanes, modules, native  # noqa: E402
+from blocksim.backends import cache, modules, native  # noqa: E402
 from blocksim.backends.subset import Unsupported  # noqa: E402
 from blocksim.backends.native import Module  # noqa: E402
 from conftest import LECTURE, ROOT  # noqa: E402
@@ -112,39 +112,24 @@ def test_a_variable_given_an_int_and_a_float_is_a_float():
 
 
 def test_where_cpython_raises_the_native_build_gives_numpys_values():
-    """x / 0, 0 / 0, x % 0, n / 0, n // 0, n % 0, math.log(-x), math.sqrt(-x), an exp that
-    overflows: where CPython raises, numpy's scalars' values (numba's error model), on the
-    plain install too (the fuzz compares every such program with numba where it is)."""
+    """x / 0, 0 / 0, x % 0, x // 0, n / 0, n // 0, n % 0, math.log(-x), math.sqrt(-x), an exp
+    that overflows: where CPython raises, numpy's scalars' values (numba's error model), on
+    the plain install too (x // 0 was NaN, where numpy and numba give x / 0)."""
     source = ("import math\n\ndef run(x, n, out, k):\n"
               "    out[0] = x[0] / x[1]\n    out[1] = -x[0] / x[1]\n    out[2] = x[1] / x[1]\n"
               "    out[3] = math.log(-x[0])\n    out[4] = math.sqrt(-x[0])\n"
               "    out[5] = math.exp(1000.0 * x[0])\n    out[6] = x[0] % x[1]\n"
-              "    out[7] = n / (n - n)\n    k[0] = n // (n - n)\n    k[1] = n % (n - n)\n")
-    out, k = np.zeros(8), np.zeros(2, dtype=np.int64)
+              "    out[7] = n / (n - n)\n    k[0] = n // (n - n)\n    k[1] = n % (n - n)\n"
+              "    out[8] = x[0] // x[1]\n    out[9] = -x[0] // x[1]\n    out[10] = x[1] // x[1]\n")
+    out, k = np.zeros(11), np.zeros(2, dtype=np.int64)
     Module(source).run(np.array([1.5, 0.0]), 3, out, k)
     x, zero, n = np.float64(1.5), np.float64(0.0), np.int64(3)
     with np.errstate(all="ignore"):
         want = [x / zero, -x / zero, zero / zero, np.log(-x), np.sqrt(-x), np.exp(1000.0 * x),
-                x % zero, n / (n - n)]
+                x % zero, n / (n - n), x // zero, -x // zero, zero // zero]
         whole = [n // (n - n), n % (n - n)]
     np.testing.assert_array_equal(out, want)
     np.testing.assert_array_equal(k, whole)
-
-
-@pytest.mark.skipif(not lanes.available(), reason="needs AVX2 and glibc's libmvec")
-def test_sin4_and_cos4_are_libmvec_within_four_ulp_of_libm():
-    source = ("from blocksim.backends.lanes import sin4, cos4\n\n"
-              "def run(x, out):\n    for j in range(0, x.shape[0], 4):\n"
-              "        a, b, c, d = sin4(x[j], x[j + 1], x[j + 2], x[j + 3])\n"
-              "        e, f, g, h = cos4(x[j], x[j + 1], x[j + 2], x[j + 3])\n"
-              "        out[j, 0] = a\n        out[j + 1, 0] = b\n        out[j + 2, 0] = c\n"
-              "        out[j + 3, 0] = d\n        out[j, 1] = e\n        out[j + 1, 1] = f\n"
-              "        out[j + 2, 1] = g\n        out[j + 3, 1] = h\n")
-    x = np.random.default_rng(3).uniform(-50, 50, 64)
-    out = np.zeros((64, 2))
-    Module(source).run(x, out)
-    exact = np.stack([[math.sin(v) for v in x], [math.cos(v) for v in x]], -1)
-    assert (np.abs(out - exact) <= 4 * np.spacing(np.abs(exact))).all()
 
 
 @pytest.mark.parametrize("source, message", [

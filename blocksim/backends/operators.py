@@ -1,8 +1,8 @@
-"""Python's arithmetic on LLVM values, for blocksim.backends.lowering: +, -, *, /, //, %,
-&, |, ^ and the comparisons, where Python's differ from C's and LLVM's: floor division and
-modulo as CPython computes them (numba too), an int divided by 0 giving 0 (numba's error
-model "numpy"; LLVM's is undefined), != true for NaN; and the calls of Python's builtins and
-math's functions (`builtin`).
+"""Python's arithmetic on LLVM values, for blocksim.backends.lowering: +, -, *, /, //, %, &, |,
+^ and the comparisons, where Python's differ from C's and LLVM's: floor division and modulo
+as CPython computes them (numba too), an int divided by 0 giving 0 and a float floor-divided
+by 0 giving x / 0 (numba's error model "numpy"; LLVM's is undefined), != true for NaN; and
+the calls of Python's builtins and math's functions (`builtin`).
 """
 
 from __future__ import annotations
@@ -37,7 +37,8 @@ def arithmetic(b: ir.IRBuilder, intrinsic, op, x, y, type_: str):
 
 
 def float_divmod(b: ir.IRBuilder, intrinsic, x, y):
-    """x // y and x % y of floats, as CPython's float_divmod computes them."""
+    """x // y and x % y of floats, as CPython's float_divmod computes them; where y is 0
+    (CPython raises), x / y and NaN, as numpy's divmod and numba's error model "numpy"."""
     zero, one = ir.Constant(DOUBLE, 0.0), ir.Constant(DOUBLE, 1.0)
     mod = b.frem(x, y)
     div = b.fdiv(b.fsub(x, mod), y)
@@ -49,8 +50,9 @@ def float_divmod(b: ir.IRBuilder, intrinsic, x, y):
     floor = intrinsic("floor", div)
     floor = b.select(b.fcmp_ordered(">", b.fsub(div, floor), ir.Constant(DOUBLE, 0.5)),
                      b.fadd(floor, one), floor)
-    return (b.select(b.fcmp_unordered("!=", div, zero), floor,
-                     intrinsic("copysign", zero, b.fdiv(x, y))), mod)
+    quotient = b.select(b.fcmp_unordered("!=", div, zero), floor,
+                        intrinsic("copysign", zero, b.fdiv(x, y)))
+    return b.select(b.fcmp_ordered("==", y, zero), b.fdiv(x, y), quotient), mod
 
 
 def int_divmod(b: ir.IRBuilder, x, y):
