@@ -232,12 +232,10 @@ class Session:
         (op, args), text = ahead, self._wanted["text"]
         try:
             new = OPS[op](text, **args)
-            cell = (str(args["block"]), int(args["column"]), int(args["row"])) \
-                if op == "move_block" else None
+            before = self._examine(text)
+            after = self._after(before, new, op, args)
         except (Refused, KeyError, TypeError, ValueError):
             return
-        before = self._examine(text)
-        after = (moved(before, new, *cell) if cell else None) or examine(new, self.file)
         if after.brings(before) or (after.diagram is None and not after.draft):
             return
         with _uncollected():
@@ -245,6 +243,13 @@ class Session:
                 self._ahead_drawn = (after, (new, (), *drawing(after, ())))
             except DiagramError:  # a layout: hint the drawing cannot take: the gesture says so
                 return
+
+    def _after(self, before, new: str, op: str, args: dict):
+        """The Examined of `new`, the text of `before` after the gesture op(**args) at the top
+        of the diagram: a move known without validating again (`moved`), else checked."""
+        found = moved(before, new, str(args["block"]), int(args["column"]), int(args["row"])) \
+            if op == "move_block" else None
+        return found or examine(new, self.file)
 
     def _show(self, wanted: dict) -> None:
         """Check the text the page wants and send what it is, drawn, when it is new."""
@@ -315,11 +320,12 @@ class Session:
                 "block": None}]})
             return
         before = self._examine(text)
-        after = moved(before, new, args["block"], int(args["column"]), int(args["row"])) \
-            if op == "move_block" and not scope else None
-        ahead = self._ahead_drawn[0] if self._ahead_drawn and not scope else None
-        after = after or (ahead if ahead is not None and ahead.text == new else None) \
-            or examine(new, self.file)
+        if scope:
+            after = examine(new, self.file)
+        elif self._ahead_drawn and self._ahead_drawn[0].text == new:
+            after = self._ahead_drawn[0]  # checked ahead
+        else:
+            after = self._after(before, new, op, args)
         brought = after.brings(before)
         if not brought and (after.diagram is not None or after.draft):
             try:
