@@ -322,6 +322,37 @@ def test_a_bug_of_blocksims_is_one_message_as_the_cli_gives_it(tmp_path, monkeyp
         "RuntimeError: boom; please report it with the diagram file"}]}]
 
 
+def test_a_gestures_answer_is_written_before_the_worker_goes_on(tmp_path):
+    """The worker holds the GIL as it checks, draws and runs: the event loop that writes the
+    page's answer would wait for it, so the worker waits for the answer to be written."""
+    from blocksim.serve import session as sessions
+    from blocksim.serve.folder import Folder
+
+    done = []
+
+    class Written:  # what the app's send returns: set once the loop has written the message
+        def __init__(self, kind):
+            self.kind = kind
+
+        def wait(self, timeout):
+            done.append(("waited for", self.kind, timeout))
+            return True
+
+    def send(message):
+        done.append(("sent", message["type"]))
+        return Written(message["type"])
+    path = served_copy(tmp_path, TASK)
+    worker = sessions.Worker()
+    try:
+        session = sessions.Session(Folder(path), path.name, "c", worker, send, 30.0)
+        session.want(seq=1, gesture=("move_block", {"block": "fk", "column": 4, "row": 2}))
+        worker.call(lambda: None).result(timeout=60)  # the refresh made, its run too
+    finally:
+        worker.stop()
+    assert done[:3] == [("sent", "edited"), ("waited for", "edited", sessions.ANSWERED),
+                        ("sent", "diagram")]
+
+
 def test_a_gesture_is_answered_with_its_text_or_refused_with_validates_message(server, tmp_path):
     page = server.socket()
     try:

@@ -12,6 +12,7 @@ import asyncio
 import html
 import json
 import secrets
+import threading
 from importlib.resources import files
 from pathlib import Path
 from urllib.parse import parse_qs
@@ -164,17 +165,25 @@ class Explorer:
         loop, outbox = asyncio.get_running_loop(), asyncio.Queue()
         latest = {"result": -1}
 
-        def send(message):  # on the worker: written there, sent by the pump
+        def send(message) -> threading.Event:
+            """On the worker: the message written as JSON there, sent by the pump, which sets
+            the event returned once it has sent it (or skipped it)."""
             if message["type"] == "result":
                 latest["result"] = message["seq"]
             text = json.dumps(message, separators=(",", ":"), allow_nan=False)
-            loop.call_soon_threadsafe(outbox.put_nowait, (message["type"], message["seq"], text))
+            written = threading.Event()
+            loop.call_soon_threadsafe(outbox.put_nowait,
+                                      (message["type"], message["seq"], text, written))
+            return written
 
         async def pump():
             while True:
-                kind, seq, text = await outbox.get()
-                if kind != "result" or seq >= latest["result"]:  # skip a result outrun
-                    await websocket.send_text(text)
+                kind, seq, text, written = await outbox.get()
+                try:
+                    if kind != "result" or seq >= latest["result"]:  # skip a result outrun
+                        await websocket.send_text(text)
+                finally:
+                    written.set()
 
         client = secrets.token_hex(6)
         session = Session(folder, path, client, self.worker, send, self.max_seconds)

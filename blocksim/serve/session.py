@@ -37,7 +37,8 @@ MAX_STEPS = 2_000_000  # of one run in the explorer; longer ones belong to `bloc
 SETTINGS = ("t_final", "dt", "solver")
 OPS = {**GESTURES, "group": group}  # the gestures a page may ask for
 AHEAD = ("move_block", "add_wire", "rename_block")  # those a page may ask to be drawn ahead
-ANSWERED = 0.002  # s the worker waits after a gesture's answer, the GIL free for the loop to send it
+ANSWERED = 0.1  # s at most that the worker waits for a gesture's answer to be written by the
+               # event loop before it goes on (with the GIL, it would keep the loop waiting)
 
 
 @contextmanager
@@ -139,7 +140,8 @@ class Session:
 
     `want` (on the event loop) records the page's newest request and schedules `refresh` (on
     the worker), which checks a new text, draws it, saves when asked, and runs; `send(message)`
-    (called on the worker) hands each message to the page.
+    (called on the worker) hands each message to the page, and returns a threading.Event set
+    once it is written (or None: not known).
     """
 
     def __init__(self, folder, file: str, client: str, worker: Worker, send,
@@ -343,10 +345,12 @@ class Session:
                 and self._good[3] == after.runs_as:
             self._shown = {**self._shown, "seq": seq}  # a move: the traces shown are its own
         drawn = self._drawn[2:] if self._drawn and self._drawn[0] == new else None
-        self.send({"type": "edited", "seq": seq, "op": op, "text": new,  # drawn at once
-                   "name": args.get("name") or args.get("new"),
-                   **({"geometry": drawn[1], **drawn[2], **self._canvas(drawn[0])} if drawn else {})})
-        time.sleep(ANSWERED)  # the event loop sends the answer before the worker goes on
+        written = self.send({"type": "edited", "seq": seq, "op": op, "text": new,  # drawn at once
+                             "name": args.get("name") or args.get("new"),
+                             **({"geometry": drawn[1], **drawn[2], **self._canvas(drawn[0])}
+                                if drawn else {})})
+        if written is not None:  # the answer on its way before the worker goes on
+            written.wait(ANSWERED)
 
     def _values(self, values: dict) -> dict:
         """The page's values without those of parameters an edit has taken out of the text."""
