@@ -23,7 +23,9 @@ canvas with its port handles (the YAML edited; validated as `blocksim validate` 
 for a move, which changes only a layout hint, not again; laid out as `blocksim draw` lays
 it out; sent as a patch of the drawing the page shows: blocksim/serve/canvas.py). Then the
 same gestures' parts on the server, in this process: the edit of the text, its validation,
-the layout and label placement, the SVG pieces, the patch and its JSON.
+the layout and label placement, the SVG pieces, the patch and its JSON. And what a frame
+costs the page when something beside the canvas changes (the name field focused or left,
+as before every rename's answer).
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ from serve_helpers import Server  # noqa: E402
 TASK = HERE.parent / "diagrams" / "lecture38" / "task_space_control.yaml"
 REST = 0.2  # s a rested drag holds the block on its cell before releasing it
 TYPED = 0.3  # s between a name typed and its Enter, in the second half of the renames (--typed)
+FRAMES = 9  # focus and blur frames measured
 
 
 def chains(count: int, length: int) -> str:
@@ -111,6 +114,7 @@ def gestures(args) -> None:
                             windowsVirtualKeyCode=13)
                 made(before)
             timings = json.loads(chrome.evaluate(f"JSON.stringify({ed}.timings)"))
+            frame = frames(chrome, name)
         finally:
             chrome.close()
             server.stop()
@@ -131,6 +135,35 @@ def gestures(args) -> None:
         ms, server_part = sorted(t["ms"] for t in done), sorted(t["server"] for t in done)
         print(f"  {name}: gesture -> redrawn canvas: median {statistics.median(ms):.0f} ms, worst "
               f"{ms[-1]:.0f} ms (-> the edited text back: median {statistics.median(server_part):.0f} ms)")
+    print("  a frame of the page beside the canvas (its main thread's work, median of "
+          f"{FRAMES}): the name field focused {frame['focus']:.1f} ms, left {frame['blur']:.1f} ms")
+
+
+def frames(chrome, block: str) -> dict:
+    """The page's main-thread work (DevTools' TaskDuration) of a frame that changes the page
+    beside the canvas: the side panel's name field of `block` focused, then left, each the
+    median of FRAMES. Its own style and layout are a millisecond; the rest is painting and
+    layering the page, the canvas with it unless the canvas is a layer of its own."""
+    chrome.click(chrome.center(f'#diagram g.block[data-block="{block}"]'))
+    chrome.wait(f"document.querySelector('#block-info').dataset.block === '{block}'")
+    field = '#block-info input[data-key="(name)"]'
+    chrome.call("Performance.enable")
+    time.sleep(0.5)
+
+    def busy():
+        found = chrome.call("Performance.getMetrics")["metrics"]
+        return next(m["value"] for m in found if m["name"] == "TaskDuration")
+    spent = {"focus": [], "blur": []}
+    for _ in range(FRAMES):
+        for what in spent:
+            before = busy()
+            if what == "focus":
+                chrome.click(chrome.center(field))
+            else:
+                chrome.evaluate(f"document.querySelector({json.dumps(field)}).blur()")
+            time.sleep(0.25)
+            spent[what].append(1000 * (busy() - before))
+    return {what: statistics.median(ms) for what, ms in spent.items()}
 
 
 def phases(args, repeats: int = 9) -> None:
