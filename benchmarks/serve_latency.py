@@ -23,7 +23,8 @@ canvas with its port handles (the YAML edited; validated as `blocksim validate` 
 for a move, which changes only a layout hint, not again; laid out as `blocksim draw` lays
 it out; sent as a patch of the drawing the page shows: blocksim/serve/canvas.py). Then the
 same gestures' parts on the server, in this process: the edit of the text, its validation,
-the layout and label placement, the SVG pieces, the patch and its JSON. And what a frame
+the layout and label placement, the SVG pieces (a rename's with its new name typeset), the
+geometry, the patch and the JSON of both. And what a frame
 costs the page when something beside the canvas changes (the name field focused or left,
 as before every rename's answer).
 """
@@ -171,14 +172,14 @@ def phases(args, repeats: int = 9) -> None:
     from blocksim.present import vector
     from blocksim.present.draw import Picture, _style
     from blocksim.serve import canvas, edits
-    from blocksim.serve.draft import examine, moved
+    from blocksim.serve.draft import _geometry, examine, moved
     text, file = chains(args.chains, args.length), "chains.yaml"
     before = examine(text, file)
     with _style():
         shown = vector.draw(Picture(before.diagram))  # every label typeset once, as a server has them
         for gesture in ("move", "rename"):
             times = {"edit": [], "validate": [], "layout and labels": [], "SVG pieces": [],
-                     "patch": [], "JSON": []}
+                     "geometry": [], "patch": [], "JSON": []}
             for k in range(repeats):
                 edits.prepare(text)  # the text composed, as after the gesture before
                 t0 = time.perf_counter()
@@ -187,7 +188,7 @@ def phases(args, repeats: int = 9) -> None:
                     t1 = time.perf_counter()
                     examined = moved(before, new, "g0_5", 5, 10 + k % 2)
                 else:
-                    new = edits.rename_block(text, "g1_7", f"renamed{k % 2}")
+                    new = edits.rename_block(text, "g1_7", f"renamed{k}")  # a new text to typeset
                     t1 = time.perf_counter()
                     examined = examine(new, file)
                 t2 = time.perf_counter()
@@ -195,11 +196,14 @@ def phases(args, repeats: int = 9) -> None:
                 t3 = time.perf_counter()
                 drawn = vector.draw(picture)
                 t4 = time.perf_counter()
-                fields = canvas.update(shown, drawn)
+                geometry = _geometry(picture, drawn.meta)
                 t5 = time.perf_counter()
-                json.dumps(fields, separators=(",", ":"))
+                fields = canvas.update(shown, drawn)
                 t6 = time.perf_counter()
-                for key, ms in zip(times, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5)):
+                json.dumps({"geometry": geometry, **fields}, separators=(",", ":"))
+                t7 = time.perf_counter()
+                for key, ms in zip(times, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5,
+                                           t7 - t6)):
                     times[key].append(1000 * ms)
             print(f"  a {gesture} on the server, in this process: " + ", ".join(
                 f"{key} {statistics.median(ms):.1f} ms" for key, ms in times.items()))
