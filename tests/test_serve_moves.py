@@ -331,6 +331,49 @@ def test_a_gesture_drawn_ahead_is_answered_as_drawn_without_it(tmp_path, monkeyp
     assert answers[True][3]["text"].count("layout: {column: 3, row: 9}") == 1
 
 
+def test_a_look_ahead_asked_past_while_it_is_checked_is_not_drawn(tmp_path, monkeypatch):
+    """A name typed on while the look-ahead of the name before is checked: that one is not
+    drawn (half its work, which the page would wait behind), the newer one is; its gesture
+    arriving while it is checked finds it drawn, and is answered from it."""
+    from blocksim.serve import session as sessions
+    made = {"drawing": [], "examine": []}
+    meanwhile = []  # what the page asks while a text is checked
+
+    def examined(*a):
+        made["examine"].append(a[0])
+        if meanwhile:
+            session.want(**meanwhile.pop())
+        return examine(*a)
+    monkeypatch.setattr(sessions, "drawing", lambda *a: made["drawing"].append(a[0].text) or drawing(*a))
+    monkeypatch.setattr(sessions, "examine", examined)
+    path = tmp_path / "chains.yaml"
+    path.write_text(CHAINS)
+    sent, worker = [], Worker()
+    worker.stop()
+    session = Session(Folder(str(path)), path.name, "c", worker, sent.append, 30.0)
+    session.want()
+    session.refresh()
+    typed = [("rename_block", {"old": "g1_1", "new": name}) for name in ("fir", "first")]
+    for calls in made.values():
+        del calls[:]
+    meanwhile.append({"ahead": typed[1]})
+    session.want(ahead=typed[0])
+    session.refresh()
+    assert len(made["examine"]) == 1 and made["drawing"] == []  # checked, asked past: not drawn
+    session.refresh()
+    assert len(made["examine"]) == 2 and len(made["drawing"]) == 1 and "  first:" in made["drawing"][0]
+    for calls in made.values():
+        del calls[:]
+    meanwhile.append({"seq": 1, "gesture": typed[1]})
+    session._ahead_drawn = None
+    session.want(ahead=typed[1])
+    session.refresh()  # its gesture came while it was checked: drawn
+    session.refresh()  # the gesture, answered from the look-ahead
+    assert len(made["examine"]) == 1 and len(made["drawing"]) == 1
+    edited = [m for m in sent if m["type"] == "edited"]
+    assert [m["seq"] for m in edited] == [1] and "  first:" in edited[0]["text"]
+
+
 @pytest.mark.skipif(CHROMIUM is None, reason=SKIP)
 def test_a_value_typed_and_left_at_once_is_sent(tmp_path):
     """A parameter typed and left before the field's delay (for the next field, or as the

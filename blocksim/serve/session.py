@@ -226,7 +226,8 @@ class Session:
         """Check and draw the gesture the page is about to make (its "ahead": a block
         dragged resting on a cell, a wire's end on an input, a name typed), once nothing
         else is asked: made, its answer is ready. Nothing changes, nothing is sent; a
-        gesture that cannot be made or brings an error is left to be refused when made."""
+        gesture that cannot be made or brings an error is left to be refused when made, and
+        one the page has asked past while it was checked is not drawn."""
         ahead, self._ahead = self._ahead, None
         if ahead is None or self._gestures or self._closed or self._wanted["scope"] or (
                 self._drawn is not None and self._drawn[4]["scope"]):
@@ -238,13 +239,22 @@ class Session:
             after = self._after(before, new, op, args)
         except (Refused, KeyError, TypeError, ValueError):
             return
-        if after.brings(before) or (after.diagram is None and not after.draft):
+        if after.brings(before) or (after.diagram is None and not after.draft) \
+                or self._overtaken(ahead, text):
             return
         with _uncollected():
             try:
                 self._ahead_drawn = (after, (new, (), *drawing(after, ())))
             except DiagramError:  # a layout: hint the drawing cannot take: the gesture says so
                 return
+
+    def _overtaken(self, ahead, text: str) -> bool:
+        """Whether the page has asked for anything but `ahead` on `text` while it was checked
+        (another name typed, another gesture, another text): its drawing, half the work,
+        would keep the worker from that; the gesture itself finds it drawn."""
+        return (self._ahead is not None and self._ahead != ahead) \
+            or self._wanted["text"] != text \
+            or any((op, args) != ahead for _, op, args in list(self._gestures))
 
     def _after(self, before, new: str, op: str, args: dict):
         """The Examined of `new`, the text of `before` after the gesture op(**args) at the top
