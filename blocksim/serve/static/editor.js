@@ -202,13 +202,25 @@
           handle.append(title);
           layer.append(handle);
         }
-        for (const [attribute, value] of Object.entries(attributes)) {
-          if (handle.getAttribute(attribute) !== value) handle.setAttribute(attribute, value);
+        const shown = placed.get(handle) || {};  // its cx and cy as last set (here alone)
+        for (const [attribute, value] of Object.entries(attributes)) {  // its class read: a
+          const now = attribute === "class" ? handle.getAttribute("class") : shown[attribute];
+          if (now !== value) handle.setAttribute(attribute, value);  // wire's drag marks it
         }
-        handle.removeAttribute("transform");
+        placed.set(handle, attributes);
       }
     }
     for (const handle of kept.values()) handle.remove();
+  }
+
+  // the nodes a dragged block's preview moved (its pieces and port handles), brought back
+  // by the drawing that answers the gesture, or by its refusal
+  const previewed = new Set();
+  const placed = new WeakMap();  // a port handle -> its cx and cy as portHandles set them
+
+  function unmove() {
+    for (const node of previewed) node.removeAttribute("transform");
+    previewed.clear();
   }
 
   function markSelection() {
@@ -371,6 +383,7 @@
       const t0 = performance.now();
       for (const node of drag.nodes) {
         node.setAttribute("transform", `translate(${point.x - drag.start.x} ${point.y - drag.start.y})`);
+        previewed.add(node);
       }
       ed.timings.push({op: "preview", ms: performance.now() - t0});
       lookAhead(drag, point);
@@ -427,7 +440,7 @@
       const cell = landing(done, svgPoint(event));
       if (!cell) return;
       if (cell.home) {
-        for (const node of done.nodes) node.removeAttribute("transform");
+        unmove();
         return;
       }
       ed.suppressClick = true;
@@ -578,7 +591,7 @@
     ed.geometry = message.geometry || {blocks: {}, columns: {}, rows: {}};
     showScope(Array.isArray(message.scope) ? message.scope.map(String) : []);
     if (svg && !svg.classList.contains("empty-canvas")) {  // a new drawing, or one patched
-      for (const node of svg.querySelectorAll("#axes_1 > [transform]")) node.removeAttribute("transform");
+      unmove();
       widen(svg);
       portHandles(svg, ed.geometry);
     }
@@ -625,11 +638,7 @@
       pending.field.message.hidden = false;
     }
     refuse(messages);
-    for (const node of canvas() ? canvas().querySelectorAll("[transform]") : []) {
-      if (node.closest("g.editor-ports") || node.matches("g.block, g.block-text, g.name, circle.port-handle")) {
-        node.removeAttribute("transform");
-      }
-    }
+    unmove();
   };
 
   ed.hooks = {drawn: ed.drawn, edited: ed.edited, refused: ed.refused, empty: ed.empty,
