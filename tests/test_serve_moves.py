@@ -288,6 +288,20 @@ def test_a_drawing_of_kept_pieces_is_the_drawing_made_afresh():
             before = drawn
 
 
+def refreshed_by_hand(folder: Path, text: str):
+    """A session on `text` as chains.yaml in `folder`, its messages in a list, refreshed by
+    the test (its worker stopped), once already; (session, its messages)."""
+    path = folder / "chains.yaml"
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(text)
+    sent, worker = [], Worker()
+    worker.stop()
+    session = Session(Folder(str(path)), path.name, "c", worker, sent.append, 30.0)
+    session.want()
+    session.refresh()
+    return session, sent
+
+
 def test_a_gesture_drawn_ahead_is_answered_as_drawn_without_it(tmp_path, monkeypatch):
     """A gesture the page is about to make (a block resting on a cell, a wire's end on an
     input, a name typed) is checked and drawn ahead: nothing is sent and the text stays;
@@ -305,14 +319,7 @@ def test_a_gesture_drawn_ahead_is_answered_as_drawn_without_it(tmp_path, monkeyp
               ("move_block", {"block": "g1_3", "column": 3, "row": 9}))]
     answers = {}
     for ahead in (False, True):
-        path = tmp_path / f"{ahead}" / "chains.yaml"
-        path.parent.mkdir()
-        path.write_text(text)
-        sent, worker = [], Worker()
-        worker.stop()
-        session = Session(Folder(str(path)), path.name, "c", worker, sent.append, 30.0)
-        session.want()
-        session.refresh()
+        session, sent = refreshed_by_hand(tmp_path / f"{ahead}", text)
         for seq, (foreseen, gesture) in enumerate(steps, 1):
             for calls in made.values():
                 del calls[:]
@@ -346,13 +353,7 @@ def test_a_look_ahead_asked_past_while_it_is_checked_is_not_drawn(tmp_path, monk
         return examine(*a)
     monkeypatch.setattr(sessions, "drawing", lambda *a: made["drawing"].append(a[0].text) or drawing(*a))
     monkeypatch.setattr(sessions, "examine", examined)
-    path = tmp_path / "chains.yaml"
-    path.write_text(CHAINS)
-    sent, worker = [], Worker()
-    worker.stop()
-    session = Session(Folder(str(path)), path.name, "c", worker, sent.append, 30.0)
-    session.want()
-    session.refresh()
+    session, sent = refreshed_by_hand(tmp_path, CHAINS)
     typed = [("rename_block", {"old": "g1_1", "new": name}) for name in ("fir", "first")]
     for calls in made.values():
         del calls[:]
