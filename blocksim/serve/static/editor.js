@@ -202,10 +202,12 @@
           handle.append(title);
           layer.append(handle);
         }
-        const shown = placed.get(handle) || {};  // its cx and cy as last set (here alone)
-        for (const [attribute, value] of Object.entries(attributes)) {  // its class read: a
+        // its cx and cy as last set here (nothing else sets them), its class as it is (a
+        // wire's drag marks the input it ends on)
+        const shown = placed.get(handle) || {};
+        for (const [attribute, value] of Object.entries(attributes)) {
           const now = attribute === "class" ? handle.getAttribute("class") : shown[attribute];
-          if (now !== value) handle.setAttribute(attribute, value);  // wire's drag marks it
+          if (now !== value) handle.setAttribute(attribute, value);
         }
         placed.set(handle, attributes);
       }
