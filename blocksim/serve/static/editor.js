@@ -181,6 +181,8 @@
 
   // the port handles of the geometry, in a layer over the drawing: kept from the drawing
   // before where a port stays (moved where it moved), made where new, none left over
+  const placed = new WeakMap();  // a port handle -> its cx and cy as portHandles set them
+
   function portHandles(svg, geometry) {
     let layer = svg.querySelector(":scope > g.editor-ports");
     if (!layer) layer = svg.appendChild(svgNode("g", {class: "editor-ports"}));
@@ -218,7 +220,6 @@
   // the nodes a dragged block's preview moved (its pieces and port handles), brought back
   // by the drawing that answers the gesture, or by its refusal
   const previewed = new Set();
-  const placed = new WeakMap();  // a port handle -> its cx and cy as portHandles set them
 
   function unmove() {
     for (const node of previewed) node.removeAttribute("transform");
